@@ -1,0 +1,7 @@
+# Fig. 2: 16 x 16 grid, 0.1 m apart, in the planar arm's plane.
+_target_: motionlatent.data.synthetic.grid
+rows: 16
+cols: 16
+spacing: 0.1
+centre: [0.0, 1.25, 0.0]
+seed: ${seed}

@@ -1,0 +1,7 @@
+# Fig. 2: 16 x 16 grid, 0.027 m apart, in the plane z = 0 in front of the PUMA.
+_target_: motionlatent.data.synthetic.grid
+rows: 16
+cols: 16
+spacing: 0.027
+centre: [0.45, -0.15, 0.0]
+seed: ${seed}

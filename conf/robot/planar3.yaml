@@ -1,0 +1,2 @@
+_target_: motionlatent.kinematics.Robot.load
+name: planar3

@@ -1,0 +1,140 @@
+"""The Hydra app: ``motionlatent [experiment=NAME] [group=option ...] [key=value ...]``.
+
+Builds robot, data set, latent-space model and policy from ``conf/`` (every choice is a
+``_target_``), runs the pipeline (``motionlatent.pipeline``) and writes into the run
+directory: ``metrics.json``, ``table.md`` (side by side with the paper), PNG plots, the
+exported latent space ``latent_space.pt`` and the resolved ``config.yaml``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from motionlatent._paths import conf_dir
+from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
+from motionlatent.export import export_latent_space
+from motionlatent.paper import comparison_table
+from motionlatent.pipeline import run_grid, run_pipeline
+from motionlatent.plotting import plot_grids, plot_trajectories
+from motionlatent.training.fit import LatentSpaceFitter
+
+__all__ = ["main", "run"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PipelineSchema:
+    """Which movements play which role (indices into the data set's movements)."""
+
+    representative: int = 0
+    held_out: int = 2
+    interpolate_in_task_space: bool = True
+
+
+@dataclass
+class AppSchema:
+    """Type-checked run-level keys; component groups are validated by their constructors."""
+
+    seed: int = 0
+    ik: dict[str, Any] = field(default_factory=dict)
+    pipeline: PipelineSchema = field(default_factory=PipelineSchema)
+    plots: bool = True
+    robot: Any = None
+    dataset: Any = None
+    init: Any = None
+    model: Any = None
+    policy: Any = None
+    trainer: Any = None
+
+
+ConfigStore.instance().store(name="app_schema", node=AppSchema)
+
+
+def write_json_atomic(data: Any, path: Path) -> None:
+    """Write ``data`` as JSON via a temporary file and a rename (never a half-written file)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        json.dump(data, handle, indent=2)
+    os.replace(tmp, path)
+
+
+def run(cfg: DictConfig, output_dir: str | Path) -> dict[str, Any]:
+    """Run the experiment described by ``cfg`` and write its outputs into ``output_dir``.
+
+    Returns:
+        The metrics (also written to ``metrics.json``).
+    """
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    experiment = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() \
+        else None
+    robot = instantiate(cfg.robot)
+    dataset = instantiate(cfg.dataset)
+    fitter = LatentSpaceFitter(
+        model=instantiate(cfg.model), init=instantiate(cfg.init), trainer=cfg.trainer,
+        seed=cfg.seed,
+    )
+    ik_options = OmegaConf.to_container(cfg.ik, resolve=True)
+    if isinstance(dataset, GridDataset):
+        result = run_grid(robot, dataset, fit_model=fitter, ik_options=ik_options)
+        if cfg.plots:
+            plot_grids([result], [experiment or "latent space"], out / "latent_grid.png")
+    elif isinstance(dataset, TrajectoryDataset):
+        result = run_pipeline(
+            robot, dataset, fit_model=fitter, policy=instantiate(cfg.policy),
+            representative=cfg.pipeline.representative, held_out=cfg.pipeline.held_out,
+            interpolate_in_task_space=cfg.pipeline.interpolate_in_task_space,
+            ik_options=ik_options,
+        )
+        if cfg.plots:
+            plot_trajectories(result, out / "trajectories.png")
+    else:
+        raise TypeError(
+            f"dataset config builds a {type(dataset).__name__}; expected a GridDataset or a "
+            "TrajectoryDataset (check dataset._target_)"
+        )
+    metrics = result.metrics()
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    write_json_atomic(metrics, out / "metrics.json")
+    (out / "table.md").write_text(comparison_table(metrics, _paper_key(experiment)) + "\n")
+    OmegaConf.save(cfg, out / "config.yaml", resolve=True)
+    export_latent_space(
+        result.model, out / "latent_space.pt",
+        metadata={"robot": robot.name, "dataset": dataset.name, "config": resolved},
+    )
+    log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
+    return metrics
+
+
+def _paper_key(experiment: str | None) -> str | None:
+    """Name of the paper's table for an experiment preset (``puma_parallel`` -> ``parallel``)."""
+    if experiment is None:
+        return None
+    return experiment.removeprefix("puma_")
+
+
+@hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")
+def _hydra_main(cfg: DictConfig) -> float:
+    metrics = run(cfg, HydraConfig.get().runtime.output_dir)
+    modulated = metrics.get("modulated", {}).get("task", {}).get("mean")
+    return float("nan") if modulated is None else modulated
+
+
+def main() -> None:
+    """Console-script entry point (``motionlatent ...``)."""
+    _hydra_main()

@@ -1,0 +1,106 @@
+"""PNG figures like the paper's: latent grids with confidence shading (Fig. 2) and latent /
+task-space trajectories (Figs. 3-5: data dots, fitted bold, modulated thin, interpolated
+dashed). Matplotlib with the non-interactive Agg backend; every function writes one PNG.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
+
+from motionlatent.gplvm import GPLVM  # noqa: E402
+from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
+
+__all__ = ["plot_grids", "plot_trajectories"]
+
+
+def _plane_coordinates(x: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """Project positions ``(..., 3)`` on the two principal axes of ``reference (N, 3)``."""
+    flat = reference.reshape(-1, 3)
+    mean = flat.mean(dim=0)
+    _, _, vh = torch.linalg.svd(flat - mean, full_matrices=False)
+    return (x - mean) @ vh[:2].T
+
+
+def _shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 80) -> None:
+    lo, hi = Z.min(dim=0).values, Z.max(dim=0).values
+    pad = 0.15 * (hi - lo)
+    u = torch.linspace(float(lo[0] - pad[0]), float(hi[0] + pad[0]), resolution, dtype=Z.dtype)
+    v = torch.linspace(float(lo[1] - pad[1]), float(hi[1] + pad[1]), resolution, dtype=Z.dtype)
+    vv, uu = torch.meshgrid(v, u, indexing="ij")
+    with torch.no_grad():
+        conf = model.confidence(torch.stack([uu.reshape(-1), vv.reshape(-1)], dim=-1))
+    ax.imshow(conf.reshape(resolution, resolution).numpy(), origin="lower", cmap="gray",
+              extent=(float(u[0]), float(u[-1]), float(v[0]), float(v[-1])), aspect="auto")
+
+
+def _draw_grid(ax: plt.Axes, points: torch.Tensor, shape: tuple[int, int], **style) -> None:
+    grid = points.reshape(*shape, 2).numpy()
+    for row in grid:
+        ax.plot(row[:, 0], row[:, 1], **style)
+    for col in grid.transpose(1, 0, 2):
+        ax.plot(col[:, 0], col[:, 1], **style)
+
+
+def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str | Path) -> Path:
+    """Task grid of the first result plus every result's latent grid (Fig. 2)."""
+    fig, axes = plt.subplots(1, len(results) + 1, figsize=(4 * (len(results) + 1), 4))
+    first = results[0]
+    task = _plane_coordinates(first.dataset.x, first.dataset.x)
+    _draw_grid(axes[0], task, first.dataset.shape, color="k", lw=0.8)
+    axes[0].set_title(f"task space ({first.dataset.spacing:g} m grid)")
+    axes[0].set_aspect("equal")
+    for ax, result, title in zip(axes[1:], results, titles):
+        _shade_confidence(ax, result.model, result.Z)
+        _draw_grid(ax, result.Z, result.dataset.shape, color="tab:red", lw=0.8)
+        topo = result.topology
+        ax.set_title(f"{title}\nneighbours {topo['neighbour_preservation']:.2f}, "
+                     f"fold-free {topo['fold_free']:.2f}", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
+    """Latent and task-space trajectories of one pipeline run (Figs. 3-4)."""
+    fig, (ax_z, ax_x) = plt.subplots(1, 2, figsize=(11, 5))
+    _shade_confidence(ax_z, result.model, result.Z[result.train].reshape(-1, 2))
+    reference = result.dataset.x
+    spaces = (
+        (ax_z, result.Z, result.Z_fitted, result.Z_modulated, result.Z_interpolated),
+        (ax_x, _plane_coordinates(reference, reference),
+         _plane_coordinates(result.x_fitted, reference),
+         _plane_coordinates(result.x_modulated, reference),
+         _plane_coordinates(result.x_interpolated, reference)),
+    )
+    for ax, data, fitted, modulated, interpolated in spaces:
+        for m in range(data.shape[0]):
+            colour = "tab:orange" if m == result.held_out else "tab:blue"
+            ax.plot(data[m, :, 0], data[m, :, 1], ".", ms=2, color=colour)
+        ax.plot(fitted[:, 0], fitted[:, 1], "-", lw=2.5, color="k", label="fitted")
+        for k, traj in enumerate(modulated):
+            ax.plot(traj[:, 0], traj[:, 1], "-", lw=0.8, color="tab:green",
+                    label="modulated" if k == 0 else None)
+        ax.plot(interpolated[:, 0], interpolated[:, 1], "--", lw=1.5, color="tab:red",
+                label="interpolated")
+    ax_z.set_title("latent space (dots: data; orange: held out)")
+    ax_x.set_title("task space (principal plane of the data, m)")
+    ax_x.set_aspect("equal")
+    ax_x.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
