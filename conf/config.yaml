@@ -8,10 +8,10 @@ defaults:
   - model: gplvm
   - policy: discrete
   - trainer: default
-  - override hydra/launcher: joblib
   - _self_
   - experiment: null
   - optional local: default
+  - override hydra/launcher: joblib
 
 seed: 0
 # Extra keyword arguments of Robot.ik (e.g. weights: [4, 1, 1] for the weighted planar IK).

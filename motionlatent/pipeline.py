@@ -25,7 +25,7 @@ import torch
 
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
-from motionlatent.evaluation import NMSE_NORMALISER, nmse, nmse_normaliser, summarise
+from motionlatent.evaluation import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser, summarise
 from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
 
@@ -113,6 +113,13 @@ class PipelineResult:
         }
         out["units"] = "1e-3 (nMSE)"
         out["nmse_normaliser"] = NMSE_NORMALISER
+        out["per_movement"] = {
+            column: {space: None if e is None else (e / NMSE_UNITS).tolist()
+                     for space, e in spaces.items()}
+            for column, spaces in self.errors.items()
+        }
+        out["movements"] = {"representative": self.representative, "held_out": self.held_out,
+                            "neighbours": list(self.neighbours), "modulated": self.modulated}
         out["policy"] = type(self.policy).__name__ + (
             f"(scale_forcing={self.policy.scale_forcing})"
             if isinstance(self.policy, DiscreteDMP)

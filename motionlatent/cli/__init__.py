@@ -1,5 +1,8 @@
-"""Command-line entry points (Hydra). The only place that imports Hydra and OmegaConf."""
+"""Command-line entry points (Hydra). With ``scripts/``, the only place that imports Hydra.
 
-from motionlatent.cli.app import main, run
+Importing this package registers the app's structured schema (``cli/schema.py``).
+"""
 
-__all__ = ["main", "run"]
+from motionlatent.cli.schema import AppSchema, PipelineSchema
+
+__all__ = ["AppSchema", "PipelineSchema"]

@@ -12,56 +12,27 @@ import json
 import logging
 import os
 import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import hydra
 import torch
-from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from motionlatent._paths import conf_dir
+from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.export import export_latent_space
 from motionlatent.paper import comparison_table
-from motionlatent.pipeline import run_grid, run_pipeline
+from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
 from motionlatent.plotting import plot_grids, plot_trajectories
 from motionlatent.training.fit import LatentSpaceFitter
 
 __all__ = ["main", "run"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class PipelineSchema:
-    """Which movements play which role (indices into the data set's movements)."""
-
-    representative: int = 0
-    held_out: int = 2
-    interpolate_in_task_space: bool = True
-
-
-@dataclass
-class AppSchema:
-    """Type-checked run-level keys; component groups are validated by their constructors."""
-
-    seed: int = 0
-    ik: dict[str, Any] = field(default_factory=dict)
-    pipeline: PipelineSchema = field(default_factory=PipelineSchema)
-    plots: bool = True
-    robot: Any = None
-    dataset: Any = None
-    init: Any = None
-    model: Any = None
-    policy: Any = None
-    trainer: Any = None
-
-
-ConfigStore.instance().store(name="app_schema", node=AppSchema)
 
 
 def write_json_atomic(data: Any, path: Path) -> None:
@@ -72,17 +43,22 @@ def write_json_atomic(data: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def run(cfg: DictConfig, output_dir: str | Path) -> dict[str, Any]:
+def run(
+    cfg: DictConfig, output_dir: str | Path, experiment: str | None = None
+) -> tuple[dict[str, Any], PipelineResult | GridResult]:
     """Run the experiment described by ``cfg`` and write its outputs into ``output_dir``.
 
+    Args:
+        cfg: a composed ``config.yaml`` (see ``conf/``).
+        output_dir: run directory; created if missing.
+        experiment: the preset's name, used to pick the paper's table for ``table.md``.
+
     Returns:
-        The metrics (also written to ``metrics.json``).
+        The metrics (also written to ``metrics.json``) and the full result object.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
-    experiment = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() \
-        else None
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     fitter = LatentSpaceFitter(
@@ -118,7 +94,7 @@ def run(cfg: DictConfig, output_dir: str | Path) -> dict[str, Any]:
         metadata={"robot": robot.name, "dataset": dataset.name, "config": resolved},
     )
     log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
-    return metrics
+    return metrics, result
 
 
 def _paper_key(experiment: str | None) -> str | None:
@@ -130,7 +106,8 @@ def _paper_key(experiment: str | None) -> str | None:
 
 @hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> float:
-    metrics = run(cfg, HydraConfig.get().runtime.output_dir)
+    runtime = HydraConfig.get().runtime
+    metrics, _ = run(cfg, runtime.output_dir, runtime.choices.get("experiment"))
     modulated = metrics.get("modulated", {}).get("task", {}).get("mean")
     return float("nan") if modulated is None else modulated
 

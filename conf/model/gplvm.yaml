@@ -1,0 +1,4 @@
+# Plain GPLVM (no prior on the latents).
+_target_: motionlatent.gplvm.GPLVM
+_partial_: true
+latent_dim: 2

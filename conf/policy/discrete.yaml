@@ -1,0 +1,4 @@
+# Discrete DMP, forcing term scaled by (g - z0) (Ijspeert et al.; METHOD.md's default).
+_target_: motionlatent.dmp.DiscreteDMP
+num_basis: 30
+scale_forcing: true

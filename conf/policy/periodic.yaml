@@ -1,0 +1,2 @@
+_target_: motionlatent.dmp.PeriodicDMP
+num_basis: 30

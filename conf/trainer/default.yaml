@@ -1,0 +1,2 @@
+# Full-batch L-BFGS with a strong-Wolfe line search until the NLL plateaus.
+max_steps: 500

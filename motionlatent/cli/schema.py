@@ -1,0 +1,42 @@
+"""Structured schema of the app's run-level keys, registered in Hydra's ConfigStore.
+
+``conf/config.yaml`` lists ``app_schema`` first in its defaults, so a wrong type
+(``pipeline.held_out=abc``) or an unknown top-level key fails at composition, naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+__all__ = ["AppSchema", "PipelineSchema"]
+
+
+@dataclass
+class PipelineSchema:
+    """Which movements play which role (indices into the data set's movements)."""
+
+    representative: int = 0
+    held_out: int = 2
+    interpolate_in_task_space: bool = True
+
+
+@dataclass
+class AppSchema:
+    """Type-checked run-level keys; component groups are validated by their constructors."""
+
+    seed: int = 0
+    ik: dict[str, Any] = field(default_factory=dict)
+    pipeline: PipelineSchema = field(default_factory=PipelineSchema)
+    plots: bool = True
+    robot: Any = None
+    dataset: Any = None
+    init: Any = None
+    model: Any = None
+    policy: Any = None
+    trainer: Any = None
+
+
+ConfigStore.instance().store(name="app_schema", node=AppSchema)

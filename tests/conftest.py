@@ -1,0 +1,41 @@
+"""Shared fixtures: deterministic seeding and composing the app's Hydra config."""
+
+from __future__ import annotations
+
+import os
+import random
+
+import numpy as np
+import pytest
+import torch
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture(autouse=True)
+def _seed_everything():
+    """Seed torch, numpy and random before each test; restore torch's RNG afterwards."""
+    state = torch.get_rng_state()
+    torch.manual_seed(0)
+    np.random.seed(0)
+    random.seed(0)
+    yield
+    torch.set_rng_state(state)
+
+
+@pytest.fixture
+def compose_app():
+    """``compose_app(overrides) -> DictConfig`` of ``conf/config.yaml`` (Hydra state cleared)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    import motionlatent.cli  # noqa: F401  (registers the app schema)
+    from motionlatent._paths import conf_dir
+
+    def _compose(overrides: list[str] | None = None):
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+            return compose("config", overrides=list(overrides or []))
+
+    yield _compose
+    GlobalHydra.instance().clear()

@@ -1,0 +1,81 @@
+"""Every option of every config group and every experiment preset composes and instantiates."""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from motionlatent._paths import conf_dir
+
+GROUPS = ["robot", "dataset", "init", "model", "policy", "trainer"]
+
+
+def _options(group: str) -> list[str]:
+    return sorted(p.stem for p in (conf_dir() / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize(
+    "group, option", [(g, o) for g in GROUPS for o in _options(g)], ids=lambda v: str(v)
+)
+def test_every_group_option_instantiates(compose_app, group, option):
+    cfg = compose_app([f"{group}={option}"])
+    obj = instantiate(cfg[group])
+    assert obj is not None
+
+
+@pytest.mark.parametrize("experiment", _options("experiment"))
+def test_every_experiment_preset_composes_and_instantiates(compose_app, experiment):
+    if experiment == "punch":
+        pytest.importorskip("motionlatent.data.punches")
+    cfg = compose_app([f"experiment={experiment}"])
+    for group in GROUPS:
+        if group == "dataset" and experiment == "punch":
+            continue  # needs the real capture; covered by the mocap tests
+        assert instantiate(cfg[group]) is not None
+
+
+def test_every_target_is_public():
+    """Each ``_target_`` names something listed in its module's ``__all__``."""
+    targets = set()
+    for path in conf_dir().rglob("*.yaml"):
+        if "hydra" in path.relative_to(conf_dir()).parts:
+            continue
+
+        def collect(node):
+            if isinstance(node, dict):
+                if "_target_" in node:
+                    targets.add(node["_target_"])
+                for value in node.values():
+                    collect(value)
+            elif isinstance(node, list):
+                for value in node:
+                    collect(value)
+
+        collect(OmegaConf.to_container(OmegaConf.load(path), resolve=False))
+    assert targets
+    for target in targets:
+        module_name, _, name = target.rpartition(".")
+        owner = name
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError:  # Class.method targets: the class is the public name
+            module_name, _, owner = module_name.rpartition(".")
+            module = importlib.import_module(module_name)
+        assert owner in getattr(module, "__all__", []), f"{target} is not in {module_name}.__all__"
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (["robot=not_a_robot"], "robot"),
+        (["pipeline.held_out=abc"], "held_out"),
+        (["no_such_key=1"], "no_such_key"),
+    ],
+)
+def test_config_mistakes_fail_fast_naming_them(compose_app, overrides, match):
+    with pytest.raises(ConfigCompositionException, match=match):
+        compose_app(overrides)
