@@ -35,6 +35,7 @@ __all__ = [
     "decode",
     "grid_topology",
     "run_grid",
+    "run_latent_pipeline",
     "run_pipeline",
     "solve_ik",
 ]
@@ -78,30 +79,33 @@ def decode(model: GPLVM, Z: torch.Tensor) -> torch.Tensor:
 class PipelineResult:
     """Every intermediate of one run of the seven steps.
 
-    Movement indices refer to the data set's movements ``0..M-1``. Latent trajectories are
-    ``(T, q)``; stacked ones ``(K, T, q)`` follow the order of ``modulated``.
+    Movement indices refer to the data set's movements ``0..M-1``; lists hold one tensor per
+    movement, ``(T_m, .)``, so movements may differ in length (e.g. motion-capture punches).
+    ``*_modulated`` lists follow the order of ``modulated``; ``*_reconstructed`` that of
+    ``train``.
     """
 
-    dataset: TrajectoryDataset
-    q: torch.Tensor  # (M, T, J) IK of the demonstrations
+    name: str
+    q: list[torch.Tensor]  # (T_m, J) joint data (IK of the demonstrations, or captured)
+    x: list[torch.Tensor]  # (T_m, 3) task-space data
     train: list[int]
     representative: int
-    held_out: int
+    held_out: int | None
     neighbours: tuple[int, int]
     modulated: list[int]
     model: GPLVM
-    Z: torch.Tensor  # (M, T, q) training latents; the held-out movement's are projected
+    Z: list[torch.Tensor]  # (T_m, q) training latents; a held-out movement's are projected
     policy: DiscreteDMP | PeriodicDMP  # fitted to Z[representative]
-    Z_fitted: torch.Tensor  # (T, q)
-    Z_modulated: torch.Tensor  # (K, T, q)
-    Z_interpolated: torch.Tensor  # (T, q)
-    q_reconstructed: torch.Tensor  # (M_train, T, J) GPLVM mean at the training latents
+    Z_fitted: torch.Tensor
+    Z_modulated: list[torch.Tensor]
+    Z_interpolated: torch.Tensor
+    q_reconstructed: list[torch.Tensor]
     q_fitted: torch.Tensor
-    q_modulated: torch.Tensor
+    q_modulated: list[torch.Tensor]
     q_interpolated: torch.Tensor
-    x_reconstructed: torch.Tensor
+    x_reconstructed: list[torch.Tensor]
     x_fitted: torch.Tensor
-    x_modulated: torch.Tensor
+    x_modulated: list[torch.Tensor]
     x_interpolated: torch.Tensor
     errors: dict[str, dict[str, torch.Tensor | None]] = field(default_factory=dict)
 
@@ -129,15 +133,6 @@ class PipelineResult:
         return out
 
 
-def _neighbours(held_out: int, num_movements: int) -> tuple[int, int]:
-    if not 0 < held_out < num_movements - 1:
-        raise ValueError(
-            f"held_out must be an interior movement (it is interpolated between its two "
-            f"neighbours): need 0 < held_out < {num_movements - 1}, got {held_out}"
-        )
-    return held_out - 1, held_out + 1
-
-
 def run_pipeline(
     robot: Robot,
     dataset: TrajectoryDataset,
@@ -149,125 +144,169 @@ def run_pipeline(
     interpolate_in_task_space: bool = True,
     ik_options: dict[str, Any] | None = None,
 ) -> PipelineResult:
-    """Run the seven steps on ``dataset`` and evaluate them.
+    """IK of task-space demonstrations, then ``run_latent_pipeline`` with FK as task map.
 
     Args:
         robot: the robot whose IK/FK connect task and joint space.
         dataset: ``M`` movements ``(M, T, 3)``; discrete reaches or periodic figure-8s.
-        fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM`` (e.g. a partial of
-            ``motionlatent.fit_latent_space``); called on the training movements' joint data.
-        policy: an unfitted DMP whose form matches ``dataset.periodic``.
-        representative: index of the movement the CP is fitted to.
-        held_out: index of the movement left out of GPLVM training and compared with the
-            movement interpolated between its neighbours ``held_out - 1`` and ``held_out + 1``.
+        fit_model: see ``run_latent_pipeline``.
+        policy: see ``run_latent_pipeline``; its form must match ``dataset.periodic``.
+        representative: see ``run_latent_pipeline``.
+        held_out: the movement left out of training; it is interpolated between its
+            neighbours ``held_out - 1`` and ``held_out + 1``.
         interpolate_in_task_space: discrete CPs only. True: the new movement's start and goal
             are the neighbours' task-space starts and goals averaged, mapped to latent space by
             IK and ``GPLVM.project`` (a user asks for a reach between two task points). False:
-            the neighbours' latent starts and goals are averaged (the paper's reading).
+            the neighbours' latent CP parameters are averaged (the paper's reading).
         ik_options: keyword arguments for ``Robot.ik`` (orientation, weights, ...).
     """
-    periodic = isinstance(policy, PeriodicDMP)
-    if periodic != dataset.periodic:
+    if isinstance(policy, PeriodicDMP) != dataset.periodic:
         raise ValueError(
             f"policy {type(policy).__name__} does not match the data set {dataset.name!r} "
             f"({'periodic' if dataset.periodic else 'discrete'} movements)"
         )
-    num_movements = dataset.x.shape[0]
-    for name, index in (("representative", representative), ("held_out", held_out)):
-        if not 0 <= index < num_movements:
-            raise ValueError(f"{name} must be in [0, {num_movements}), got {index}")
+    if not 0 < held_out < dataset.x.shape[0] - 1:
+        raise ValueError(
+            "held_out must be an interior movement (it is interpolated between its two "
+            f"neighbours): need 0 < held_out < {dataset.x.shape[0] - 1}, got {held_out}"
+        )
+    ik_options = dict(ik_options or {})
+    q = solve_ik(robot, dataset.x, trajectory=True, **ik_options)
+    neighbours = (held_out - 1, held_out + 1)
+    interpolation_ends = None
+    if interpolate_in_task_space and not dataset.periodic:
+        ends = dataset.x[list(neighbours)][:, [0, -1]].mean(dim=0)  # (2, 3): start, goal
+        q_guess = q[list(neighbours)][:, [0, -1]].mean(dim=0)
+        interpolation_ends = solve_ik(robot, ends, trajectory=False, q0=q_guess, **ik_options)
+    return run_latent_pipeline(
+        list(q), list(dataset.x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
+        policy=policy, representative=representative, held_out=held_out,
+        neighbours=neighbours, interpolation_ends=interpolation_ends, name=dataset.name,
+    )
+
+
+def run_latent_pipeline(
+    q: list[torch.Tensor],
+    x: list[torch.Tensor],
+    *,
+    dt: float,
+    to_task: Callable[[torch.Tensor], torch.Tensor],
+    fit_model: Callable[..., GPLVM],
+    policy: DiscreteDMP | PeriodicDMP,
+    representative: int,
+    held_out: int | None,
+    neighbours: tuple[int, int],
+    interpolation_ends: torch.Tensor | None = None,
+    name: str = "movements",
+) -> PipelineResult:
+    """Steps 2-7 on joint-space movements, evaluated by nMSE in latent, joint and task space.
+
+    Args:
+        q: ``M`` joint-space movements ``(T_m, J)`` sampled every ``dt``.
+        x: their task-space counterparts ``(T_m, 3)``.
+        dt: sample spacing (s).
+        to_task: joint -> task map ``(..., J) -> (..., 3)`` (the robot's FK).
+        fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM``, called on the
+            training movements' joint data stacked ``(sum T_m, J)``.
+        policy: an unfitted DMP (discrete: start/goal modulation; periodic:
+            amplitude/baseline), fitted to the representative movement's latents.
+        representative: index of the movement the CP is fitted to.
+        held_out: index of the movement left out of GPLVM training and compared with the
+            interpolated movement, or ``None`` to train on all and not evaluate it.
+        neighbours: the two movements whose CP parameters are averaged for the new movement.
+        interpolation_ends: discrete CPs only: optional ``(2, J)`` joint configurations of the
+            new movement's start and goal, projected into the latent space (instead of
+            averaging the neighbours' latent starts and goals).
+        name: data set name for reports.
+    """
+    num_movements = len(q)
+    roles = (("representative", representative), ("held_out", held_out),
+             ("neighbours[0]", neighbours[0]), ("neighbours[1]", neighbours[1]))
+    for label, index in roles:
+        if index is not None and not 0 <= index < num_movements:
+            raise ValueError(f"{label} must be in [0, {num_movements}), got {index}")
     if representative == held_out:
         raise ValueError("representative and held_out must be different movements")
-    neighbours = _neighbours(held_out, num_movements)
-    ik_options = dict(ik_options or {})
+    if held_out in neighbours:
+        raise ValueError(f"the held-out movement {held_out} cannot be its own neighbour")
 
-    # 1. IK of every demonstration, warm-started along each trajectory.
-    q = solve_ik(robot, dataset.x, trajectory=True, **ik_options)
-    num_steps = q.shape[1]
-
-    # 2. GPLVM on the training movements (the held-out one is never seen).
+    # 2. GPLVM on the training movements (a held-out one is never seen).
     train = [m for m in range(num_movements) if m != held_out]
-    Y = q[train].reshape(-1, q.shape[-1])
-    model = fit_model(Y, sequence_lengths=[num_steps] * len(train))
-    with torch.no_grad():
-        Z_train = model.Z.detach().reshape(len(train), num_steps, -1)
-    Z = torch.empty(num_movements, num_steps, Z_train.shape[-1], dtype=Z_train.dtype)
-    Z[train] = Z_train
-    Z[held_out] = model.project(q[held_out]).detach()
+    lengths = [len(q[m]) for m in train]
+    model = fit_model(torch.cat([q[m] for m in train]), sequence_lengths=lengths)
+    Z: list[torch.Tensor] = [torch.empty(0)] * num_movements
+    for m, Z_m in zip(train, model.Z.detach().split(lengths)):
+        Z[m] = Z_m
+    if held_out is not None:
+        Z[held_out] = model.project(q[held_out]).detach()
 
     # 3. CP fitted to the representative latent trajectory.
-    policy = policy.fit(Z[representative][None], dt=dataset.dt)
+    policy = policy.fit(Z[representative][None], dt=dt)
     Z_fitted = policy.rollout()[0][0].detach()
 
-    # 4.-5. Modulate to every other training movement, and interpolate the held-out one.
+    # 4.-5. Modulate to every other training movement; interpolate a new one from the
+    # averaged CP parameters of two neighbours.
+    def imitate(parameters: dict[str, Any], num_steps: int) -> torch.Tensor:
+        return policy.modulate(**parameters).rollout(num_steps=num_steps)[0][0].detach()
+
     modulated = [m for m in train if m != representative]
-    targets = Z[modulated]
-    if periodic:
-        amplitude, baseline = policy.estimate_modulation(targets)
-        Z_modulated = policy.modulate(A=amplitude, z_m=baseline).rollout()[0].detach()
-        nb_A, nb_zm = policy.estimate_modulation(Z[list(neighbours)])
-        Z_interpolated = (
-            policy.modulate(A=nb_A.mean(0, keepdim=True), z_m=nb_zm.mean(0, keepdim=True))
-            .rollout()[0][0]
-            .detach()
-        )
-    else:
-        Z_modulated = policy.modulate(z0=targets[:, 0], g=targets[:, -1]).rollout()[0].detach()
-        if interpolate_in_task_space:
-            ends = dataset.x[list(neighbours)][:, [0, -1]].mean(dim=0)  # (2, 3) start, goal
-            q_ends = solve_ik(robot, ends, trajectory=False, q0=q[list(neighbours)][:, [0, -1]]
-                              .mean(dim=0), **ik_options)
-            z_ends = model.project(q_ends).detach()
-        else:
-            z_ends = Z[list(neighbours)][:, [0, -1]].mean(dim=0)
-        Z_interpolated = (
-            policy.modulate(z0=z_ends[:1], g=z_ends[1:]).rollout()[0][0].detach()
-        )
+    Z_modulated = [imitate(policy.estimate_modulation(Z[m][None]), len(Z[m]))
+                   for m in modulated]
+    first, second = (policy.estimate_modulation(Z[m][None]) for m in neighbours)
+    averaged = {key: (first[key] + second[key]) / 2 for key in first}
+    if interpolation_ends is not None:
+        z_ends = model.project(interpolation_ends).detach()
+        averaged.update(z0=z_ends[:1], g=z_ends[1:])
+    num_new = len(q[held_out]) if held_out is not None else round(
+        (len(q[neighbours[0]]) + len(q[neighbours[1]])) / 2)
+    Z_interpolated = imitate(averaged, num_new)
 
     # 6.-7. Back to joint space (GPLVM mean) and task space (FK).
     with torch.no_grad():
-        q_reconstructed = decode(model, Z_train)
-        q_fitted, q_modulated, q_interpolated = (
-            decode(model, Z_fitted), decode(model, Z_modulated), decode(model, Z_interpolated)
+        q_reconstructed = [decode(model, Z[m]) for m in train]
+        q_fitted = decode(model, Z_fitted)
+        q_modulated = [decode(model, Z_m) for Z_m in Z_modulated]
+        q_interpolated = decode(model, Z_interpolated)
+        result = PipelineResult(
+            name=name, q=q, x=x, train=train, representative=representative,
+            held_out=held_out, neighbours=tuple(neighbours), modulated=modulated, model=model,
+            Z=Z, policy=policy, Z_fitted=Z_fitted, Z_modulated=Z_modulated,
+            Z_interpolated=Z_interpolated, q_reconstructed=q_reconstructed, q_fitted=q_fitted,
+            q_modulated=q_modulated, q_interpolated=q_interpolated,
+            x_reconstructed=[to_task(v) for v in q_reconstructed], x_fitted=to_task(q_fitted),
+            x_modulated=[to_task(v) for v in q_modulated],
+            x_interpolated=to_task(q_interpolated),
         )
-        x_all = [robot.fk(v) for v in (q_reconstructed, q_fitted, q_modulated, q_interpolated)]
-
-    result = PipelineResult(
-        dataset=dataset, q=q, train=train, representative=representative, held_out=held_out,
-        neighbours=neighbours, modulated=modulated, model=model, Z=Z, policy=policy,
-        Z_fitted=Z_fitted, Z_modulated=Z_modulated, Z_interpolated=Z_interpolated,
-        q_reconstructed=q_reconstructed, q_fitted=q_fitted, q_modulated=q_modulated,
-        q_interpolated=q_interpolated, x_reconstructed=x_all[0], x_fitted=x_all[1],
-        x_modulated=x_all[2], x_interpolated=x_all[3],
-    )
     result.errors = _evaluate(result)
     return result
 
 
 def _evaluate(r: PipelineResult) -> dict[str, dict[str, torch.Tensor | None]]:
     """Per-movement nMSEs ``{column: {space: (K,) or None}}``."""
+    data = {"latent": r.Z, "joint": r.q, "task": r.x}
     norm = {
-        "latent": nmse_normaliser(r.Z[r.train]),
-        "joint": nmse_normaliser(r.q),
-        "task": nmse_normaliser(r.dataset.x),
+        "latent": nmse_normaliser(torch.cat([r.Z[m] for m in r.train])),
+        "joint": nmse_normaliser(torch.cat(r.q)),
+        "task": nmse_normaliser(torch.cat(r.x)),
     }
-    data = {"latent": r.Z, "joint": r.q, "task": r.dataset.x}
+    held_out = [] if r.held_out is None else [r.held_out]
     generated = {
         "reconstruction": (r.train, {"latent": None, "joint": r.q_reconstructed,
                                      "task": r.x_reconstructed}),
-        "fitted": ([r.representative], {"latent": r.Z_fitted[None], "joint": r.q_fitted[None],
-                                        "task": r.x_fitted[None]}),
+        "fitted": ([r.representative], {"latent": [r.Z_fitted], "joint": [r.q_fitted],
+                                        "task": [r.x_fitted]}),
         "modulated": (r.modulated, {"latent": r.Z_modulated, "joint": r.q_modulated,
                                     "task": r.x_modulated}),
         # The held-out movement's latents are only a projection, not data: no latent error
         # for the interpolated column (as in the paper's Table 2).
-        "interpolated": ([r.held_out], {"latent": None, "joint": r.q_interpolated[None],
-                                        "task": r.x_interpolated[None]}),
+        "interpolated": (held_out, {"latent": None, "joint": [r.q_interpolated],
+                                    "task": [r.x_interpolated]}),
     }
     errors: dict[str, dict[str, torch.Tensor | None]] = {}
     for column, (index, preds) in generated.items():
         errors[column] = {
-            space: None if pred is None else nmse(pred, data[space][index], norm[space])
+            space: None if pred is None or not index else torch.stack(
+                [nmse(p, data[space][m], norm[space]) for p, m in zip(pred, index)])
             for space, pred in preds.items()
         }
     return errors

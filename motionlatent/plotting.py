@@ -67,28 +67,34 @@ def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str |
 
 
 def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
-    """Latent and task-space trajectories of one pipeline run (Figs. 3-4)."""
+    """Latent and task-space trajectories of one pipeline run (Figs. 3-5).
+
+    Data as dots (the held-out movement in orange), the fitted CP bold, modulated CPs thin,
+    the interpolated movement dashed.
+    """
     fig, (ax_z, ax_x) = plt.subplots(1, 2, figsize=(11, 5))
-    _shade_confidence(ax_z, result.model, result.Z[result.train].reshape(-1, 2))
-    reference = result.dataset.x
+    _shade_confidence(ax_z, result.model, torch.cat([result.Z[m] for m in result.train]))
+    reference = torch.cat(result.x)
+
+    def plane(x: torch.Tensor) -> torch.Tensor:
+        return _plane_coordinates(x, reference)
+
     spaces = (
         (ax_z, result.Z, result.Z_fitted, result.Z_modulated, result.Z_interpolated),
-        (ax_x, _plane_coordinates(reference, reference),
-         _plane_coordinates(result.x_fitted, reference),
-         _plane_coordinates(result.x_modulated, reference),
-         _plane_coordinates(result.x_interpolated, reference)),
+        (ax_x, [plane(x) for x in result.x], plane(result.x_fitted),
+         [plane(x) for x in result.x_modulated], plane(result.x_interpolated)),
     )
     for ax, data, fitted, modulated, interpolated in spaces:
-        for m in range(data.shape[0]):
+        for m, movement in enumerate(data):
             colour = "tab:orange" if m == result.held_out else "tab:blue"
-            ax.plot(data[m, :, 0], data[m, :, 1], ".", ms=2, color=colour)
+            ax.plot(movement[:, 0], movement[:, 1], ".", ms=2, color=colour)
         ax.plot(fitted[:, 0], fitted[:, 1], "-", lw=2.5, color="k", label="fitted")
         for k, traj in enumerate(modulated):
             ax.plot(traj[:, 0], traj[:, 1], "-", lw=0.8, color="tab:green",
                     label="modulated" if k == 0 else None)
         ax.plot(interpolated[:, 0], interpolated[:, 1], "--", lw=1.5, color="tab:red",
                 label="interpolated")
-    ax_z.set_title("latent space (dots: data; orange: held out)")
+    ax_z.set_title(f"{result.name}: latent space (dots: data; orange: held out)")
     ax_x.set_title("task space (principal plane of the data, m)")
     ax_x.set_aspect("equal")
     ax_x.legend(loc="best", fontsize=8)
