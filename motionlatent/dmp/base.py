@@ -19,6 +19,14 @@ from torch import nn
 
 from motionlatent.dmp.functional import INTEGRATORS, Integrator, discretise, propagate
 
+
+def _stable(a_v: float, b_v: float, h: float, integrator: Integrator, substeps: int) -> bool:
+    try:
+        discretise(a_v, b_v, h, integrator, substeps)
+    except ValueError:
+        return False
+    return True
+
 PerturbationFn = Callable[[int, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 Perturbation = Union[PerturbationFn, Mapping[int, tuple[Any, Any]]]
 
@@ -241,6 +249,26 @@ class DMPBase(nn.Module):
         for name, value in values.items():
             setattr(policy, name, value.expand(batch).clone())
         return policy
+
+    def _check_stable_at(self, h: float) -> None:
+        """Raise in ``fit`` if the default rollout could not run at the demonstration's step.
+
+        Substeps would stabilise the rollout but break its exact consistency with the
+        fitted forcing, which at such coarse steps is far from the continuous one; so the
+        advice is a finer sampling or softer gains (the largest stable ``a_v``, ``b_v``
+        scaled alike).
+        """
+        if _stable(self.a_v, self.b_v, h, self.integrator, self.substeps):
+            return
+        factor = next(f for f in (0.95**k for k in range(1, 400)) if _stable(
+            f * self.a_v, f * self.b_v, h, self.integrator, self.substeps
+        ))
+        raise ValueError(
+            f"the demonstration is sampled too coarsely for integrator {self.integrator!r} "
+            f"with a_v = {self.a_v:g}, b_v = {self.b_v:g} (unstable at its step, h = {h:.4g} "
+            f"in normalised time); sample more finely or use a_v <= {factor * self.a_v:.3g} "
+            f"(and b_v <= {factor * self.b_v:.3g})"
+        )
 
     def _state_argument(self, value: Any, name: str) -> torch.Tensor:
         """Check and convert a modulation parameter to a ``(B', D)`` tensor."""

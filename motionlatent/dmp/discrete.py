@@ -144,8 +144,10 @@ class DiscreteDMP(DMPBase):
             ``self``.
 
         Raises:
-            TypeError, ValueError: bad ``Y`` or sampling (see ``check_demonstrations``), or
-                ``g == z0`` in scaled mode.
+            TypeError, ValueError: bad ``Y`` or sampling (see ``check_demonstrations``),
+                ``g == z0`` in scaled mode, or too few samples for the integrator to be
+                stable at the demonstration's step (with the default gains ``central`` needs
+                ``T >= 8``; the message gives the largest stable ``a_v``).
         """
         Y, dt = check_demonstrations(Y, dt, t)
         num_samples = Y.shape[1]
@@ -158,6 +160,7 @@ class DiscreteDMP(DMPBase):
                 scale = self._check_scale(g - z0, (high - low).to(torch.float64))
             # Fit at tau = 1: the demonstration spans normalised time [0, 1].
             h = 1.0 / (num_samples - 1)
+            self._check_stable_at(h)
             features = self._features(h * torch.arange(num_samples, dtype=torch.float64))
             features = features.to(Y.device)
             weights = forcing_regression(

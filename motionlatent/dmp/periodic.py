@@ -140,7 +140,10 @@ class PeriodicDMP(DMPBase):
 
         Raises:
             TypeError, ValueError: bad ``Y`` or sampling, inconsistent ``omega``/``period``,
-                fewer than 2 samples per period, or less than one period of data.
+                fewer than 2 samples per period, less than one period of data, or too coarse
+                a sampling for the integrator to be stable (with the default gains
+                ``central`` needs about 44 samples per period; the message gives the largest
+                stable ``a_v``).
         """
         Y, dt = check_demonstrations(Y, dt, t)
         num_samples = Y.shape[1]
@@ -150,6 +153,7 @@ class PeriodicDMP(DMPBase):
             raise ValueError(
                 f"omega * dt = {h:.4g} >= pi: fewer than 2 samples per period (aliasing)"
             )
+        self._check_stable_at(h)
         if (num_samples - 1) * h < 2.0 * math.pi - 2.0 * h:
             raise ValueError(
                 f"a periodic demonstration must cover at least one period: {num_samples} "

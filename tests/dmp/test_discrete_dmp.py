@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 import torch
@@ -323,6 +324,17 @@ _RAMP = torch.linspace(0, 1, 4)[None, :, None]
 def test_fit_rejects_bad_input(Y, kwargs, error, match):
     with pytest.raises(error, match=match):
         DiscreteDMP().fit(Y, **kwargs)
+
+
+def test_too_short_for_the_default_integrator_says_how_to_fix_it(min_jerk, nmse):
+    Y, dt = min_jerk([[0.0]], [[1.0]], num_samples=5)
+    # h = 1/4 is beyond the central scheme's stability limit for a_v = 25 (~ h a_v / 2 < 2)
+    with pytest.raises(ValueError, match=r"too coarsely.*a_v <= (\d+\.?\d*)") as error:
+        DiscreteDMP().fit(Y, dt=dt)
+    a_v = float(re.search(r"a_v <= ([\d.]+)", str(error.value)).group(1))
+    assert 10 < a_v < 16
+    z, _ = DiscreteDMP(a_v=a_v).fit(Y, dt=dt).rollout()
+    assert nmse(z, Y) < 1e-6  # consistent again: only the basis error is left
 
 
 def test_time_stamps_give_the_same_fit_as_dt(reaches):

@@ -219,6 +219,8 @@ def test_fit_rejects_bad_periodic_input(three_periods):
         PeriodicDMP().fit(Y, dt=dt, period=2.0, omega=3.0)
     with pytest.raises(ValueError, match="aliasing"):
         PeriodicDMP().fit(Y, dt=dt, period=0.03)
+    with pytest.raises(ValueError, match=r"too coarsely.*a_v <="):
+        PeriodicDMP().fit(Y[:, ::4], dt=4 * dt, period=2.0)  # 25 samples per period
     with pytest.raises(ValueError, match="constant"):
         PeriodicDMP().fit(torch.ones(1, 50, 2, dtype=torch.float64), dt=dt)
     with pytest.raises(ValueError, match="period"):
