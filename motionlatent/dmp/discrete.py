@@ -43,6 +43,8 @@ class DiscreteDMP(DMPBase):
     first step lands on the second sample. The fitted rollout therefore reproduces the
     demonstration up to the basis-function approximation error only (no ``O(dt^2)``
     differentiation error). ``"euler"`` and ``"rk4"`` integrate the continuous system.
+    Rollouts start at ``(z0, v0)`` with ``v0`` that demonstrated initial velocity, scaled by
+    ``s' / s`` when modulated in scaled mode (so the affine image above is exact).
 
     Degenerate input: in scaled mode a demonstration with ``g == z0`` (net displacement
     below 1e-6 of its extent, max - min) raises ``ValueError`` in ``fit``; use
