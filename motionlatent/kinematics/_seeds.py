@@ -1,0 +1,110 @@
+"""Initial guesses for branch-constrained IK of 6R arms with a spherical wrist.
+
+The wrist centre (the end effector, see :mod:`motionlatent.kinematics.branch`) depends on
+joints 1-3 only, and the end-effector rotation relative to link 3 on joints 4-6 only. So the
+seeds are decoupled: joints 1-3 from the on-branch configuration whose wrist centre is nearest
+to the target position, joints 4-6 from the on-branch wrist configuration whose relative
+rotation is nearest (Frobenius norm) to the target's rotation seen from link 3 at those
+joints 1-3. Both tables are drawn once per robot, branch and device from a fixed seed and keep
+a margin from the branch singularities, from which a seed could not move without leaving the
+branch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+
+from motionlatent.kinematics.branch import ArmBranch
+
+if TYPE_CHECKING:
+    from motionlatent.kinematics.robot import Robot
+
+_ARM_SAMPLES = 8192  # configurations drawn for the joints 1-3 table
+_WRIST_SAMPLES = 8192  # configurations drawn for the joints 4-6 table
+_MARGIN = 0.1  # |indicator| >= 0.1: about 6 deg from the branch singularities
+_BLOCK = 2048  # targets per distance matrix
+
+
+@dataclass(frozen=True)
+class _Tables:
+    arm_q: torch.Tensor  # (Na, 3) joints 1-3
+    arm_pos: torch.Tensor  # (Na, 3) wrist-centre positions
+    wrist_q: torch.Tensor  # (Nw, 3) joints 4-6
+    wrist_rot: torch.Tensor  # (Nw, 3, 3) end-effector rotation relative to link 3
+
+
+def _uniform(robot: Robot, num: int, generator: torch.Generator) -> torch.Tensor:
+    """(num, dof) configurations uniform within the limits (+-pi where unlimited)."""
+    lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
+    lower = torch.where(torch.isfinite(robot.joint_limits[:, 0]), robot.joint_limits[:, 0], lower)
+    upper = torch.where(torch.isfinite(robot.joint_limits[:, 1]), robot.joint_limits[:, 1], upper)
+    unit = torch.rand(num, robot.dof, generator=generator, dtype=torch.float64)
+    return lower + unit * (upper - lower)
+
+
+def _link3_rotation(robot: Robot, q: torch.Tensor) -> torch.Tensor:
+    """(B, 3, 3) world rotation of the link moved by joint 3."""
+    chain = robot.chain(q.dtype, q.device)
+    frames = chain.forward_kinematics_tensor(q)
+    return frames[chain.frame_to_idx[robot._joint_links[2]], :, :3, :3]
+
+
+def _tables(robot: Robot, branch: ArmBranch, device: torch.device) -> _Tables:
+    key = ("seed_tables", branch, device)
+    if key not in robot._ik_cache:
+        generator = torch.Generator().manual_seed(0)
+        arm = _uniform(robot, _ARM_SAMPLES, generator)
+        arm[:, 3:] = robot.default_q[3:]
+        arm_branch = ArmBranch(righty=branch.righty, elbow_up=branch.elbow_up)
+        arm = arm[arm_branch.contains(robot.jacobian(arm), margin=_MARGIN)]
+        wrist = _uniform(robot, _WRIST_SAMPLES, generator)
+        wrist[:, :3] = robot.default_q[:3]
+        # Relative rotations repeat every 2*pi in q6; the final wrap picks q6's representative.
+        wrist[:, 5] = wrist[:, 5].remainder(2 * math.pi) - math.pi
+        wrist_branch = ArmBranch(wrist_flip=branch.wrist_flip)
+        wrist = wrist[wrist_branch.contains(robot.jacobian(wrist), margin=_MARGIN)]
+        relative = (_link3_rotation(robot, wrist).transpose(-1, -2)
+                    @ robot.fk_pose(wrist)[:, :3, :3])
+        robot._ik_cache[key] = _Tables(arm[:, :3].to(device), robot.fk(arm).to(device),
+                                       wrist[:, 3:].to(device), relative.to(device))
+    return robot._ik_cache[key]
+
+
+def _nearest(queries: torch.Tensor, table: torch.Tensor, num: int) -> torch.Tensor:
+    """(B, num) indices of the nearest table rows (Euclidean), float32 ranking."""
+    table = table.float()
+    table_sq = table.square().sum(-1)
+    return torch.cat([(table_sq - 2 * block.float() @ table.T).topk(num, largest=False).indices
+                      for block in queries.split(_BLOCK)])
+
+
+def nearest_seeds(robot: Robot, branch: ArmBranch, x: torch.Tensor,
+                  rotation: torch.Tensor | None, q_star: torch.Tensor,
+                  num: int) -> torch.Tensor:
+    """The ``num`` nearest on-branch seeds of each target.
+
+    Args:
+        robot: a robot that passed :meth:`ArmBranch.check_robot`.
+        branch: the requested branch.
+        x: (B, 3) target positions (float64).
+        rotation: (B, 3, 3) target rotations, or None for position-only targets (the wrist
+            joints are then seeded from ``q_star``).
+        q_star: (B, 6) default poses.
+        num: seeds per target.
+
+    Returns:
+        (num, B, 6) joint seeds, nearest first.
+    """
+    tables = _tables(robot, branch, x.device)
+    arm = tables.arm_q[_nearest(x, tables.arm_pos, num).T]  # (num, B, 3)
+    seeds = torch.cat([arm, q_star[:, 3:].expand(num, -1, -1)], dim=-1)
+    if rotation is not None:
+        relative = _link3_rotation(robot, seeds.flatten(0, 1)).transpose(-1, -2) @ (
+            rotation.repeat(num, 1, 1))
+        wrist = _nearest(relative.flatten(-2), tables.wrist_rot.flatten(-2), 1)[:, 0]
+        seeds[..., 3:] = tables.wrist_q[wrist].reshape(num, -1, 3)
+    return seeds

@@ -1,0 +1,204 @@
+"""Read a URDF into a float64 pytorch-kinematics serial chain plus motionlatent metadata.
+
+pytorch-kinematics' own URDF loader builds every joint origin in float32 (``0.4318`` becomes
+``0.43180000782``), which leaves ~1e-8 m errors in float64 FK. Here yourdfpy parses and
+validates the text (its joint origins are float64 4x4 matrices), and the pytorch-kinematics
+frame tree is assembled from those matrices in float64; pytorch-kinematics then does all
+the chain work (FK, Jacobian).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytorch_kinematics as pk
+import torch
+import yourdfpy
+
+METADATA_TAG = "motionlatent"
+
+# URDF joint types -> pytorch-kinematics joint types.
+_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic",
+                "fixed": "fixed"}
+_INT_RE = re.compile(r"[+-]?\d+")
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One URDF joint on the root -> end-effector path (float64 geometry)."""
+
+    name: str
+    joint_type: str  # "revolute", "prismatic" or "fixed" (continuous -> revolute)
+    parent: str
+    child: str
+    origin: np.ndarray  # (4, 4) parent link -> joint frame
+    axis: np.ndarray  # (3,) unit axis in the joint (child link) frame
+    lower: float  # -inf where the URDF gives no limit (continuous or missing <limit>)
+    upper: float
+
+
+@dataclass(frozen=True)
+class URDFDescription:
+    """What motionlatent needs from a URDF: the serial path and the metadata element."""
+
+    name: str
+    source: str  # file path or "<string>", for error messages
+    root_link: str
+    end_effector: str
+    path: list[JointSpec]  # root -> end effector, fixed joints included
+    movable_joints: list[str]  # every non-fixed joint of the URDF, in document order
+    metadata: dict[str, dict[str, object]] = field(default_factory=dict)
+
+    @property
+    def actuated(self) -> list[JointSpec]:
+        """The movable joints on the path, in chain order (the order of ``q``)."""
+        return [j for j in self.path if j.joint_type != "fixed"]
+
+
+def parse_urdf(text: str, source: str, end_effector: str | None) -> URDFDescription:
+    """Parse and validate URDF text; find the serial path from the root to ``end_effector``.
+
+    Args:
+        text: the URDF XML.
+        source: where the text came from (named in error messages).
+        end_effector: link name of the end effector; None picks the unique leaf link.
+
+    Raises:
+        ValueError: malformed XML, invalid URDF, unsupported joint types on the path, a tree
+            without a unique root, an unknown end-effector link, or an ambiguous leaf.
+    """
+    try:
+        xml_root = ET.fromstring(text)
+    except ET.ParseError as err:
+        raise ValueError(f"malformed URDF {source}: {err}") from err
+    if xml_root.tag != "robot":
+        raise ValueError(f"malformed URDF {source}: root element is <{xml_root.tag}>, "
+                         "expected <robot>")
+    model = yourdfpy.URDF.load(io.BytesIO(text.encode()), build_scene_graph=False,
+                               load_meshes=False)
+    # Missing <limit> on revolute joints is allowed (generated skeletons): unlimited.
+    model.validate(lambda errors: True)
+    errors = [str(e) for e in model.errors if "<limit>" not in str(e)]
+    if errors:
+        raise ValueError(f"invalid URDF {source}: " + "; ".join(errors))
+    links = [link.name for link in model.robot.links]
+    if not links:
+        raise ValueError(f"invalid URDF {source}: no <link> elements")
+    for kind, names in (("link", links), ("joint", [j.name for j in model.robot.joints])):
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"invalid URDF {source}: duplicate {kind} names {duplicates}")
+    joints_by_child = {}
+    for joint in model.robot.joints:
+        for role, link in (("parent", joint.parent), ("child", joint.child)):
+            if link not in links:
+                raise ValueError(f"invalid URDF {source}: joint {joint.name!r} names "
+                                 f"{role} link {link!r}, which is not defined")
+        if joint.child in joints_by_child:
+            raise ValueError(f"invalid URDF {source}: link {joint.child!r} has two parent "
+                             "joints")
+        joints_by_child[joint.child] = joint
+    roots = [name for name in links if name not in joints_by_child]
+    if len(roots) != 1:
+        raise ValueError(f"invalid URDF {source}: expected one root link, found {roots}")
+    parents = {joint.parent for joint in model.robot.joints}
+    if end_effector is None:
+        leaves = [name for name in links if name not in parents]
+        if len(leaves) != 1:
+            raise ValueError(f"URDF {source} has several leaf links {leaves}; pass "
+                             "end_effector= to choose one")
+        end_effector = leaves[0]
+    elif end_effector not in links:
+        raise ValueError(f"unknown end_effector link {end_effector!r} in URDF {source}; "
+                         f"links are {links}")
+    path = []
+    link = end_effector
+    while link in joints_by_child:
+        joint = joints_by_child[link]
+        path.append(_joint_spec(joint, source))
+        link = joint.parent
+        if len(path) > len(links):
+            raise ValueError(f"invalid URDF {source}: the joints form a cycle")
+    path.reverse()
+    return URDFDescription(name=model.robot.name, source=source, root_link=roots[0],
+                           end_effector=end_effector, path=path,
+                           movable_joints=[j.name for j in model.robot.joints
+                                           if j.type != "fixed"],
+                           metadata=_parse_metadata(xml_root, source))
+
+
+def _joint_spec(joint: yourdfpy.Joint, source: str) -> JointSpec:
+    if joint.type not in _JOINT_TYPES:
+        raise ValueError(f"URDF {source}: joint {joint.name!r} has type {joint.type!r}; "
+                         f"supported types are {sorted(_JOINT_TYPES)}")
+    if joint.mimic is not None:
+        raise ValueError(f"URDF {source}: joint {joint.name!r} is a mimic joint, which is "
+                         "not supported")
+    origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
+    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), np.float64)
+    norm = float(np.linalg.norm(axis))
+    if joint.type != "fixed" and not (math.isfinite(norm) and norm > 0):
+        raise ValueError(f"URDF {source}: joint {joint.name!r} has a zero or non-finite axis")
+    lower, upper = -math.inf, math.inf
+    if joint.type != "continuous" and joint.limit is not None:
+        lower = -math.inf if joint.limit.lower is None else float(joint.limit.lower)
+        upper = math.inf if joint.limit.upper is None else float(joint.limit.upper)
+        if not lower <= upper:
+            raise ValueError(f"URDF {source}: joint {joint.name!r} has lower limit {lower} "
+                             f"above upper limit {upper}")
+    if not np.isfinite(origin).all():
+        raise ValueError(f"URDF {source}: joint {joint.name!r} has a non-finite origin")
+    return JointSpec(name=joint.name, joint_type=_JOINT_TYPES[joint.type], parent=joint.parent,
+                     child=joint.child, origin=origin, axis=axis / max(norm, 1e-300),
+                     lower=lower, upper=upper)
+
+
+def _parse_value(text: str) -> object:
+    """``"1"`` -> 1, ``"0.5 0"`` -> (0.5, 0.0), ``"16 16"`` -> (16, 16), ``"true"`` -> True.
+
+    Anything else stays a str.
+    """
+    tokens = text.split()
+    if text.strip().lower() in ("true", "false"):
+        return text.strip().lower() == "true"
+    number = int if tokens and all(_INT_RE.fullmatch(t) for t in tokens) else float
+    try:
+        values = tuple(number(t) for t in tokens)
+    except ValueError:
+        return text
+    return values[0] if len(values) == 1 else values
+
+
+def _parse_metadata(xml_root: ET.Element, source: str) -> dict[str, dict[str, object]]:
+    elements = xml_root.findall(METADATA_TAG)
+    if len(elements) > 1:
+        raise ValueError(f"URDF {source} has {len(elements)} <{METADATA_TAG}> elements, "
+                         "expected at most one")
+    metadata: dict[str, dict[str, object]] = {}
+    for child in elements[0] if elements else ():
+        if child.tag in metadata:
+            raise ValueError(f"URDF {source}: <{METADATA_TAG}> has two <{child.tag}> entries")
+        metadata[child.tag] = {key: _parse_value(value) for key, value in child.attrib.items()}
+    return metadata
+
+
+def build_serial_chain(description: URDFDescription) -> pk.SerialChain:
+    """Assemble the float64 pytorch-kinematics chain of the root -> end-effector path."""
+    dtype = torch.float64
+    root = pk.Frame(description.root_link, link=pk.Link(description.root_link),
+                    joint=pk.Joint(dtype=dtype))
+    parent = root
+    for spec in description.path:
+        joint = pk.Joint(spec.name,
+                         offset=pk.Transform3d(matrix=torch.tensor(spec.origin, dtype=dtype)),
+                         joint_type=spec.joint_type, axis=torch.tensor(spec.axis, dtype=dtype),
+                         dtype=dtype, limits=(spec.lower, spec.upper))
+        frame = pk.Frame(spec.child, link=pk.Link(spec.child), joint=joint)
+        parent.add_child(frame)
+        parent = frame
+    return pk.SerialChain(pk.Chain(root, dtype=dtype), description.end_effector, dtype=dtype)

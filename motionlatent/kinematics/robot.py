@@ -1,0 +1,293 @@
+"""``Robot``: a serial chain read from a URDF, with batched FK, Jacobian and IK."""
+
+from __future__ import annotations
+
+import copy
+import logging
+import math
+from pathlib import Path
+
+import pytorch_kinematics as pk
+import torch
+
+from motionlatent._paths import urdf_dir
+from motionlatent.kinematics._urdf import URDFDescription, build_serial_chain, parse_urdf
+from motionlatent.kinematics.branch import ArmBranch
+from motionlatent.kinematics.ik import IKResult, solve_ik
+
+__all__ = ["Robot"]
+
+logger = logging.getLogger(__name__)
+
+# Rows per pytorch-kinematics call: FK materialises (num_frames, B, 4, 4) temporaries, and
+# blocks of this size stay in cache (about twice as fast as one 100k call on 2 cores).
+_CHUNK = 8192
+
+
+class Robot:
+    """A serial kinematic chain from a URDF, batched over any leading dimensions.
+
+    Joint order is the chain order from the root link to the end effector (movable joints
+    only). Angles are in radians, lengths in metres, everything in the URDF's root frame.
+    pytorch-kinematics does the chain work; the frames are built in float64 from the URDF
+    text, so float64 FK is exact to rounding (``0.4318`` stays ``0.4318``).
+
+    IK defaults come from the URDF's ``<motionlatent>`` element (schema in
+    :mod:`motionlatent.kinematics`): ``default_q`` (the paper's default pose q*, zeros clipped
+    to the limits when absent), ``ik_weights`` (diagonal of W, ones when absent), an optional
+    ``arm_branch`` and free-form entries exposed in :attr:`metadata`.
+
+    Attributes:
+        name: the URDF robot name (or the ``name`` passed to :meth:`from_urdf_string`).
+        end_effector: link whose origin is the task point.
+        dof: number of movable joints.
+        joint_names: their names, in chain order.
+        joint_is_revolute: (dof,) bool tensor; False for prismatic joints.
+        joint_limits: (dof, 2) float64 [lower, upper] in rad or m; +-inf where unlimited.
+        default_q: (dof,) float64 default pose q*.
+        ik_weights: (dof,) float64 positive diagonal of the redundancy weight W.
+        default_rotation: (3, 3) float64 end-effector rotation at ``default_q``.
+        branch: default :class:`ArmBranch` of :meth:`ik` (None: no branch constraint).
+        metadata: other ``<motionlatent>`` entries, ``{tag: {attribute: value}}``; numbers are
+            parsed (several numbers become a tuple), e.g. ``metadata["task_grid"]["centre"]``.
+        urdf_text: the URDF the robot was built from.
+    """
+
+    def __init__(self, description: URDFDescription, urdf_text: str,
+                 name: str | None = None) -> None:
+        joints = description.actuated
+        if not joints:
+            raise ValueError(f"URDF {description.source}: no movable joint between root link "
+                             f"{description.root_link!r} and {description.end_effector!r}")
+        self._source = description.source
+        self.name = name if name is not None else description.name
+        self.end_effector = description.end_effector
+        self.urdf_text = urdf_text
+        self.dof = len(joints)
+        self.joint_names = [j.name for j in joints]
+        self._joint_links = [j.child for j in joints]  # the link each joint moves
+        self.joint_is_revolute = torch.tensor([j.joint_type == "revolute" for j in joints])
+        self.joint_limits = torch.tensor([[j.lower, j.upper] for j in joints],
+                                         dtype=torch.float64)
+        metadata = dict(description.metadata)
+        self._movable = description.movable_joints
+        zeros = torch.zeros(self.dof, dtype=torch.float64)
+        self.default_q = self._metadata_vector(metadata.pop("default_q", None), "default_q",
+                                               zeros.clamp(*self.joint_limits.T))
+        if ((self.default_q < self.joint_limits[:, 0])
+                | (self.default_q > self.joint_limits[:, 1])).any():
+            raise ValueError(f"URDF {description.source}: default_q {self.default_q.tolist()} "
+                             f"is outside the joint limits {self.joint_limits.tolist()}")
+        self.ik_weights = self._metadata_vector(metadata.pop("ik_weights", None), "ik_weights",
+                                                torch.ones(self.dof, dtype=torch.float64))
+        if not (self.ik_weights > 0).all():
+            raise ValueError(f"URDF {description.source}: ik_weights must be positive, got "
+                             f"{self.ik_weights.tolist()}")
+        branch = metadata.pop("arm_branch", None)
+        if branch is not None and len(self._movable) != self.dof:
+            logger.info("robot %r: <arm_branch> describes the whole arm; the chain to %r has "
+                        "%d of its %d joints, so no branch applies", self.name,
+                        self.end_effector, self.dof, len(self._movable))
+            branch = None
+        self.metadata = metadata
+        self._chains = {(torch.float64, torch.device("cpu")): build_serial_chain(description)}
+        self._ee_index = self._chains[(torch.float64, torch.device("cpu"))].frame_to_idx[
+            self.end_effector]
+        self._ik_cache: dict[object, object] = {}
+        self.default_rotation = self.fk_pose(self.default_q)[:3, :3]
+        self.branch = None if branch is None else ArmBranch.from_metadata(branch)
+        if self.branch is not None:
+            self.branch.check_robot(self)
+
+    def _metadata_vector(self, entry: dict | None, tag: str,
+                         default: torch.Tensor) -> torch.Tensor:
+        """One value per movable URDF joint (document order) -> the chain's joints."""
+        if entry is None:
+            return default
+        value = entry.get("value")
+        values = value if isinstance(value, tuple) else (value,)
+        if (set(entry) != {"value"}
+                or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+                or len(values) != len(self._movable)):
+            raise ValueError(f"URDF {self._source}: <motionlatent><{tag} value=...> must hold "
+                             f"{len(self._movable)} finite numbers (one per movable joint, in "
+                             f"document order: {self._movable}), got {entry}")
+        by_name = dict(zip(self._movable, values))
+        return torch.tensor([by_name[name] for name in self.joint_names], dtype=torch.float64)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(cls, path: str | Path, end_effector: str | None = None) -> Robot:
+        """Load a robot from a URDF file.
+
+        Args:
+            path: the URDF file.
+            end_effector: link name of the task point; None picks the unique leaf link.
+
+        Raises:
+            FileNotFoundError: the file does not exist.
+            ValueError: the URDF is malformed or invalid, or ``end_effector`` is unknown.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF file not found: {path}")
+        text = path.read_text(encoding="utf-8")
+        return cls(parse_urdf(text, str(path), end_effector), text)
+
+    @classmethod
+    def from_urdf_string(cls, text: str, end_effector: str | None = None,
+                         name: str | None = None) -> Robot:
+        """Build a robot from URDF text (e.g. generated on the fly).
+
+        Args:
+            text: the URDF XML.
+            end_effector: link name of the task point; None picks the unique leaf link.
+            name: overrides the URDF's robot name.
+
+        Raises:
+            TypeError: ``text`` is not a string.
+            ValueError: the URDF is malformed or invalid, or ``end_effector`` is unknown.
+        """
+        if not isinstance(text, str):
+            raise TypeError(f"text must be the URDF XML as a str, got {type(text).__name__}")
+        return cls(parse_urdf(text, "<string>", end_effector), text, name=name)
+
+    @staticmethod
+    def available() -> list[str]:
+        """Names of the robots shipped in ``urdf/`` (for :meth:`load`)."""
+        return sorted(p.stem for p in urdf_dir().glob("*.urdf"))
+
+    @classmethod
+    def load(cls, name: str) -> Robot:
+        """Load a shipped robot by name (``"planar3"``, ``"puma560"``).
+
+        Raises:
+            ValueError: unknown name (the message lists the available ones).
+        """
+        available = cls.available()
+        if name not in available:
+            raise ValueError(f"unknown robot {name!r}; available: {available}")
+        return cls.from_urdf(urdf_dir() / f"{name}.urdf")
+
+    def __repr__(self) -> str:
+        return (f"Robot(name={self.name!r}, dof={self.dof}, end_effector={self.end_effector!r}, "
+                f"joints={self.joint_names})")
+
+    # ------------------------------------------------------------------ kinematics
+    def chain(self, dtype: torch.dtype = torch.float64,
+              device: torch.device | str = "cpu") -> pk.SerialChain:
+        """The pytorch-kinematics chain in ``dtype`` on ``device`` (cached copies)."""
+        key = (dtype, torch.device(device))
+        if key not in self._chains:
+            master = self._chains[(torch.float64, torch.device("cpu"))]
+            self._chains[key] = copy.deepcopy(master).to(dtype=dtype, device=key[1])
+        return self._chains[key]
+
+    def check_q(self, q: torch.Tensor, name: str = "q") -> torch.Tensor:
+        """Validate joint values: a floating tensor of shape (..., dof) without NaN/inf.
+
+        Non-tensor array-likes are converted to float64 tensors.
+
+        Raises:
+            TypeError: ``q`` is not floating point.
+            ValueError: wrong shape or non-finite entries.
+        """
+        if not isinstance(q, torch.Tensor):
+            q = torch.as_tensor(q, dtype=torch.float64)
+        if not q.is_floating_point():
+            raise TypeError(f"{name} must be a floating-point tensor, got {q.dtype}")
+        if q.ndim == 0 or q.shape[-1] != self.dof:
+            raise ValueError(f"{name} must have shape (..., {self.dof}) for robot {self.name!r} "
+                             f"(joints {self.joint_names}), got {tuple(q.shape)}")
+        if not torch.isfinite(q).all():
+            raise ValueError(f"{name} contains NaN or inf")
+        return q
+
+    def fk_pose(self, q: torch.Tensor) -> torch.Tensor:
+        """End-effector poses.
+
+        Args:
+            q: (..., dof) joint values.
+
+        Returns:
+            (..., 4, 4) homogeneous transforms of the end-effector link in the root frame,
+            in q's dtype and device.
+        """
+        q = self.check_q(q)
+        chain = self.chain(q.dtype, q.device)
+        flat = q.reshape(-1, self.dof)
+        poses = [chain.forward_kinematics_tensor(block)[self._ee_index]
+                 for block in flat.split(_CHUNK)]
+        return torch.cat(poses).reshape(*q.shape[:-1], 4, 4)
+
+    def fk(self, q: torch.Tensor) -> torch.Tensor:
+        """End-effector positions.
+
+        Args:
+            q: (..., dof) joint values.
+
+        Returns:
+            (..., 3) positions in metres, in q's dtype and device.
+        """
+        return self.fk_pose(q)[..., :3, 3]
+
+    def jacobian(self, q: torch.Tensor) -> torch.Tensor:
+        """Geometric Jacobian of the end effector in the root frame.
+
+        Args:
+            q: (..., dof) joint values.
+
+        Returns:
+            (..., 6, dof): rows 0-2 the linear velocity of the end-effector origin, rows 3-5
+            the angular velocity, both in root-frame coordinates, per unit joint velocity.
+        """
+        q = self.check_q(q)
+        chain = self.chain(q.dtype, q.device)
+        flat = q.reshape(-1, self.dof)
+        jac = [chain.jacobian_tensor(block) for block in flat.split(_CHUNK)]
+        return torch.cat(jac).reshape(*q.shape[:-1], 6, self.dof)
+
+    def ik(self, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
+           default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
+           orientation: torch.Tensor | None = None, trajectory: bool = False,
+           branch: ArmBranch | None = None, tol: float = 1e-9, max_iters: int = 100,
+           num_seeds: int = 4) -> IKResult:
+        """Batched inverse kinematics with the paper's redundancy resolution.
+
+        Among the joint configurations that reach each target (within the joint limits) this
+        returns the minimiser of (q - q*)^T W (q - q*), on the requested arm branch; the
+        algorithm (damped least squares + Newton steps on the self-motion manifold) is
+        described in :mod:`motionlatent.kinematics.ik`. Computation is in float64.
+
+        Args:
+            targets: (..., 3) end-effector positions or (..., 4, 4) poses in the root frame;
+                with ``trajectory=True`` (..., T, 3) or (..., T, 4, 4).
+            q0: (..., dof) initial guesses (trajectory mode: for the first point). Default:
+                the default pose, and for branch-constrained arms a table of on-branch seeds.
+            default_q: the default pose q*, broadcastable to (..., dof) over the targets'
+                batch (trajectory mode: (..., T, dof)). Default :attr:`default_q`.
+            weights: (dof,) positive diagonal of W. Default :attr:`ik_weights`.
+            orientation: (3, 3) end-effector rotation imposed on every position target (or
+                broadcastable (..., 3, 3)), e.g. :attr:`default_rotation`; not with poses.
+            trajectory: solve point t from the solution of point t - 1 (no reseeding), so
+                the joint path is continuous: no branch jumps, no 2*pi wraps.
+            branch: :class:`ArmBranch` to enforce (6R arms). Default :attr:`branch`;
+                ``ArmBranch()`` accepts every branch.
+            tol: convergence tolerance on the position error (m), the rotation error (rad)
+                and the projected gradient of the criterion (rad).
+            max_iters: iterations per attempt.
+            num_seeds: attempts per target (trajectory mode: for the first point).
+
+        Returns:
+            :class:`IKResult` (``q``, ``converged``, ``residual`` in metres = position error,
+            ``orientation_residual`` in rad, ``on_branch``) in the targets' dtype/device.
+            Unreachable or off-branch targets come back with ``converged=False``.
+
+        Raises:
+            TypeError: non-floating inputs, or ``branch`` not an ArmBranch.
+            ValueError: wrong shapes, NaN/inf, invalid rotations, weights or tolerances, or
+                a branch for a robot that is not a 6R arm.
+        """
+        return solve_ik(self, targets, q0=q0, default_q=default_q, weights=weights,
+                        orientation=orientation, trajectory=trajectory, branch=branch, tol=tol,
+                        max_iters=max_iters, num_seeds=num_seeds)
