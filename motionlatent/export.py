@@ -1,0 +1,277 @@
+"""Latent-space files: a fitted GPLVM as a safe, versioned inference artefact.
+
+``export_latent_space(model, path)`` writes a plain dict with ``torch.save``:
+
+- ``format`` / ``format_version``: ``"motionlatent.latent_space"``, version 1;
+- ``motionlatent_version``: the library that wrote it;
+- ``model``: what rebuilds the GPLVM: ``latent_dim``, sizes, ``scale_data``, dtype,
+  ``sequence_lengths`` and the priors / back-constraint as ``{"_target_": ..., args}``;
+- ``state_dict``: latents (or back-constraint weights), ``raw_*`` hyperparameters, the
+  normalised training data ``Y`` and the normalisation ``data_mean`` / ``data_scale``;
+- ``checksum``: SHA-256 of the state tensors, so silent corruption is caught;
+- ``metadata``: plain data from the caller (robot name, dataset, resolved config).
+
+``load_latent_space(path)`` reads it with ``torch.load(weights_only=True)`` (no pickled code
+runs; ``_target_`` names are looked up among motionlatent's priors and back-constraints
+only) and returns a ``GPLVM`` whose predictions are bit-identical to the exported model's.
+Writes are atomic (temporary file in the same directory, then ``os.replace``), so an
+interrupted export never destroys an existing file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from motionlatent import gplvm
+from motionlatent.gplvm.back_constraints import BackConstraint
+from motionlatent.gplvm.model import GPLVM
+from motionlatent.gplvm.priors import LatentPrior
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "export_latent_space",
+    "latent_space_payload",
+    "load_latent_space",
+    "load_versioned",
+    "save_atomic",
+]
+
+log = logging.getLogger(__name__)
+
+FORMAT = "motionlatent.latent_space"
+FORMAT_VERSION = 1
+_CHECKPOINT_FORMAT = "motionlatent.checkpoint"
+_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32,
+           "float64": torch.float64}
+_PLAIN = (str, int, float, bool, type(None))
+
+
+def save_atomic(obj: Any, path: str | Path) -> None:
+    """``torch.save(obj)`` to ``path`` via a temporary file in the same directory + rename.
+
+    The parent directory is created if needed. If writing fails, the temporary file is
+    removed and an existing ``path`` is left untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            torch.save(obj, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_versioned(
+    path: str | Path, file_format: str, version: int, what: str, map_location: Any = None
+) -> dict[str, Any]:
+    """Read a plain-dict file written by ``save_atomic`` and check its format and version.
+
+    Args:
+        path: the file.
+        file_format: expected ``"format"`` entry.
+        version: the ``"format_version"`` this library reads.
+        what: name of the kind of file, for messages (``"latent space"``).
+        map_location: passed to ``torch.load``.
+
+    Raises:
+        FileNotFoundError: if ``path`` does not exist.
+        ValueError: if the file is truncated, corrupt, not a motionlatent file of this
+            kind, or of another format version.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} file not found: {path}")
+    try:
+        data = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as err:  # zip, pickle and EOF errors all mean the same to the caller
+        raise ValueError(
+            f"{path} is not a readable motionlatent {what} file (truncated or corrupt?): "
+            f"{type(err).__name__}: {err}"
+        ) from err
+    if not isinstance(data, dict) or "format" not in data:
+        raise ValueError(f"{path} is not a motionlatent {what} file (no 'format' entry)")
+    if data["format"] != file_format:
+        raise ValueError(f"{path} holds a {data['format']!r}, expected a {file_format!r}")
+    if data.get("format_version") != version:
+        raise ValueError(
+            f"{path} has {what} format version {data.get('format_version')!r}; this "
+            f"motionlatent reads version {version} (written by motionlatent "
+            f"{data.get('motionlatent_version')!r})"
+        )
+    return data
+
+
+def _checksum(state_dict: dict[str, torch.Tensor]) -> str:
+    digest = hashlib.sha256()
+    for name in sorted(state_dict):
+        tensor = state_dict[name].detach().cpu().contiguous()
+        digest.update(f"{name}:{tensor.dtype}:{tuple(tensor.shape)};".encode())
+        digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()
+
+
+def _check_plain(value: Any, where: str) -> None:
+    if isinstance(value, _PLAIN):
+        return
+    if isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            _check_plain(item, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise TypeError(f"{where} has a non-string key {key!r}")
+            _check_plain(item, f"{where}[{key!r}]")
+        return
+    raise TypeError(
+        f"{where} is a {type(value).__name__}; metadata must be plain data (str, int, float, "
+        "bool, None, lists and dicts), e.g. OmegaConf.to_container(cfg, resolve=True)"
+    )
+
+
+def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The dict that ``export_latent_space`` writes (see the module docstring).
+
+    Raises:
+        TypeError: if ``model`` is not a GPLVM or ``metadata`` is not plain data.
+    """
+    from motionlatent import __version__  # lazy: motionlatent/__init__ may import this module
+
+    if not isinstance(model, GPLVM):
+        raise TypeError(f"model must be a GPLVM, got {type(model).__name__}")
+    metadata = dict(model.metadata) if metadata is None else metadata
+    if not isinstance(metadata, dict):
+        raise TypeError(f"metadata must be a dict, got {type(metadata).__name__}")
+    _check_plain(metadata, "metadata")
+    state_dict = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "motionlatent_version": __version__,
+        "model": {
+            "_target_": "motionlatent.gplvm.GPLVM",
+            "latent_dim": model.latent_dim,
+            "num_data": model.num_data,
+            "data_dim": model.data_dim,
+            "scale_data": model.scale_data,
+            "dtype": str(model.Y.dtype).removeprefix("torch."),
+            "sequence_lengths": model.sequence_lengths,
+            "prior": [p.config for p in model.priors],
+            "back_constraint": (
+                None if model.back_constraint is None else model.back_constraint.config
+            ),
+        },
+        "state_dict": state_dict,
+        "checksum": _checksum(state_dict),
+        "metadata": metadata,
+    }
+
+
+def export_latent_space(
+    model: GPLVM, path: str | Path, metadata: dict[str, Any] | None = None
+) -> Path:
+    """Write ``model`` to ``path`` (atomically) as a latent-space file; returns the path.
+
+    Args:
+        model: a fitted GPLVM.
+        path: target file (``.pt`` by convention); parent directories are created.
+        metadata: plain data to store with it: robot name, dataset, resolved config, ...;
+            ``None`` stores ``model.metadata`` (what a loaded model came with).
+
+    Raises:
+        TypeError: if ``model`` is not a GPLVM or ``metadata`` is not plain data.
+    """
+    path = Path(path)
+    save_atomic(latent_space_payload(model, metadata), path)
+    log.info("exported latent space (N=%d, D=%d, q=%d) to %s", model.num_data, model.data_dim,
+             model.latent_dim, path)
+    return path
+
+
+def _component(config: Any, base: type, where: str) -> Any:
+    """Rebuild a prior / back-constraint from ``{"_target_": ..., args}`` (whitelisted)."""
+    if not isinstance(config, dict) or not isinstance(config.get("_target_"), str):
+        raise ValueError(f"{where} must be a dict with a '_target_', got {config!r}")
+    module, _, name = config["_target_"].rpartition(".")
+    cls = getattr(gplvm, name, None) if module == "motionlatent.gplvm" else None
+    if not (name in gplvm.__all__ and isinstance(cls, type) and issubclass(cls, base)):
+        raise ValueError(f"{where} names an unknown {base.__name__}: {config['_target_']!r}")
+    arguments = {k: v for k, v in config.items() if k != "_target_"}
+    return cls(**arguments)
+
+
+def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
+    """Load a latent-space file (or a training checkpoint) as a ``GPLVM``.
+
+    The model is rebuilt from the stored settings and its state restored exactly, so
+    ``predict``, ``confidence``, ``project`` and ``reconstruct`` give bit-identical results
+    to the exported model's. Its metadata are available as ``model.metadata``.
+
+    Args:
+        path: a file from ``export_latent_space``, or a ``ModelCheckpoint`` / ``Trainer``
+            checkpoint of a ``GPLVMLitModule`` (its ``latent_space`` entry).
+        map_location: passed to ``torch.load`` (e.g. ``"cpu"``).
+
+    Raises:
+        FileNotFoundError: if ``path`` does not exist.
+        ValueError: if the file is truncated or corrupt, of another format version, fails
+            its checksum, or its state does not match its settings.
+    """
+    path = Path(path)
+    try:
+        data = load_versioned(path, FORMAT, FORMAT_VERSION, "latent space", map_location)
+    except ValueError as err:
+        data = None
+        try:
+            checkpoint = load_versioned(path, _CHECKPOINT_FORMAT, 1, "checkpoint", map_location)
+        except ValueError:
+            raise err from None
+        data = checkpoint.get("latent_space")
+        if data is None:
+            raise ValueError(f"checkpoint {path} holds no latent space (not a GPLVM fit)") from None
+    for key in ("model", "state_dict", "checksum", "metadata"):
+        if key not in data:
+            raise ValueError(f"latent space file {path} lacks its {key!r} entry")
+    settings, state_dict = data["model"], data["state_dict"]
+    if _checksum(state_dict) != data["checksum"]:
+        raise ValueError(f"latent space file {path} is corrupt: its checksum does not match")
+    try:
+        dtype = _DTYPES[settings["dtype"]]
+        Y = state_dict["Y"] * state_dict["data_scale"] + state_dict["data_mean"]
+        latent_dim = int(settings["latent_dim"])
+        back_constraint = settings["back_constraint"]
+        model = GPLVM(
+            Y,
+            latent_dim,
+            # Placeholders: every value below is overwritten by load_state_dict.
+            Z_init=torch.zeros(Y.shape[0], latent_dim, dtype=dtype, device=Y.device),
+            signal_variance=1.0, lengthscale=1.0, noise_variance=1.0, min_noise_variance=0.0,
+            prior=[_component(c, LatentPrior, "model.prior") for c in settings["prior"]],
+            back_constraint=None if back_constraint is None else _component(
+                back_constraint, BackConstraint, "model.back_constraint"
+            ),
+            sequence_lengths=settings["sequence_lengths"],
+            scale_data=settings["scale_data"],
+            dtype=dtype,
+        )
+        model.load_state_dict(state_dict, strict=True)
+    except (KeyError, TypeError, RuntimeError) as err:
+        raise ValueError(
+            f"latent space file {path} is inconsistent (settings vs. state): "
+            f"{type(err).__name__}: {err}"
+        ) from err
+    model.metadata = data["metadata"]
+    return model

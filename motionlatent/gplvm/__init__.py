@@ -1,0 +1,73 @@
+"""Gaussian process latent variable models: the latent space of a class of movements.
+
+Notation (METHOD.md, Lawrence 2005):
+
+=================  ==========================================================================
+``Y``              observed data ``(N, D)`` (joint angles, mocap channels), centred per dim
+``Z``              latent points ``(N, q)``, one per data point (``q = latent_dim``, 2 in the
+                   paper)
+``N``, ``D``       number of data points (``num_data``), data dimension (``data_dim``)
+``K``              ``(N, N)`` covariance of the latents, ``K = k(Z, Z) + b3 I``
+``b1, b2, b3``     ``signal_variance``, ``lengthscale``, ``noise_variance`` of
+                   ``k(z, z') = b1 exp(-|z - z'|^2 / (2 b2^2))``; stored as ``raw_*``
+                   (softplus), exposed positive
+``nll``            ``-log p(Y | Z, b)`` in nats, plus the negative log priors on ``Z``
+=================  ==========================================================================
+
+Roles: ``model`` (GPLVM), ``kernels`` and ``likelihood`` (the math of ``nll`` and its
+closed-form gradient), ``priors`` (Gaussian, GPDM dynamics) and ``back_constraints``
+(``Z = g(Y)``), ``init`` (PCA, Laplacian eigenmaps, random, from an array or a model),
+``pca`` (the linear baseline), ``metrics`` (nMSE, neighbourhood preservation).
+"""
+
+from __future__ import annotations
+
+from motionlatent.gplvm.back_constraints import BackConstraint, KernelBackConstraint
+from motionlatent.gplvm.constraints import inverse_softplus, softplus
+from motionlatent.gplvm.init import (
+    init_from_array,
+    init_from_model,
+    init_laplacian,
+    init_pca,
+    init_random,
+    order_sequences,
+)
+from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
+from motionlatent.gplvm.likelihood import (
+    NotPositiveDefiniteError,
+    gaussian_nll,
+    rbf_gaussian_nll,
+    robust_cholesky,
+)
+from motionlatent.gplvm.metrics import neighbour_preservation, nmse, nmse_normaliser
+from motionlatent.gplvm.model import GPLVM
+from motionlatent.gplvm.pca import PCA, principal_components
+from motionlatent.gplvm.priors import DynamicsPrior, GaussianPrior, LatentPrior, sequence_slices
+
+__all__ = [
+    "GPLVM",
+    "PCA",
+    "BackConstraint",
+    "DynamicsPrior",
+    "GaussianPrior",
+    "KernelBackConstraint",
+    "LatentPrior",
+    "NotPositiveDefiniteError",
+    "gaussian_nll",
+    "init_from_array",
+    "init_from_model",
+    "init_laplacian",
+    "init_pca",
+    "init_random",
+    "inverse_softplus",
+    "neighbour_preservation",
+    "nmse",
+    "nmse_normaliser",
+    "order_sequences",
+    "principal_components",
+    "rbf_gaussian_nll",
+    "rbf_kernel",
+    "robust_cholesky",
+    "sequence_slices",
+    "softplus",
+]

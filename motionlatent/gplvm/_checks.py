@@ -1,0 +1,82 @@
+"""Input validation shared by the public GPLVM entry points (internal)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+def as_matrix(
+    value: Any,
+    name: str,
+    *,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+    num_cols: int | None = None,
+    num_rows: int | None = None,
+) -> torch.Tensor:
+    """``value`` as a finite 2-D tensor; raises naming ``name`` and the expected shape.
+
+    Args:
+        value: a tensor, numpy array or nested list.
+        name: the argument's name, for error messages.
+        dtype: target dtype (floating); ``None`` keeps a floating input's dtype and turns
+            integer input into float64.
+        device: target device; ``None`` keeps the input's.
+        num_cols: required number of columns, if any.
+        num_rows: required number of rows, if any.
+
+    Raises:
+        TypeError: if ``value`` is not array-like.
+        ValueError: if it is not 2-D, has the wrong number of rows/columns, or holds NaN/inf.
+    """
+    if isinstance(value, np.ndarray):
+        value = torch.from_numpy(value)
+    elif not isinstance(value, torch.Tensor):
+        try:
+            value = torch.as_tensor(value)
+        except (TypeError, ValueError, RuntimeError) as err:
+            raise TypeError(f"{name} must be a tensor or array, got {type(value).__name__}") from err
+    if not (value.is_floating_point() or value.dtype in (torch.int32, torch.int64, torch.bool)):
+        raise TypeError(f"{name} must hold real numbers, got dtype {value.dtype}")
+    if dtype is None and not value.is_floating_point():
+        dtype = torch.float64
+    value = value.to(dtype=dtype or value.dtype, device=device)
+    cols = "D" if num_cols is None else str(num_cols)
+    rows = "N" if num_rows is None else str(num_rows)
+    if value.ndim != 2:
+        raise ValueError(f"{name} must have shape ({rows}, {cols}), got {tuple(value.shape)}")
+    if num_cols is not None and value.shape[1] != num_cols:
+        raise ValueError(f"{name} must have shape ({rows}, {cols}), got {tuple(value.shape)}")
+    if num_rows is not None and value.shape[0] != num_rows:
+        raise ValueError(f"{name} must have shape ({rows}, {cols}), got {tuple(value.shape)}")
+    check_finite(value, name)
+    return value
+
+
+def check_finite(value: torch.Tensor, name: str) -> None:
+    """Raise ``ValueError`` naming ``name`` if ``value`` holds NaN or inf."""
+    if not bool(torch.isfinite(value).all()):
+        bad = int((~torch.isfinite(value)).sum())
+        raise ValueError(f"{name} holds {bad} NaN/inf value(s); clean or drop them first")
+
+
+def check_latent_dim(latent_dim: int, num_data: int) -> None:
+    """``latent_dim`` must be a positive int below the number of data points."""
+    if isinstance(latent_dim, bool) or not isinstance(latent_dim, int) or latent_dim < 1:
+        raise ValueError(f"latent_dim must be a positive int, got {latent_dim!r}")
+    if num_data <= latent_dim:
+        raise ValueError(
+            f"need more data points than latent dimensions: N = {num_data} <= "
+            f"latent_dim = {latent_dim}"
+        )
+
+
+def check_positive(value: float, name: str) -> float:
+    """``value`` as a float, which must be finite and > 0."""
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return value

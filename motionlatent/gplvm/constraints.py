@@ -1,0 +1,36 @@
+"""Positive hyperparameters stored unconstrained (the GPyTorch ``raw_<name>`` idiom).
+
+A positive quantity ``theta`` is stored as ``raw_theta`` with ``theta = softplus(raw_theta)``
+(plus an optional floor), so an optimizer can move ``raw_theta`` freely over the reals.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch.nn import functional as F
+
+__all__ = ["inverse_softplus", "softplus"]
+
+
+def softplus(raw: torch.Tensor) -> torch.Tensor:
+    """``log(1 + exp(raw))``: maps the reals onto the positive reals, elementwise.
+
+    Example:
+        >>> float(softplus(torch.tensor(0.0)))  # log 2
+        0.6931471805599453
+    """
+    return F.softplus(raw)
+
+
+def inverse_softplus(value: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`softplus` for ``value > 0``: ``value + log(-expm1(-value))``.
+
+    Written with ``expm1`` so that small values (1e-10) and large ones (1e3) both round-trip
+    to full precision.
+
+    Raises:
+        ValueError: if any entry is not positive and finite.
+    """
+    if not bool(((value > 0) & torch.isfinite(value)).all()):
+        raise ValueError(f"softplus is only invertible on positive finite values, got {value}")
+    return value + torch.log(-torch.expm1(-value))

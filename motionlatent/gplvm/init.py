@@ -1,0 +1,233 @@
+"""Initial latent points ``Z (N, q)`` for a GPLVM, and re-orienting latents by sequence order.
+
+The GPLVM optimisation is very sensitive to where it starts (METHOD.md). Each ``init_*``
+function takes the (normalised) data and the latent dimension first, ``(Y, latent_dim,
+...)``, so it can be handed to ``GPLVM(..., Z_init=...)`` directly or as a Hydra
+``_partial_: true`` target that receives ``(Y, latent_dim)`` at run time.
+
+Scale convention: PCA and eigenmap latents are rescaled so that latent axis 0 has unit
+variance (PCA keeps its aspect ratio), which matches the unit-scale defaults of the priors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import torch
+
+from motionlatent.gplvm._checks import as_matrix, check_latent_dim
+from motionlatent.gplvm.kernels import squared_distances
+from motionlatent.gplvm.pca import principal_components
+from motionlatent.gplvm.priors import sequence_slices
+
+if TYPE_CHECKING:
+    from motionlatent.gplvm.model import GPLVM
+
+__all__ = [
+    "init_from_array",
+    "init_from_model",
+    "init_laplacian",
+    "init_pca",
+    "init_random",
+    "order_sequences",
+]
+
+
+def _data(Y: Any, latent_dim: int) -> torch.Tensor:
+    Y = as_matrix(Y, "Y")
+    check_latent_dim(latent_dim, Y.shape[0])
+    return Y
+
+
+def _fix_signs(Z: torch.Tensor) -> torch.Tensor:
+    """Flip each column so that its largest-magnitude entry is positive (deterministic)."""
+    pivot = Z.abs().argmax(dim=0)
+    return Z * torch.sign(Z.gather(0, pivot[None]))
+
+
+def init_pca(Y: Any, latent_dim: int) -> torch.Tensor:
+    """Leading principal-component scores ``(N, q)`` of ``Y (N, D)``, axis 0 scaled to unit variance.
+
+    Raises:
+        ValueError: on bad data (see ``GPLVM``) or ``latent_dim > D``.
+    """
+    Y = _data(Y, latent_dim)
+    if latent_dim > Y.shape[1]:
+        raise ValueError(f"init_pca: latent_dim = {latent_dim} exceeds D = {Y.shape[1]}")
+    _, _, scores = principal_components(Y, latent_dim)
+    return scores / scores[:, 0].std()
+
+
+def init_laplacian(
+    Y: Any,
+    latent_dim: int,
+    num_neighbours: int = 10,
+    dims: Sequence[int] | None = None,
+    heat_kernel_width: float | None = None,
+) -> torch.Tensor:
+    r"""Laplacian eigenmap of ``Y (N, D)`` (Belkin & Niyogi 2003) -> ``Z (N, q)``.
+
+    1. Graph: ``i ~ j`` if either is among the other's ``num_neighbours`` nearest points (in
+       the columns ``dims`` of ``Y`` only, if given: the paper's eigenmap on the punching arm).
+    2. Heat-kernel weights ``W_ij = exp(-||y_i - y_j||^2 / t)`` on the edges.
+    3. Generalised eigenproblem ``L f = lambda D f`` with ``D = diag(W 1)``, ``L = D - W``,
+       solved as the symmetric ``D^-1/2 L D^-1/2 g = lambda g``, ``f = D^-1/2 g``; the
+       ``q`` eigenvectors after the constant one are the embedding.
+
+    Each latent column is centred and scaled to unit variance, signs fixed so that its
+    largest-magnitude entry is positive. Dense (``O(N^3)``): fine up to a few thousand points.
+
+    Args:
+        Y: data.
+        latent_dim: ``q``.
+        num_neighbours: ``k`` of the k-NN graph.
+        dims: data columns to use (``None``: all).
+        heat_kernel_width: ``t``; ``None`` uses the mean squared distance over the edges.
+
+    Raises:
+        ValueError: on bad data, ``num_neighbours`` outside ``[1, N)``, bad ``dims``, or a
+            disconnected graph (increase ``num_neighbours``).
+
+    References:
+        Belkin, M., Niyogi, P. (2003). Laplacian eigenmaps for dimensionality reduction and
+        data representation. Neural Computation 15(6). doi:10.1162/089976603321780317
+    """
+    Y = _data(Y, latent_dim)
+    num_data = Y.shape[0]
+    if isinstance(num_neighbours, bool) or not isinstance(num_neighbours, int) or not (
+        1 <= num_neighbours < num_data
+    ):
+        raise ValueError(f"num_neighbours must be an int in [1, {num_data}), got {num_neighbours!r}")
+    if latent_dim >= num_data - 1:
+        raise ValueError(f"init_laplacian needs N > latent_dim + 1, got N = {num_data}")
+    if dims is not None:
+        dims = list(dims)
+        if not dims or any(not isinstance(d, int) or not -Y.shape[1] <= d < Y.shape[1] for d in dims):
+            raise ValueError(f"dims must be a non-empty list of column indices < {Y.shape[1]}, got {dims}")
+        Y = Y[:, dims]
+    dist = squared_distances(Y, Y)
+    dist.fill_diagonal_(float("inf"))
+    neighbours = dist.topk(num_neighbours, dim=1, largest=False).indices
+    edges = torch.zeros(num_data, num_data, dtype=torch.bool, device=Y.device)
+    edges.scatter_(1, neighbours, True)
+    edges |= edges.T.clone()
+    t = float(dist[edges].mean()) if heat_kernel_width is None else float(heat_kernel_width)
+    if not t > 0:
+        raise ValueError(f"heat_kernel_width must be positive, got {t} (duplicate points?)")
+    W = torch.where(edges, torch.exp(-dist / t), torch.zeros((), dtype=Y.dtype, device=Y.device))
+    inv_sqrt_degree = W.sum(dim=1).rsqrt()
+    normalised = torch.eye(num_data, dtype=Y.dtype, device=Y.device) - (
+        inv_sqrt_degree[:, None] * W * inv_sqrt_degree[None, :]
+    )
+    eigenvalues, eigenvectors = torch.linalg.eigh(normalised)
+    # The normalised Laplacian's spectrum lies in [0, 2]; a second zero eigenvalue means a
+    # second connected component, whose indicator would be returned as a "coordinate".
+    if float(eigenvalues[1]) < 1e-9:
+        raise ValueError(
+            f"the {num_neighbours}-nearest-neighbour graph is disconnected; increase "
+            "num_neighbours"
+        )
+    Z = inv_sqrt_degree[:, None] * eigenvectors[:, 1 : latent_dim + 1]
+    Z = Z - Z.mean(dim=0)
+    return _fix_signs(Z / Z.std(dim=0))
+
+
+def init_random(
+    Y: Any, latent_dim: int, seed: int | None = None, scale: float = 1.0
+) -> torch.Tensor:
+    """Independent ``N(0, scale^2)`` latents ``(N, q)`` in ``Y``'s dtype.
+
+    Args:
+        Y: data (only its size, dtype and device are used).
+        latent_dim: ``q``.
+        seed: seed of a private generator; ``None`` draws from torch's global generator
+            (deterministic under ``Trainer(seed=...)`` / ``torch.manual_seed``).
+        scale: standard deviation.
+    """
+    Y = _data(Y, latent_dim)
+    generator = None
+    if seed is not None:
+        generator = torch.Generator(device=Y.device).manual_seed(int(seed))
+    return scale * torch.randn(
+        Y.shape[0], latent_dim, generator=generator, dtype=Y.dtype, device=Y.device
+    )
+
+
+def init_from_array(Y: Any, latent_dim: int, Z: Any) -> torch.Tensor:
+    """Given latents ``Z (N, q)``, validated against ``Y (N, D)`` and cast to its dtype."""
+    Y = _data(Y, latent_dim)
+    return as_matrix(Z, "Z", dtype=Y.dtype, device=Y.device, num_rows=Y.shape[0], num_cols=latent_dim)
+
+
+def init_from_model(Y: Any, latent_dim: int, model: GPLVM) -> torch.Tensor:
+    """The latents of a fitted model (e.g. the subset GPLVM of the staged recipe).
+
+    ``model`` can come from ``load_latent_space``, so a Hydra config can start from an
+    exported latent space.
+    """
+    return init_from_array(Y, latent_dim, model.Z.detach())
+
+
+def order_sequences(
+    Z: torch.Tensor,
+    sequence_lengths: Sequence[int],
+    order: Sequence[int],
+    axis: int = 0,
+) -> torch.Tensor:
+    """Re-orient latents so that the sequences' means increase along ``axis`` in ``order``.
+
+    The staged recipe of the paper found the low and very-low punches swapped and biased
+    the final fit towards the correct order. This does it in two steps:
+
+    1. of the ``2 q`` signed choices of which latent axis becomes ``axis`` (the others keep
+       their order), take the one whose sequence means best agree with ``order`` (rank
+       correlation); a rigid flip/swap loses nothing the GPLVM cares about;
+    2. if the order is still violated, translate each sequence rigidly along ``axis`` so
+       that its mean takes the slot ``order`` asks for (the set of mean positions is kept,
+       only their assignment to sequences changes).
+
+    Args:
+        Z: ``(N, q)`` latents, sequences stacked.
+        sequence_lengths: lengths summing to ``N``.
+        order: sequence indices from lowest to highest along ``axis`` (a permutation of
+            ``range(len(sequence_lengths))``).
+        axis: latent axis to order along.
+
+    Returns:
+        ``(N, q)`` re-oriented latents (a new tensor).
+
+    Raises:
+        ValueError: if ``order`` is not a permutation of the sequences or ``axis`` is invalid.
+    """
+    slices = sequence_slices(Z.shape[0], sequence_lengths)
+    order = list(order)
+    if sorted(order) != list(range(len(slices))):
+        raise ValueError(f"order must be a permutation of 0..{len(slices) - 1}, got {order}")
+    latent_dim = Z.shape[1]
+    if not 0 <= axis < latent_dim:
+        raise ValueError(f"axis must be in [0, {latent_dim}), got {axis}")
+    target_rank = torch.empty(len(order), dtype=Z.dtype)
+    target_rank[order] = torch.arange(len(order), dtype=Z.dtype)
+
+    def agreement(candidate: torch.Tensor) -> float:
+        means = torch.stack([candidate[s, axis].mean() for s in slices]).cpu()
+        rank = means.argsort().argsort().to(Z.dtype)
+        return float(((rank - rank.mean()) * (target_rank - target_rank.mean())).sum())
+
+    best, best_score = Z, agreement(Z)
+    for source in range(latent_dim):
+        columns = list(range(latent_dim))
+        columns[axis], columns[source] = columns[source], columns[axis]
+        for sign in (1.0, -1.0):
+            candidate = Z[:, columns].clone()
+            candidate[:, axis] *= sign
+            score = agreement(candidate)
+            if score > best_score + 1e-12:
+                best, best_score = candidate, score
+    Z = best.clone()
+    means = torch.stack([Z[s, axis].mean() for s in slices])
+    slots = means.sort().values
+    for slot, sequence in enumerate(order):
+        Z[slices[sequence], axis] += slots[slot] - means[sequence]
+    return Z

@@ -1,0 +1,226 @@
+"""Negative log-likelihood of D independent GPs sharing one covariance, with its closed-form gradient.
+
+For data ``Y (N, D)`` whose columns are independent draws from ``N(0, K)``:
+
+    nll(K, Y) = D/2 * log|K| + 1/2 * tr(K^-1 Y Y^T) + N*D/2 * log(2*pi)
+
+    dnll/dK = 1/2 * (D * K^-1 - K^-1 Y Y^T K^-1),      dnll/dY = K^-1 Y
+
+Autograd through ``cholesky`` + ``cholesky_solve`` differentiates the factorisation step by
+step and is about 5x slower than the closed form above, which costs one Cholesky (forward)
+and one inverse from it (backward). :func:`gaussian_nll` is a ``torch.autograd.Function``
+with that backward for any covariance (autograd then differentiates the kernel, as for
+the GPDM prior); :func:`rbf_gaussian_nll`, the GPLVM's data term, also fuses the chain rule
+through the RBF + noise kernel in closed form.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import torch
+
+__all__ = [
+    "NotPositiveDefiniteError",
+    "gaussian_nll",
+    "rbf_gaussian_nll",
+    "robust_cholesky",
+]
+
+log = logging.getLogger(__name__)
+
+# Jitter, relative to the mean of diag(K), tried in turn when K is not numerically positive
+# definite: K already holds the noise variance on its diagonal, so jitter is only a guard
+# against round-off (coincident latents with a tiny noise floor).
+JITTER_SCHEDULE = (1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+
+
+class NotPositiveDefiniteError(torch.linalg.LinAlgError):
+    """A covariance matrix stayed indefinite after the last jitter escalation."""
+
+
+def robust_cholesky(K: torch.Tensor) -> tuple[torch.Tensor, float]:
+    """Lower Cholesky factor of ``K (N, N)``, adding escalating jitter if needed.
+
+    Args:
+        K: symmetric matrix (only its lower triangle is read).
+
+    Returns:
+        ``(L, jitter)``: ``L`` with ``L L^T = K + jitter * I``; ``jitter`` is 0 unless an
+        escalation was needed, in which case a warning is logged.
+
+    Raises:
+        ValueError: if ``K`` holds NaN/inf (diverged latents or hyperparameters).
+        NotPositiveDefiniteError: if ``K`` is indefinite even with the largest jitter
+            ``JITTER_SCHEDULE[-1] * mean(diag K)``.
+    """
+    L, info = torch.linalg.cholesky_ex(K)
+    if int(info) == 0:
+        return L, 0.0
+    # Failure path only: the finiteness check costs as much as a small Cholesky.
+    if not bool(torch.isfinite(K).all()):
+        raise ValueError(
+            f"covariance matrix ({K.shape[-2]} x {K.shape[-1]}) holds NaN/inf: the latents "
+            "or hyperparameters have diverged"
+        )
+    scale = float(K.diagonal().mean())
+    for relative in JITTER_SCHEDULE:
+        jitter = relative * scale
+        K_jittered = K.clone()
+        K_jittered.diagonal().add_(jitter)
+        L, info = torch.linalg.cholesky_ex(K_jittered)
+        if int(info) == 0:
+            log.warning(
+                "covariance (%d x %d) not positive definite; added jitter %.3g "
+                "(%.0e of its mean diagonal)", K.shape[-1], K.shape[-1], jitter, relative
+            )
+            return L, jitter
+    raise NotPositiveDefiniteError(
+        f"covariance matrix ({K.shape[-1]} x {K.shape[-1]}, mean diagonal {scale:.3g}) is not "
+        f"positive definite even with jitter {JITTER_SCHEDULE[-1]:.0e} x its mean diagonal; "
+        "the noise variance may have collapsed or latents coincide"
+    )
+
+
+def _nll_from_cholesky(L: torch.Tensor, Y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(nll, alpha = K^-1 Y)`` from the Cholesky factor ``L`` of ``K``."""
+    num_data, data_dim = Y.shape
+    alpha = torch.cholesky_solve(Y, L)
+    # Scalars are combined as Python floats: at N = 256 each 0-d tensor op costs as much as
+    # an elementwise pass over K.
+    log_det = 2.0 * float(L.diagonal().log().sum())
+    quadratic = float(torch.dot(Y.reshape(-1), alpha.reshape(-1)))
+    value = 0.5 * (data_dim * log_det + quadratic + num_data * data_dim * math.log(2 * math.pi))
+    return torch.tensor(value, dtype=Y.dtype, device=Y.device), alpha
+
+
+def _grad_covariance(L: torch.Tensor, alpha: torch.Tensor, grad: float) -> torch.Tensor:
+    """``grad * dnll/dK = grad/2 (D K^-1 - alpha alpha^T)``, built in the buffer of ``K^-1``."""
+    # L comes back from LAPACK column-major, so L^T is a row-major upper factor: handing
+    # that over saves a transposing copy inside cholesky_inverse.
+    G = torch.cholesky_inverse(L.mT, upper=True)
+    if not G.is_contiguous():  # symmetric: the transpose is the same matrix, contiguous
+        G = G.mT
+    return G.addmm_(alpha, alpha.T, beta=0.5 * grad * alpha.shape[1], alpha=-0.5 * grad)
+
+
+class _GaussianNLL(torch.autograd.Function):
+    """``nll(K, Y)`` with the closed-form backward of the module docstring."""
+
+    @staticmethod
+    def forward(ctx, K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        L, _ = robust_cholesky(K)
+        value, alpha = _nll_from_cholesky(L, Y)
+        ctx.save_for_backward(L, alpha)
+        return value
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:  # type: ignore[override]
+        L, alpha = ctx.saved_tensors
+        grad_K = _grad_covariance(L, alpha, float(grad)) if ctx.needs_input_grad[0] else None
+        grad_Y = grad * alpha if ctx.needs_input_grad[1] else None
+        return grad_K, grad_Y
+
+
+class _RBFGaussianNLL(torch.autograd.Function):
+    """``nll(K(Z, b1, b2, b3), Y)`` for the GPLVM's RBF + noise kernel, kernel gradient fused.
+
+    With ``G = dnll/dK``, ``K_f = b1 exp(-R / (2 b2^2))`` (``R`` the squared distances) and
+    ``W = G * K_f`` (elementwise):
+
+        dnll/db1 = sum(W) / b1,   dnll/db2 = sum(W * R) / b2^3,   dnll/db3 = tr(G),
+        dnll/dz_n = -2/b2^2 * sum_m W_nm (z_n - z_m)
+
+    Each ``(N, N)`` temporary is allocated once and reused in place: at ``N = 2000`` a fresh
+    32 MB buffer costs about as much in page faults as an elementwise pass over it.
+    """
+
+    @staticmethod
+    def forward(  # type: ignore[override]
+        ctx,
+        Z: torch.Tensor,
+        signal_variance: torch.Tensor,
+        lengthscale: torch.Tensor,
+        noise_variance: torch.Tensor,
+        Y: torch.Tensor,
+    ) -> torch.Tensor:
+        b1, b2, b3 = float(signal_variance), float(lengthscale), float(noise_variance)
+        sq = Z.pow(2).sum(dim=1)
+        R = torch.addmm(sq[:, None], Z, Z.T, alpha=-2.0).add_(sq).clamp_min_(0.0)
+        K_f = torch.mul(R, -0.5 / b2**2).add_(math.log(b1)).exp_()
+        K = K_f.clone()
+        K.diagonal().add_(b3)
+        L, _ = robust_cholesky(K)
+        del K
+        value, alpha = _nll_from_cholesky(L, Y)
+        ctx.hyperparameters = (b1, b2)
+        ctx.save_for_backward(Z, R, K_f, L, alpha)
+        return value
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
+        Z, R, K_f, L, alpha = ctx.saved_tensors
+        b1, b2 = ctx.hyperparameters
+        G = _grad_covariance(L, alpha, float(grad))
+        grad_noise = G.diagonal().sum()
+        W = G.mul_(K_f)
+        grad_signal = W.sum().div_(b1)
+        grad_lengthscale = torch.dot(W.view(-1), R.view(-1)).div_(b2**3)
+        grad_Z = torch.addcmul(W @ Z, W.sum(dim=1, keepdim=True), Z, value=-1.0).mul_(2.0 / b2**2)
+        return grad_Z, grad_signal, grad_lengthscale, grad_noise, None
+
+
+def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
+    """``-log p(Y | K)`` for ``D`` independent zero-mean GPs with covariance ``K``.
+
+    Args:
+        K: ``(N, N)`` symmetric positive definite covariance (noise included). Only the lower
+            triangle is read; the gradient returned for it is the symmetric ``dnll/dK``, which
+            is correct for any symmetric parametrisation of ``K``.
+        Y: ``(N, D)`` data, columns centred (zero-mean GP).
+
+    Returns:
+        Scalar ``D/2 log|K| + 1/2 tr(K^-1 Y Y^T) + N D/2 log(2 pi)`` (in nats, not normalised).
+
+    Raises:
+        ValueError: on mismatched shapes or NaN/inf in ``K``.
+        NotPositiveDefiniteError: see :func:`robust_cholesky`.
+
+    References:
+        Lawrence, N. D. (2005). Probabilistic non-linear principal component analysis with
+        Gaussian process latent variable models. JMLR 6, 1783-1816, eq. 6.
+    """
+    if K.ndim != 2 or K.shape[0] != K.shape[1] or Y.ndim != 2 or Y.shape[0] != K.shape[0]:
+        raise ValueError(
+            f"need K (N, N) and Y (N, D); got K {tuple(K.shape)} and Y {tuple(Y.shape)}"
+        )
+    return _GaussianNLL.apply(K, Y)
+
+
+def rbf_gaussian_nll(
+    Z: torch.Tensor,
+    signal_variance: torch.Tensor,
+    lengthscale: torch.Tensor,
+    noise_variance: torch.Tensor,
+    Y: torch.Tensor,
+) -> torch.Tensor:
+    """``gaussian_nll(rbf_kernel(Z, Z, b1, b2) + b3 I, Y)`` with a fused closed-form gradient.
+
+    Same value as the composition; the backward is closed form for ``Z`` and the three
+    (positive) hyperparameters, no gradient for ``Y`` (training data are constants).
+
+    Args:
+        Z: ``(N, q)`` latents.
+        signal_variance: ``b1``, a scalar tensor.
+        lengthscale: ``b2``, a scalar tensor.
+        noise_variance: ``b3``, a scalar tensor.
+        Y: ``(N, D)`` centred data.
+    """
+    if Z.ndim != 2 or Y.ndim != 2 or Y.shape[0] != Z.shape[0]:
+        raise ValueError(
+            f"need Z (N, q) and Y (N, D); got Z {tuple(Z.shape)} and Y {tuple(Y.shape)}"
+        )
+    return _RBFGaussianNLL.apply(Z, signal_variance, lengthscale, noise_variance, Y)

@@ -1,0 +1,218 @@
+"""One-call GPLVM fits: defaults for the Python API, the pipeline and the paper's staged recipe.
+
+- ``fit_gplvm(model, ...)``: train an existing GPLVM (L-BFGS until the NLL plateaus).
+- ``fit_latent_space(Y, latent_dim, ...)``: build a GPLVM (PCA init) and fit it.
+- ``fit_staged(Y, subset_dims, ...)``: eigenmap on a subset of the data dimensions ->
+  GPLVM on that subset -> GPLVM on all dimensions initialised from it (optionally with the
+  sequences re-ordered along a latent axis), as the paper did for the punches.
+- ``LatentSpaceFitter``: a callable ``(Y, sequence_lengths=None) -> GPLVM`` assembled from
+  config pieces (model partial, init partial, trainer options, seed).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+import torch
+
+from motionlatent.gplvm._checks import as_matrix
+from motionlatent.gplvm.init import init_laplacian, order_sequences
+from motionlatent.gplvm.model import GPLVM
+from motionlatent.training.callbacks import Callback, EarlyStopping
+from motionlatent.training.gplvm_module import GPLVMLitModule, OptimizerFactory
+from motionlatent.training.loggers import Logger
+from motionlatent.training.seed import seed_everything
+from motionlatent.training.trainer import Trainer
+
+__all__ = ["LatentSpaceFitter", "fit_gplvm", "fit_latent_space", "fit_staged"]
+
+log = logging.getLogger(__name__)
+
+
+def fit_gplvm(
+    model: GPLVM,
+    *,
+    optimizer: OptimizerFactory | None = None,
+    max_steps: int = 500,
+    min_rel_delta: float = 1e-9,
+    patience: int = 3,
+    callbacks: Iterable[Callback] = (),
+    logger: Logger | Sequence[Logger] | None = None,
+    enable_progress_bar: bool = False,
+    ckpt_path: str | None = None,
+    seed: int | None = None,
+) -> GPLVM:
+    """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
+
+    Args:
+        model: the GPLVM.
+        optimizer: optimizer factory (default: full-batch L-BFGS with strong Wolfe).
+        max_steps: trainer steps (each up to 20 L-BFGS iterations by default).
+        min_rel_delta: relative NLL improvement below which a step counts as a plateau.
+        patience: plateau steps in a row before stopping.
+        callbacks: extra callbacks (``ModelCheckpoint``, ...).
+        logger: loss-curve logger(s).
+        enable_progress_bar: show a tqdm bar.
+        ckpt_path: resume from this checkpoint.
+        seed: seed the trainer (only matters for stochastic optimizers).
+    """
+    stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
+    trainer = Trainer(
+        max_steps=max_steps, callbacks=[stopping, *callbacks], logger=logger,
+        enable_progress_bar=enable_progress_bar, seed=seed,
+    )
+    trainer.fit(GPLVMLitModule(model, optimizer=optimizer), ckpt_path=ckpt_path)
+    with torch.no_grad():
+        final = float(model.nll())
+    log.info("GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",
+             model.num_data, model.data_dim, model.latent_dim, final, trainer.global_step,
+             trainer.num_evaluations,
+             "" if stopping.stopped_step is None else " (converged)")
+    return model
+
+
+def fit_latent_space(
+    Y: Any,
+    latent_dim: int = 2,
+    *,
+    init: Any = None,
+    prior: Any = None,
+    back_constraint: Any = None,
+    sequence_lengths: Sequence[int] | None = None,
+    scale_data: bool = False,
+    seed: int = 0,
+    **training_options: Any,
+) -> GPLVM:
+    """Fit a GPLVM to ``Y (N, D)`` with sensible defaults and return it.
+
+    PCA initialisation, full-batch L-BFGS (strong Wolfe) until the relative NLL change
+    stays below 1e-9, float64.
+
+    Args:
+        Y: data in data units.
+        latent_dim: ``q``.
+        init: ``Z_init`` of ``GPLVM``: an ``(N, q)`` array or an ``init_*`` function
+            (default ``init_pca``).
+        prior: ``LatentPrior`` or list (``GaussianPrior``, ``DynamicsPrior``).
+        back_constraint: a ``BackConstraint``.
+        sequence_lengths: lengths of the stacked sequences (for the dynamics prior).
+        scale_data: scale each data dimension to unit variance.
+        seed: ``seed_everything(seed)`` before the model is built (random inits).
+        **training_options: keyword arguments of :func:`fit_gplvm` (``max_steps``,
+            ``optimizer``, ``callbacks``, ``logger``, ...).
+
+    Example:
+        >>> t = torch.linspace(0, 3, 30, dtype=torch.float64)
+        >>> model = fit_latent_space(torch.stack([t.sin(), t.cos(), t], 1), latent_dim=1)
+        >>> model.Z.shape
+        torch.Size([30, 1])
+    """
+    seed_everything(seed)
+    model = GPLVM(
+        Y, latent_dim, Z_init=init, prior=prior, back_constraint=back_constraint,
+        sequence_lengths=sequence_lengths, scale_data=scale_data,
+    )
+    return fit_gplvm(model, **training_options)
+
+
+def fit_staged(
+    Y: Any,
+    subset_dims: Sequence[int],
+    latent_dim: int = 2,
+    order: Sequence[int] | None = None,
+    *,
+    sequence_lengths: Sequence[int] | None = None,
+    num_neighbours: int = 10,
+    axis: int = 0,
+    model_options: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    **training_options: Any,
+) -> GPLVM:
+    """The paper's staged fit (Sec. 3.3) for data whose full GPLVM scatters the movements.
+
+    1. Laplacian eigenmap of the columns ``subset_dims`` (e.g. the punching arm);
+    2. a GPLVM on those columns, initialised with the eigenmap;
+    3. if ``order`` is given, its latents re-oriented / shifted so that the sequences'
+       means increase along ``axis`` in that order (``order_sequences``: the paper found
+       low and very-low punches swapped and biased the final fit towards the right order);
+    4. a GPLVM on all columns, initialised with those latents.
+
+    Args:
+        Y: ``(N, D)`` data.
+        subset_dims: columns of ``Y`` for stages 1-2.
+        latent_dim: ``q``.
+        order: sequence indices from lowest to highest along ``axis`` (needs
+            ``sequence_lengths``).
+        sequence_lengths: lengths of the stacked sequences.
+        num_neighbours: ``k`` of the eigenmap's k-NN graph.
+        axis: latent axis the order is imposed on.
+        model_options: extra ``GPLVM`` keyword arguments for both stages (``prior``, ...).
+        seed: seeds everything before stage 1.
+        **training_options: keyword arguments of :func:`fit_gplvm`, for both fits.
+
+    Returns:
+        The full GPLVM (stage 4).
+
+    Raises:
+        ValueError: on bad ``subset_dims``, or ``order`` without ``sequence_lengths``.
+    """
+    Y = as_matrix(Y, "Y")
+    subset = list(subset_dims)
+    if not subset or any(not isinstance(d, int) or not 0 <= d < Y.shape[1] for d in subset):
+        raise ValueError(f"subset_dims must be column indices in [0, {Y.shape[1]}), got {subset}")
+    if order is not None and sequence_lengths is None:
+        raise ValueError("order needs sequence_lengths (which rows belong to which sequence)")
+    options = dict(model_options or {})
+    seed_everything(seed)
+    eigenmap = functools.partial(init_laplacian, num_neighbours=num_neighbours)
+    partial_model = GPLVM(Y[:, subset], latent_dim, Z_init=eigenmap,
+                          sequence_lengths=sequence_lengths, **options)
+    fit_gplvm(partial_model, **training_options)
+    Z = partial_model.Z.detach()
+    if order is not None:
+        Z = order_sequences(Z, sequence_lengths, order, axis=axis)
+    model = GPLVM(Y, latent_dim, Z_init=Z, sequence_lengths=sequence_lengths, **options)
+    return fit_gplvm(model, **training_options)
+
+
+class LatentSpaceFitter:
+    """``fitter(Y, sequence_lengths=None) -> GPLVM`` built from config pieces.
+
+    Args:
+        model: factory ``(Y, Z_init=..., sequence_lengths=...) -> GPLVM``: ``GPLVM`` itself
+            or a partial of it with ``latent_dim``, ``prior``, ... (Hydra ``_partial_: true``).
+        init: ``Z_init`` handed to the factory (an ``init_*`` partial); ``None``: PCA.
+        trainer: keyword arguments of :func:`fit_gplvm` (``max_steps``, ``optimizer``,
+            ``min_rel_delta``, ...) as a plain mapping, or ``None`` for the defaults.
+        seed: ``seed_everything(seed)`` before each model is built.
+
+    Raises:
+        TypeError: if ``model`` is not callable or ``trainer`` is not a mapping.
+    """
+
+    def __init__(
+        self,
+        model: Callable[..., GPLVM] = GPLVM,
+        init: Any = None,
+        trainer: Mapping[str, Any] | None = None,
+        seed: int = 0,
+    ) -> None:
+        if not callable(model):
+            raise TypeError(f"model must be a GPLVM factory, got {model!r}")
+        if trainer is not None and not isinstance(trainer, Mapping):
+            raise TypeError(f"trainer must be a mapping of fit_gplvm options, got {trainer!r}")
+        self.model = model
+        self.init = init
+        self.trainer = dict(trainer or {})
+        self.seed = seed
+
+    def __call__(self, Y: Any, sequence_lengths: Sequence[int] | None = None) -> GPLVM:
+        """Build a GPLVM on ``Y (N, D)`` and fit it."""
+        seed_everything(self.seed)
+        model = self.model(Y, Z_init=self.init, sequence_lengths=sequence_lengths)
+        if not isinstance(model, GPLVM):
+            raise TypeError(f"the model factory returned a {type(model).__name__}, not a GPLVM")
+        return fit_gplvm(model, **self.trainer)

@@ -1,0 +1,81 @@
+"""``GPLVMLitModule``: the training task of a GPLVM (full batch, L-BFGS by default)."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import torch
+
+from motionlatent.gplvm.model import GPLVM
+from motionlatent.training.module import LitModule
+
+__all__ = ["GPLVMLitModule", "default_optimizer"]
+
+OptimizerFactory = Callable[[Iterable[torch.nn.Parameter]], torch.optim.Optimizer]
+
+#: Full-batch L-BFGS with a strong-Wolfe line search: 20 iterations per trainer step, so
+#: early stopping and logging see the loss every 20 iterations. A long history (100 pairs)
+#: matters on GPLVM latents: with 10-50 pairs the same fits took 3-10x more iterations.
+default_optimizer: OptimizerFactory = functools.partial(
+    torch.optim.LBFGS, lr=1.0, max_iter=20, history_size=100, line_search_fn="strong_wolfe"
+)
+
+
+class GPLVMLitModule(LitModule):
+    """Trains a ``GPLVM`` by minimising ``model.nll()`` (data term plus priors).
+
+    The GPLVM holds its data, so the batch is ignored: every step is full batch.
+
+    Args:
+        model: the GPLVM to train (its ``Z`` / back-constraint and ``raw_*`` are learnt).
+        optimizer: factory ``params -> torch.optim.Optimizer`` (a ``functools.partial`` or
+            a Hydra ``_partial_: true`` config); defaults to :data:`default_optimizer`.
+            ``partial(torch.optim.Adam, lr=1e-2)`` is the first-order alternative.
+        scheduler: optional factory ``optimizer -> LRScheduler``, stepped once per step
+            (for Adam; L-BFGS takes none).
+    """
+
+    def __init__(
+        self,
+        model: GPLVM,
+        optimizer: OptimizerFactory | None = None,
+        scheduler: Callable[[torch.optim.Optimizer], Any] | None = None,
+    ) -> None:
+        super().__init__()
+        if not isinstance(model, GPLVM):
+            raise TypeError(f"model must be a GPLVM, got {type(model).__name__}")
+        if optimizer is not None and not callable(optimizer):
+            raise TypeError(f"optimizer must be a factory params -> Optimizer, got {optimizer!r}")
+        self.model = model
+        self.optimizer_factory = default_optimizer if optimizer is None else optimizer
+        self.scheduler_factory = scheduler
+        self.save_hyperparameters(optimizer=self.optimizer_factory, scheduler=scheduler)
+
+    def forward(self, Z_new: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Posterior mean and variance at ``Z_new (..., q)`` (``GPLVM.predict``)."""
+        return self.model.predict(Z_new)
+
+    def training_step(self, batch: Any, batch_idx: int) -> torch.Tensor:
+        """``model.nll()``; ``batch`` is unused (the model holds its data)."""
+        return self.model.nll()
+
+    def configure_optimizers(self) -> Any:
+        """The optimizer over the model's parameters (and the scheduler, if any)."""
+        optimizer = self.optimizer_factory(self.model.parameters())
+        if self.scheduler_factory is None:
+            return optimizer
+        return {"optimizer": optimizer, "lr_scheduler": self.scheduler_factory(optimizer)}
+
+    def on_train_batch_end(self, outputs: torch.Tensor, batch: Any, batch_idx: int) -> None:
+        """Log the kernel hyperparameters after each step."""
+        self.log("train/signal_variance", self.model.signal_variance)
+        self.log("train/lengthscale", self.model.lengthscale)
+        self.log("train/noise_variance", self.model.noise_variance)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Store the model's export payload, so a checkpoint can be exported directly."""
+        from motionlatent.export import latent_space_payload
+
+        checkpoint["latent_space"] = latent_space_payload(self.model)

@@ -1,0 +1,310 @@
+"""``Trainer``: a small Lightning-style loop for full-batch models (L-BFGS or Adam).
+
+One *step* is one ``optimizer.step(closure)``. The closure zeroes the gradients, runs
+``training_step`` and ``backward`` and returns the loss; L-BFGS calls it several times per
+step (its line search), Adam once. Metrics are therefore recorded once per step, from the
+loss ``step`` returns (the loss at the start of the step, as in Lightning), never inside
+the closure.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from motionlatent.training.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
+from motionlatent.training.loggers import Logger
+from motionlatent.training.module import LitModule
+from motionlatent.training.seed import seed_everything
+
+__all__ = ["Trainer"]
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT = "motionlatent.checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+def _first_batch(data: Any) -> Any:
+    """The (single, full) batch of ``data``: a datamodule, a loader, or the batch itself."""
+    if data is None:
+        return None
+    if hasattr(data, "train_dataloader"):
+        if hasattr(data, "setup"):
+            data.setup("fit")
+        data = data.train_dataloader()
+    if isinstance(data, (torch.Tensor, dict, tuple, list)):
+        return data
+    if isinstance(data, Iterable):
+        # Full-batch training: the first batch is kept for every step (no re-collation).
+        return next(iter(data))
+    return data
+
+
+class Trainer:
+    """Runs a ``LitModule``'s optimisation with callbacks, loggers and checkpoints.
+
+    Args:
+        max_steps: number of optimizer steps (for L-BFGS, each up to ``max_iter`` iterations).
+        callbacks: ``Callback`` objects (``EarlyStopping``, ``ModelCheckpoint``, ...). A
+            progress bar is added when ``enable_progress_bar`` and none is given;
+            checkpoint callbacks run last, so they save the other callbacks' updated state.
+        logger: a ``Logger``, a list of them, or ``None``.
+        optimizer: factory ``params -> Optimizer`` that overrides the module's
+            ``configure_optimizers`` (e.g. a second, L-BFGS phase after an Adam warm-up).
+        seed: if given, ``seed_everything(seed)`` at the start of ``fit``.
+        enable_progress_bar: show a tqdm bar.
+        default_root_dir: where checkpoints go by default (``ModelCheckpoint``).
+        device: move the module there at the start of ``fit`` (``None``: leave it).
+        dtype: cast the module's floating parameters/buffers (``None``: leave them).
+        log_every_n_steps: send metrics to the loggers every this many steps.
+        flush_every_n_steps: rewrite the loggers' files every this many steps.
+
+    Attributes:
+        global_step: steps taken (restored on resume).
+        num_evaluations: closure calls in this ``fit`` (loss + gradient evaluations).
+        should_stop: set by callbacks to end ``fit`` after the current step.
+        callback_metrics: the latest value of every recorded metric (floats).
+    """
+
+    def __init__(
+        self,
+        max_steps: int = 1000,
+        callbacks: Sequence[Callback] | None = None,
+        logger: Logger | Sequence[Logger] | None = None,
+        optimizer: Callable[[Iterable[torch.nn.Parameter]], torch.optim.Optimizer] | None = None,
+        seed: int | None = None,
+        enable_progress_bar: bool = True,
+        default_root_dir: str | Path = ".",
+        device: torch.device | str | None = None,
+        dtype: torch.dtype | None = None,
+        log_every_n_steps: int = 1,
+        flush_every_n_steps: int = 100,
+    ) -> None:
+        for name, value in (("max_steps", max_steps), ("log_every_n_steps", log_every_n_steps),
+                            ("flush_every_n_steps", flush_every_n_steps)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if optimizer is not None and not callable(optimizer):
+            raise TypeError(f"optimizer must be a factory params -> Optimizer, got {optimizer!r}")
+        callbacks = list(callbacks or [])
+        for callback in callbacks:
+            if not isinstance(callback, Callback):
+                raise TypeError(f"callbacks must be Callback objects, got {type(callback).__name__}")
+        if enable_progress_bar and not any(isinstance(c, TQDMProgressBar) for c in callbacks):
+            callbacks.insert(0, TQDMProgressBar())
+        # Checkpoints last (Lightning's order): they must see the other callbacks' new state.
+        self.callbacks = [c for c in callbacks if not isinstance(c, ModelCheckpoint)] + [
+            c for c in callbacks if isinstance(c, ModelCheckpoint)
+        ]
+        loggers = [] if logger is None else [logger] if isinstance(logger, Logger) else list(logger)
+        for item in loggers:
+            if not isinstance(item, Logger):
+                raise TypeError(f"logger must be a Logger, got {type(item).__name__}")
+        self.loggers = loggers
+        self.max_steps = max_steps
+        self.optimizer_factory = optimizer
+        self.seed = seed
+        self.default_root_dir = Path(default_root_dir)
+        self.device = device
+        self.dtype = dtype
+        self.log_every_n_steps = log_every_n_steps
+        self.flush_every_n_steps = flush_every_n_steps
+
+        self.lightning_module: LitModule | None = None
+        self.optimizers: list[torch.optim.Optimizer] = []
+        self.lr_schedulers: list[Any] = []
+        self.global_step = 0
+        self.num_evaluations = 0
+        self.should_stop = False
+        self.callback_metrics: dict[str, float] = {}
+        self._step_metrics: dict[str, float] = {}
+
+    @property
+    def logger(self) -> Logger | None:
+        """The first logger (Lightning's ``trainer.logger``), or ``None``."""
+        return self.loggers[0] if self.loggers else None
+
+    def record_metric(self, name: str, value: torch.Tensor | float) -> None:
+        """Record a scalar for the current step (``LitModule.log`` lands here)."""
+        value = float(value.detach()) if isinstance(value, torch.Tensor) else float(value)
+        self._step_metrics[name] = value
+        self.callback_metrics[name] = value
+
+    # -- fit -------------------------------------------------------------------------------
+
+    def _configure_optimizers(self, module: LitModule) -> None:
+        if self.optimizer_factory is not None:
+            config: Any = self.optimizer_factory(module.parameters())
+        else:
+            config = module.configure_optimizers()
+        scheduler = None
+        if isinstance(config, dict):
+            optimizer, scheduler = config["optimizer"], config.get("lr_scheduler")
+        elif isinstance(config, (tuple, list)):
+            optimizer, scheduler = config if len(config) == 2 else (config[0], None)
+        else:
+            optimizer = config
+        if not isinstance(optimizer, torch.optim.Optimizer):
+            raise TypeError(
+                f"configure_optimizers must give a torch.optim.Optimizer, got "
+                f"{type(optimizer).__name__}"
+            )
+        if isinstance(optimizer, torch.optim.LBFGS) and scheduler is not None:
+            raise ValueError("L-BFGS takes no learning-rate scheduler (its line search sets steps)")
+        self.optimizers = [optimizer]
+        self.lr_schedulers = [] if scheduler is None else [scheduler]
+
+    def _call(self, hook: str, *args: Any) -> None:
+        module = self.lightning_module
+        for callback in self.callbacks:
+            getattr(callback, hook)(self, module, *args)
+
+    def fit(self, module: LitModule, data: Any = None, ckpt_path: str | Path | None = None) -> None:
+        """Optimise ``module`` for up to ``max_steps`` steps (or until a callback stops it).
+
+        Args:
+            module: the ``LitModule`` to train.
+            data: a datamodule (``setup`` / ``train_dataloader``), a loader, or a batch;
+                its first batch is used for every step. ``None`` for models that hold their
+                data (``GPLVMLitModule``).
+            ckpt_path: resume from this checkpoint (``Trainer.save_checkpoint`` /
+                ``ModelCheckpoint``): module, optimizer, scheduler, step and callback state.
+
+        Raises:
+            TypeError: if ``module`` is not a ``LitModule``.
+            FileNotFoundError / ValueError: for a missing, unreadable or mismatched checkpoint.
+            FloatingPointError: if the loss becomes NaN/inf and no callback stops the run.
+        """
+        if not isinstance(module, LitModule):
+            raise TypeError(f"module must be a LitModule, got {type(module).__name__}")
+        if self.device is not None or self.dtype is not None:
+            module.to(device=self.device, dtype=self.dtype)
+        if self.seed is not None:
+            seed_everything(self.seed)
+        self.lightning_module = module
+        module._trainer = self
+        self.should_stop = False
+        self.num_evaluations = 0
+        self.global_step = 0
+        batch = _first_batch(data)
+        module.train()
+        self._configure_optimizers(module)
+        if ckpt_path is not None:
+            self._restore(module, ckpt_path)
+        for item in self.loggers:
+            item.log_hyperparams(module.hparams)
+        try:
+            self._call("on_fit_start")
+            module.on_fit_start()
+            self._call("on_train_start")
+            self._run(module, batch)
+            self._call("on_train_end")
+            module.on_fit_end()
+            self._call("on_fit_end")
+        except BaseException as exception:
+            self._call("on_exception", exception)
+            for item in self.loggers:
+                item.finalize("failed")
+            raise
+        finally:
+            module._trainer = None
+        for item in self.loggers:
+            item.finalize("success")
+
+    def _run(self, module: LitModule, batch: Any) -> None:
+        optimizer = self.optimizers[0]
+
+        def closure() -> torch.Tensor:
+            optimizer.zero_grad()
+            loss = module.training_step(batch, 0)
+            loss.backward()
+            self.num_evaluations += 1
+            return loss
+
+        while self.global_step < self.max_steps and not self.should_stop:
+            self._step_metrics = {}
+            module.on_train_batch_start(batch, 0)
+            self._call("on_train_batch_start", batch, 0)
+            loss = optimizer.step(closure)
+            for scheduler in self.lr_schedulers:
+                scheduler.step()
+            self.global_step += 1
+            value = float(loss)
+            self.record_metric("train/nll", value)
+            module.on_train_batch_end(loss, batch, 0)
+            self._call("on_train_batch_end", loss, batch, 0)
+            if self.global_step % self.log_every_n_steps == 0:
+                for item in self.loggers:
+                    item.log_metrics(self._step_metrics, self.global_step)
+            if self.global_step % self.flush_every_n_steps == 0:
+                for item in self.loggers:
+                    item.save()
+            if not math.isfinite(value) and not self.should_stop:
+                raise FloatingPointError(
+                    f"training loss is {value} at step {self.global_step}; add "
+                    "EarlyStopping(check_finite=True) to stop instead of raising"
+                )
+
+    # -- checkpoints -----------------------------------------------------------------------
+
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Write a resumable, Lightning-shaped checkpoint dict to ``path`` (atomically).
+
+        Keys: ``global_step``, ``state_dict``, ``optimizer_states``, ``lr_schedulers``,
+        ``callbacks`` (by ``state_key``), ``hyper_parameters``, format and library versions,
+        plus whatever ``on_save_checkpoint`` hooks add. Plain data only: it loads with
+        ``torch.load(weights_only=True)``.
+        """
+        from motionlatent import __version__
+        from motionlatent.export import save_atomic
+
+        module = self.lightning_module
+        if module is None:
+            raise RuntimeError("save_checkpoint needs a module: call it during fit")
+        checkpoint: dict[str, Any] = {
+            "format": CHECKPOINT_FORMAT,
+            "format_version": CHECKPOINT_VERSION,
+            "motionlatent_version": __version__,
+            "epoch": 0,
+            "global_step": self.global_step,
+            "state_dict": module.state_dict(),
+            "optimizer_states": [o.state_dict() for o in self.optimizers],
+            "lr_schedulers": [s.state_dict() for s in self.lr_schedulers],
+            "callbacks": {c.state_key: c.state_dict() for c in self.callbacks},
+            "hyper_parameters": module.hparams,
+        }
+        module.on_save_checkpoint(checkpoint)
+        self._call("on_save_checkpoint", checkpoint)
+        save_atomic(checkpoint, Path(path))
+
+    def _restore(self, module: LitModule, ckpt_path: str | Path) -> None:
+        from motionlatent.export import load_plain
+
+        path = Path(ckpt_path)
+        checkpoint = load_plain(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
+        try:
+            module.load_state_dict(checkpoint["state_dict"])
+            for optimizer, state in zip(self.optimizers, checkpoint["optimizer_states"], strict=True):
+                optimizer.load_state_dict(state)
+            for scheduler, state in zip(self.lr_schedulers, checkpoint["lr_schedulers"], strict=True):
+                scheduler.load_state_dict(state)
+        except (RuntimeError, ValueError, KeyError) as err:
+            raise ValueError(
+                f"checkpoint {path} does not match this module/optimizer "
+                f"({type(module).__name__}, {type(self.optimizers[0]).__name__}): {err}"
+            ) from err
+        self.global_step = int(checkpoint["global_step"])
+        for callback in self.callbacks:
+            state = checkpoint["callbacks"].get(callback.state_key)
+            if state is not None:
+                callback.load_state_dict(state)
+        module.on_load_checkpoint(checkpoint)
+        self._call("on_load_checkpoint", checkpoint)
+        log.info("resumed from %s at step %d", os.fspath(path), self.global_step)
