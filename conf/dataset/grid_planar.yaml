@@ -3,5 +3,5 @@ _target_: motionlatent.data.synthetic.grid
 rows: 16
 cols: 16
 spacing: 0.1
-centre: [0.0, 1.25, 0.0]
+centre: [1.6, 0.0, 0.0]  # urdf/planar3.urdf task_grid
 seed: ${seed}

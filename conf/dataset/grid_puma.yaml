@@ -3,5 +3,5 @@ _target_: motionlatent.data.synthetic.grid
 rows: 16
 cols: 16
 spacing: 0.027
-centre: [0.45, -0.15, 0.0]
+centre: [0.62, 0.0, 0.0]  # urdf/puma560.urdf task_grid
 seed: ${seed}

@@ -1,2 +1,6 @@
-# Full-batch L-BFGS with a strong-Wolfe line search until the NLL plateaus.
+# Keyword arguments of motionlatent.training.fit_gplvm: full-batch L-BFGS (strong Wolfe)
+# until the relative NLL change stays below min_rel_delta for `patience` steps.
 max_steps: 500
+min_rel_delta: 1.0e-9
+patience: 3
+enable_progress_bar: false

@@ -62,10 +62,12 @@ def run(
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     fitter = LatentSpaceFitter(
-        model=instantiate(cfg.model), init=instantiate(cfg.init), trainer=cfg.trainer,
-        seed=cfg.seed,
+        model=instantiate(cfg.model), init=instantiate(cfg.init),
+        trainer=instantiate(cfg.trainer, _convert_="all"), seed=cfg.seed,
     )
     ik_options = OmegaConf.to_container(cfg.ik, resolve=True)
+    if cfg.fixed_orientation:
+        ik_options["orientation"] = robot.default_rotation
     if isinstance(dataset, GridDataset):
         result = run_grid(robot, dataset, fit_model=fitter, ik_options=ik_options)
         if cfg.plots:

@@ -29,6 +29,7 @@ class AppSchema:
 
     seed: int = 0
     ik: dict[str, Any] = field(default_factory=dict)
+    fixed_orientation: bool = False
     pipeline: PipelineSchema = field(default_factory=PipelineSchema)
     plots: bool = True
     robot: Any = None

@@ -1,0 +1,9 @@
+# Adam instead of L-BFGS (e.g. for very large N or noisy objectives).
+max_steps: 3000
+min_rel_delta: 1.0e-8
+patience: 50
+enable_progress_bar: false
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 0.01
