@@ -1,0 +1,478 @@
+"""Biovision hierarchy (BVH) motion files: a small reader and writer.
+
+A BVH file has two parts. ``HIERARCHY`` is a tree of joints, each with an ``OFFSET`` (its
+position in the parent's frame at rest), a ``CHANNELS`` list (any of ``Xposition
+Yposition Zposition Xrotation Yrotation Zrotation``, in any order) and optional ``End
+Site`` leaves. ``MOTION`` gives the number of frames, the frame time in seconds and one
+line of channel values per frame, in the order the channels appear in the hierarchy.
+
+Conventions, as BVH viewers use them (Biovision's format notes; Blender's importer;
+Holden et al.'s ``BVH.py``):
+
+* A joint's local transform is ``T(t) @ R``: the translation ``t`` is the ``OFFSET``,
+  with each component that has a position channel replaced by that channel's value; the
+  rotation is the product of the rotation channels in the order listed, as intrinsic
+  rotations: ``CHANNELS 3 Zrotation Yrotation Xrotation`` means ``R = Rz @ Ry @ Rx``.
+* Angles are degrees in the file. :class:`BVH` holds them in radians, unwrapped over time
+  (``np.unwrap`` per rotation channel), so that a channel that crosses +-180 degrees, or
+  whose Euler decomposition flips near gimbal lock, has no 360-degree jump between frames.
+  The pose is unchanged by unwrapping: each angle moves by a multiple of 2*pi.
+* Positions stay in the file's units (centimetres, CMU units, ...); the file does not say
+  which, see :func:`motionlatent.data.skeleton.guess_units_to_metres`.
+
+The writer prints every number with Python's shortest round-trip representation, so that
+``read_bvh(write_bvh(b))`` reproduces ``b`` to the last bit of the degrees (radians to one
+rounding of the degree/radian conversion, ~1e-16 relative).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["BVH", "BVHJoint", "read_bvh", "write_bvh", "parse_bvh", "format_bvh"]
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_BY_LOWER = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+
+
+@dataclass(frozen=True)
+class BVHJoint:
+    """One joint of a BVH hierarchy.
+
+    Attributes:
+        name: the joint's name, unique in the file.
+        parent: index of the parent joint in :attr:`BVH.joints`, -1 for the root.
+        offset: (3,) position of the joint in its parent's frame at rest, file units.
+        channels: the joint's channel names in file order, e.g.
+            ``("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")``.
+        end_site: (3,) offset of the ``End Site`` below this joint, or ``None``.
+    """
+
+    name: str
+    parent: int
+    offset: np.ndarray
+    channels: tuple[str, ...]
+    end_site: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class BVH:
+    """A BVH skeleton and its motion.
+
+    Attributes:
+        joints: the joints in file order (depth first); a parent precedes its children.
+        motion: (T, C) float64 channel values per frame, in file channel order; rotations in
+            radians (unwrapped over time by :func:`read_bvh`), positions in file units.
+        frame_time: seconds between frames.
+    """
+
+    joints: tuple[BVHJoint, ...]
+    motion: np.ndarray
+    frame_time: float
+    _channel_joint: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.joints:
+            raise ValueError("BVH needs at least one joint")
+        motion = np.asarray(self.motion, dtype=np.float64)
+        num_channels = sum(len(j.channels) for j in self.joints)
+        if motion.ndim != 2 or motion.shape[1] != num_channels:
+            raise ValueError(
+                f"BVH motion must have shape (T, {num_channels}) for this hierarchy, "
+                f"got {tuple(motion.shape)}"
+            )
+        if not np.isfinite(motion).all():
+            bad = np.argwhere(~np.isfinite(motion))[0]
+            raise ValueError(f"BVH motion has a non-finite value at frame {bad[0]}, "
+                             f"channel {bad[1]}")
+        if not (math.isfinite(self.frame_time) and self.frame_time > 0):
+            raise ValueError(f"BVH frame_time must be a positive number, got {self.frame_time}")
+        names = [j.name for j in self.joints]
+        if len(set(names)) != len(names):
+            dupes = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"BVH joint names must be unique, repeated: {dupes}")
+        for i, j in enumerate(self.joints):
+            if not -1 <= j.parent < i or (j.parent == -1) != (i == 0):
+                raise ValueError(f"BVH joint {j.name!r}: parent index {j.parent} must point to "
+                                 "an earlier joint (and only joint 0 is the root)")
+        motion.setflags(write=False)
+        object.__setattr__(self, "motion", motion)
+        object.__setattr__(self, "_channel_joint", np.repeat(
+            np.arange(len(self.joints)), [len(j.channels) for j in self.joints]))
+
+    # ----------------------------------------------------------------------------- shape
+    @property
+    def num_frames(self) -> int:
+        """Number of frames T."""
+        return self.motion.shape[0]
+
+    @property
+    def num_channels(self) -> int:
+        """Number of channels C."""
+        return self.motion.shape[1]
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Joint names in file order."""
+        return [j.name for j in self.joints]
+
+    @property
+    def parents(self) -> np.ndarray:
+        """(J,) parent index per joint, -1 for the root."""
+        return np.array([j.parent for j in self.joints], dtype=np.int64)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """(J, 3) rest offsets in file units."""
+        return np.stack([j.offset for j in self.joints])
+
+    # -------------------------------------------------------------------------- channels
+    @property
+    def channel_names(self) -> list[str]:
+        """``"<joint>.<channel>"`` per motion column, e.g. ``"RightArm.Zrotation"``."""
+        return [f"{j.name}.{c}" for j in self.joints for c in j.channels]
+
+    @property
+    def channel_joint(self) -> np.ndarray:
+        """(C,) index of the joint that owns each motion column."""
+        return self._channel_joint
+
+    @property
+    def rotation_mask(self) -> np.ndarray:
+        """(C,) True for rotation channels (radians in :attr:`motion`)."""
+        return np.array([c in ROTATION_CHANNELS for j in self.joints for c in j.channels])
+
+    @property
+    def position_mask(self) -> np.ndarray:
+        """(C,) True for position channels (file units in :attr:`motion`)."""
+        return ~self.rotation_mask
+
+    def joint_index(self, name: str) -> int:
+        """Index of the joint called ``name``; ``KeyError`` naming the known joints if absent."""
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise KeyError(f"BVH has no joint {name!r}; joints: {self.joint_names}") from None
+
+    def channel_slice(self, joint: int | str) -> slice:
+        """Motion columns of one joint (by index or name)."""
+        index = self.joint_index(joint) if isinstance(joint, str) else joint
+        start = sum(len(j.channels) for j in self.joints[:index])
+        return slice(start, start + len(self.joints[index].channels))
+
+    def children(self, joint: int) -> list[int]:
+        """Indices of the direct children of ``joint``."""
+        return [i for i, j in enumerate(self.joints) if j.parent == joint]
+
+    def constant_channels(self, tol: float = 1e-8, frames: slice | np.ndarray | None = None
+                          ) -> np.ndarray:
+        """Channels whose value does not change over the motion.
+
+        Args:
+            tol: a channel is constant when ``max - min <= tol`` (radians for rotations, file
+                units for positions).
+            frames: restrict the test to these frames (a slice or index array); all frames
+                by default.
+
+        Returns:
+            (C,) bool mask, True for constant channels.
+        """
+        if tol < 0:
+            raise ValueError(f"tol must be >= 0, got {tol}")
+        values = self.motion if frames is None else self.motion[frames]
+        if values.shape[0] == 0:
+            raise ValueError("constant_channels needs at least one frame")
+        return np.ptp(values, axis=0) <= tol
+
+    def with_motion(self, motion: np.ndarray) -> BVH:
+        """The same hierarchy and frame time with another motion (T', C), e.g. a generated one."""
+        return replace(self, motion=np.asarray(motion, dtype=np.float64))
+
+    def motion_degrees(self) -> np.ndarray:
+        """(T, C) motion as stored in a file: rotations in degrees, positions in file units."""
+        out = self.motion.copy()
+        rot = self.rotation_mask
+        out[:, rot] = np.rad2deg(out[:, rot])
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, BVH):
+            return NotImplemented
+        return (self.frame_time == other.frame_time
+                and np.array_equal(self.motion, other.motion)
+                and len(self.joints) == len(other.joints)
+                and all(_joints_equal(a, b) for a, b in zip(self.joints, other.joints)))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _joints_equal(a: BVHJoint, b: BVHJoint) -> bool:
+    same_end = (a.end_site is None and b.end_site is None) or (
+        a.end_site is not None and b.end_site is not None and np.array_equal(a.end_site,
+                                                                             b.end_site))
+    return (a.name == b.name and a.parent == b.parent and a.channels == b.channels
+            and np.array_equal(a.offset, b.offset) and same_end)
+
+
+# ----------------------------------------------------------------------------- reading
+class _Tokens:
+    """Whitespace tokens of the hierarchy with their 1-based line numbers, for messages."""
+
+    def __init__(self, lines: Sequence[str], source: str):
+        self.items = [(tok, n + 1) for n, line in enumerate(lines) for tok in line.split()]
+        self.pos = 0
+        self.source = source
+
+    def error(self, message: str, line: int | None = None) -> ValueError:
+        if line is None:
+            line = self.items[min(self.pos, len(self.items) - 1)][1] if self.items else 1
+        return ValueError(f"{self.source}, line {line}: {message}")
+
+    def next(self, what: str) -> tuple[str, int]:
+        if self.pos >= len(self.items):
+            raise self.error(f"unexpected end of file, expected {what}")
+        item = self.items[self.pos]
+        self.pos += 1
+        return item
+
+    def expect(self, word: str, context: str) -> int:
+        tok, line = self.next(f"{word!r} ({context})")
+        if tok.upper() != word.upper():
+            raise self.error(f"expected {word!r} ({context}), got {tok!r}", line)
+        return line
+
+    def number(self, context: str) -> float:
+        tok, line = self.next(f"a number ({context})")
+        try:
+            value = float(tok)
+        except ValueError:
+            raise self.error(f"expected a number ({context}), got {tok!r}", line) from None
+        if not math.isfinite(value):
+            raise self.error(f"non-finite number {tok!r} ({context})", line)
+        return value
+
+    def peek(self) -> str | None:
+        return self.items[self.pos][0] if self.pos < len(self.items) else None
+
+
+def _parse_joint(tokens: _Tokens, name: str, parent: int, joints: list[BVHJoint]) -> None:
+    tokens.expect("{", f"after joint {name!r}")
+    tokens.expect("OFFSET", f"joint {name!r}")
+    offset = np.array([tokens.number(f"OFFSET of joint {name!r}") for _ in range(3)])
+    channels: tuple[str, ...] = ()
+    if (tokens.peek() or "").upper() == "CHANNELS":
+        tokens.next("CHANNELS")
+        count_tok, line = tokens.next(f"channel count of joint {name!r}")
+        if not count_tok.isdigit():
+            raise tokens.error(f"joint {name!r}: CHANNELS count must be a whole number, "
+                               f"got {count_tok!r}", line)
+        names = []
+        for _ in range(int(count_tok)):
+            tok, line = tokens.next(f"a channel name of joint {name!r}")
+            if tok.lower() not in _CHANNEL_BY_LOWER:
+                raise tokens.error(
+                    f"joint {name!r}: CHANNELS {count_tok} lists {tok!r}, which is not a channel "
+                    f"name (expected {count_tok} of {POSITION_CHANNELS + ROTATION_CHANNELS})",
+                    line)
+            names.append(_CHANNEL_BY_LOWER[tok.lower()])
+        if len(set(names)) != len(names):
+            raise tokens.error(f"joint {name!r}: repeated channel in {names}", line)
+        channels = tuple(names)
+    index = len(joints)
+    joints.append(BVHJoint(name, parent, offset, channels))
+    while True:
+        tok, line = tokens.next(f"JOINT, End Site or '}}' in joint {name!r}")
+        upper = tok.upper()
+        if upper == "}":
+            return
+        if upper == "JOINT":
+            child, _ = tokens.next("a joint name after JOINT")
+            _parse_joint(tokens, child, index, joints)
+        elif upper == "END":
+            tokens.expect("Site", f"End Site of joint {name!r}")
+            tokens.expect("{", f"End Site of joint {name!r}")
+            tokens.expect("OFFSET", f"End Site of joint {name!r}")
+            end = np.array([tokens.number(f"End Site OFFSET of joint {name!r}")
+                            for _ in range(3)])
+            tokens.expect("}", f"closing End Site of joint {name!r}")
+            if joints[index].end_site is not None:
+                raise tokens.error(f"joint {name!r} has more than one End Site", line)
+            joints[index] = replace(joints[index], end_site=end)
+        else:
+            raise tokens.error(f"joint {name!r}: expected JOINT, End Site or '}}', got {tok!r}",
+                               line)
+
+
+def _header_value(line: str, key: str, source: str, number: int) -> str:
+    head, _, value = line.partition(":")
+    if head.strip().lower() != key.lower() or not value.strip():
+        raise ValueError(f"{source}, line {number}: expected '{key}: <value>', got {line.strip()!r}")
+    return value.strip()
+
+
+def parse_bvh(text: str, *, unwrap: bool = True, source: str = "<string>") -> BVH:
+    """Parse the text of a BVH file.
+
+    Args:
+        text: the whole file.
+        unwrap: unwrap each rotation channel over time (``np.unwrap``, period 2*pi), so
+            consecutive frames never differ by more than pi; the poses are unchanged.
+        source: a name for error messages (the file path).
+
+    Returns:
+        The :class:`BVH` (rotations in radians, positions in file units).
+
+    Raises:
+        ValueError: on a malformed file; the message names the line and, in the hierarchy,
+            the joint.
+    """
+    lines = text.splitlines()
+    motion_line = next((n for n, line in enumerate(lines) if line.strip().upper() == "MOTION"),
+                       None)
+    if motion_line is None:
+        raise ValueError(f"{source}: no MOTION section")
+    tokens = _Tokens(lines[:motion_line], source)
+    tokens.expect("HIERARCHY", "the file must start with HIERARCHY")
+    tokens.expect("ROOT", "the hierarchy must start with ROOT")
+    root, _ = tokens.next("the root joint's name")
+    joints: list[BVHJoint] = []
+    _parse_joint(tokens, root, -1, joints)
+    if tokens.peek() is not None:
+        tok, line = tokens.next("end of hierarchy")
+        raise tokens.error(f"unexpected {tok!r} after the root joint {root!r} (only one ROOT "
+                           "is supported)", line)
+
+    rest = [(n + 1, line) for n, line in enumerate(lines) if n > motion_line and line.strip()]
+    if len(rest) < 2:
+        raise ValueError(f"{source}: MOTION needs 'Frames:' and 'Frame Time:' lines")
+    num_frames_text = _header_value(rest[0][1], "Frames", source, rest[0][0])
+    if not num_frames_text.isdigit():
+        raise ValueError(f"{source}, line {rest[0][0]}: Frames must be a whole number, got "
+                         f"{num_frames_text!r}")
+    num_frames = int(num_frames_text)
+    frame_time_text = _header_value(rest[1][1], "Frame Time", source, rest[1][0])
+    try:
+        frame_time = float(frame_time_text)
+    except ValueError:
+        raise ValueError(f"{source}, line {rest[1][0]}: Frame Time must be a number, got "
+                         f"{frame_time_text!r}") from None
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise ValueError(f"{source}, line {rest[1][0]}: Frame Time must be > 0, got {frame_time}")
+
+    frame_lines = rest[2:]
+    if len(frame_lines) != num_frames:
+        raise ValueError(f"{source}: header says Frames: {num_frames} but {len(frame_lines)} "
+                         "frame lines follow")
+    num_channels = sum(len(j.channels) for j in joints)
+    rows = [line.split() for _, line in frame_lines]
+    for (number, _), row in zip(frame_lines, rows):
+        if len(row) != num_channels:
+            raise ValueError(f"{source}, line {number}: expected {num_channels} channel values "
+                             f"(the hierarchy's channel count), got {len(row)}")
+    try:
+        motion = np.array(rows, dtype=np.float64).reshape(num_frames, num_channels)
+    except ValueError:
+        for (number, _), row in zip(frame_lines, rows):
+            for tok in row:
+                try:
+                    float(tok)
+                except ValueError:
+                    raise ValueError(f"{source}, line {number}: {tok!r} is not a number") from None
+        raise
+    if not np.isfinite(motion).all():
+        row = int(np.argwhere(~np.isfinite(motion))[0, 0])
+        raise ValueError(f"{source}, line {frame_lines[row][0]}: non-finite channel value")
+
+    bvh = BVH(tuple(joints), motion, frame_time)
+    rot = bvh.rotation_mask
+    radians = motion.copy()
+    radians[:, rot] = np.deg2rad(motion[:, rot])
+    if unwrap and num_frames > 1:
+        unwrapped = np.unwrap(radians[:, rot], axis=0)
+        jumps = np.any(unwrapped != radians[:, rot], axis=0)
+        if jumps.any():
+            names = np.array(bvh.channel_names)[rot][jumps]
+            logger.info("%s: unwrapped 360-degree jumps in %d rotation channels: %s", source,
+                        int(jumps.sum()), ", ".join(names))
+        radians[:, rot] = unwrapped
+    return bvh.with_motion(radians)
+
+
+def read_bvh(path: str | os.PathLike, *, unwrap: bool = True) -> BVH:
+    """Read a BVH file; see :func:`parse_bvh`.
+
+    Raises:
+        FileNotFoundError: if ``path`` does not exist.
+        ValueError: on a malformed file (the message names the file, line and joint).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"BVH file not found: {path}")
+    return parse_bvh(path.read_text(), unwrap=unwrap, source=str(path))
+
+
+# ----------------------------------------------------------------------------- writing
+def _num(value: float) -> str:
+    # repr is the shortest string that parses back to the same float64: a lossless round trip.
+    text = repr(float(value))
+    return "0" if text in ("0.0", "-0.0") else text.removesuffix(".0")
+
+
+def format_bvh(bvh: BVH) -> str:
+    """The text of a BVH file for ``bvh`` (angles written in degrees).
+
+    Every number is written with the shortest representation that reads back to the same
+    float64, so the file is lossless; indentation is by tabs, one frame per line.
+    """
+    out = ["HIERARCHY"]
+    children: dict[int, list[int]] = {}
+    for i, joint in enumerate(bvh.joints):
+        children.setdefault(joint.parent, []).append(i)
+
+    def emit(index: int, depth: int) -> None:
+        joint = bvh.joints[index]
+        pad = "\t" * depth
+        out.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
+        out.append(f"{pad}{{")
+        out.append(f"{pad}\tOFFSET {' '.join(_num(v) for v in joint.offset)}")
+        if joint.channels:
+            out.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
+        for child in children.get(index, []):
+            emit(child, depth + 1)
+        if joint.end_site is not None:
+            out.append(f"{pad}\tEnd Site")
+            out.append(f"{pad}\t{{")
+            out.append(f"{pad}\t\tOFFSET {' '.join(_num(v) for v in joint.end_site)}")
+            out.append(f"{pad}\t}}")
+        out.append(f"{pad}}}")
+
+    emit(0, 0)
+    out.append("MOTION")
+    out.append(f"Frames: {bvh.num_frames}")
+    out.append(f"Frame Time: {_num(bvh.frame_time)}")
+    out.extend(" ".join(_num(v) for v in row) for row in bvh.motion_degrees())
+    return "\n".join(out) + "\n"
+
+
+def write_bvh(bvh: BVH, path: str | os.PathLike) -> Path:
+    """Write ``bvh`` to ``path`` (parent folders are created); returns the path.
+
+    The file plays in any BVH viewer (Blender, bvhacker): same hierarchy, angles in degrees,
+    positions in the hierarchy's units. Unwrapped angles may exceed +-180 degrees; viewers
+    accept any angle, and keeping them makes ``read -> write -> read`` lossless.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(format_bvh(bvh))
+    logger.info("wrote %d frames of %d channels to %s", bvh.num_frames, bvh.num_channels, path)
+    return path

@@ -1,0 +1,579 @@
+"""Punches from motion capture: detection, rest-to-rest cuts, selection by height, and the
+joint-space representation ``Y`` of the paper's human-motion experiment.
+
+A punch of the chosen hand is a stretch of frames in which the arm is nearly straight
+(*reach*, shoulder-to-wrist distance over the arm's length, high), the hand is in front of
+the chest (along the body's facing direction) and not low at the side (its height relative
+to the pelvis above a threshold), and the hand moved fast to get there. Its *peak* is the
+frame of full extension; the punch is cut from the rest before the strike to the rest after
+the retraction: speed minima around the strike and retraction speed peaks.
+
+The representation keeps the channels that move during the selected punches: joint angles
+in radians (unwrapped) and the root translation in metres; the paper had 60 + 3 = 63.
+
+Notation: ``T_i`` frames of punch ``i``, ``D`` kept channels, ``C`` BVH channels, ``dof``
+entries of the skeleton's joint vector ``q``. Frame ranges are half-open ``[start, end)``
+frame indices of the take.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from motionlatent.data.bvh import BVH, read_bvh, write_bvh
+from motionlatent.data.skeleton import ArmJoints, Skeleton, arm_joints, find_hand
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["Punch", "PunchDetector", "PunchSet", "load_punches", "select_punches",
+           "punch_features", "PunchFeatures", "height_labels", "mocap_dir"]
+
+#: Environment variable that points at the real captures (``cmu_14_03_excerpt.bvh``, ...).
+MOCAP_DIR_ENV = "MOTIONLATENT_MOCAP_DIR"
+
+
+def mocap_dir() -> Path:
+    """Folder of the real motion captures: ``$MOTIONLATENT_MOCAP_DIR``, else
+    ``../shared/data/mocap`` next to the repository root of a source checkout. The folder
+    may not exist (the data are not shipped); callers check."""
+    env = os.environ.get(MOCAP_DIR_ENV)
+    if env:
+        return Path(env)
+    return (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mocap").resolve()
+
+
+@dataclass(frozen=True)
+class PunchFeatures:
+    """Per-frame quantities of one arm that the detector looks at.
+
+    Attributes:
+        reach: (T,) shoulder-to-wrist distance over the arm's length (1 = straight arm).
+        speed: (T,) hand speed, m/s.
+        forward: (T,) hand position ahead of the shoulders' midpoint along the body's
+            horizontal facing direction, in arm lengths.
+        height_over_pelvis: (T,) hand height minus pelvis height, in arm lengths.
+        hand_height: (T,) hand height above the world origin along the up axis, metres.
+        elbow_flexion: (T,) 0 for a straight arm, radians.
+        hand: (T, 3) hand position, metres.
+        up: (3,) the world's up axis (a signed unit axis).
+        facing: (T, 3) the body's horizontal facing direction (unit vectors).
+    """
+
+    reach: np.ndarray
+    speed: np.ndarray
+    forward: np.ndarray
+    height_over_pelvis: np.ndarray
+    hand_height: np.ndarray
+    elbow_flexion: np.ndarray
+    hand: np.ndarray
+    up: np.ndarray
+    facing: np.ndarray
+
+
+def _pelvis(bvh: BVH) -> int:
+    """The joint that carries the body's translation: the first with moving position
+    channels (``Hips`` under Bandai's dummy root), else the root."""
+    moving = bvh.position_mask & ~bvh.constant_channels()
+    return int(bvh.channel_joint[np.flatnonzero(moving)[0]]) if moving.any() else 0
+
+
+def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
+                   positions: np.ndarray, frame_time: float) -> PunchFeatures:
+    """Compute :class:`PunchFeatures` from joint positions.
+
+    Args:
+        skeleton: the skeleton the positions belong to.
+        arm: the punching arm.
+        other_arm: the other arm (for the body's left-right axis).
+        positions: (T, J, 3) joint positions, metres (:meth:`Skeleton.joint_positions`).
+        frame_time: seconds per frame.
+    """
+    hand = positions[:, arm.hand]
+    shoulder = positions[:, arm.shoulder]
+    elbow = positions[:, arm.elbow]
+    other_shoulder = positions[:, other_arm.shoulder]
+    pelvis = positions[:, _pelvis(skeleton.bvh)]
+    arm_length = arm.length * skeleton.units_to_metres
+    middle = 0.5 * (shoulder + other_shoulder)
+
+    # Up: the signed world axis closest to the mean pelvis -> shoulders direction; a person
+    # boxing is upright on average even when crouching or leaning into a punch.
+    torso = (middle - pelvis).mean(axis=0)
+    axis = int(np.argmax(np.abs(torso)))
+    up = np.zeros(3)
+    up[axis] = np.sign(torso[axis])
+    # Facing = up x (body's right), with the body's right from the shoulders (right-handed
+    # world axes, as BVH uses).
+    right_sign = 1.0 if _is_right(skeleton, arm) else -1.0
+    right = right_sign * (shoulder - other_shoulder)
+    right -= (right @ up)[:, None] * up
+    right /= np.linalg.norm(right, axis=1, keepdims=True)
+    facing = np.cross(up, right)
+
+    upper = shoulder - elbow
+    lower = hand - elbow
+    cos = np.einsum("ti,ti->t", upper, lower) / (
+        np.linalg.norm(upper, axis=1) * np.linalg.norm(lower, axis=1))
+    speed = (np.linalg.norm(np.gradient(hand, frame_time, axis=0), axis=1)
+             if len(hand) > 1 else np.zeros(len(hand)))
+    return PunchFeatures(
+        reach=np.linalg.norm(hand - shoulder, axis=1) / arm_length,
+        speed=speed,
+        forward=np.einsum("ti,ti->t", hand - middle, facing) / arm_length,
+        height_over_pelvis=((hand - pelvis) @ up) / arm_length,
+        hand_height=hand @ up,
+        elbow_flexion=np.pi - np.arccos(np.clip(cos, -1.0, 1.0)),
+        hand=hand,
+        up=up,
+        facing=facing,
+    )
+
+
+def _is_right(skeleton: Skeleton, arm: ArmJoints) -> bool:
+    try:
+        return skeleton.bvh.joint_index(find_hand(skeleton.bvh, "right")) == arm.hand
+    except ValueError:
+        return False
+
+
+@dataclass(frozen=True)
+class Punch:
+    """One detected (or given) punch.
+
+    Attributes:
+        start: first frame (the rest before the strike).
+        peak: frame of full extension.
+        end: one past the last frame (the rest after the retraction).
+        hand_height: hand height at the peak, metres along the up axis.
+        reach: reach at the peak.
+        peak_speed: the strike's top hand speed, m/s.
+        style: (4,) descriptor: elbow flexion at the peak (rad) and the unit direction of
+            the hand's travel from start to peak in the body frame (forward, up, right).
+        label: height label once selected (``"low"``, ``"middle"``, ``"high"``), else ``""``.
+    """
+
+    start: int
+    peak: int
+    end: int
+    hand_height: float
+    reach: float
+    peak_speed: float
+    style: np.ndarray = field(repr=False)
+    label: str = ""
+
+    @property
+    def frame_range(self) -> tuple[int, int]:
+        """``(start, end)``, half open."""
+        return (self.start, self.end)
+
+
+@dataclass
+class PunchDetector:
+    """Finds punches of one hand in a take. Thresholds are in arm lengths where relative.
+
+    Args:
+        reach_min: a punch straightens the arm to at least this reach.
+        forward_min: the hand is at least this far ahead of the shoulders' midpoint along
+            the facing direction (a hand hanging at the side has ~0).
+        height_min: the hand is at least this high relative to the pelvis (a hand hanging
+            at the side is ~0.2-0.5 arm lengths below it).
+        speed_min: the strike's top hand speed is at least this, m/s.
+        rest_fraction: a rest is where the hand speed is below this fraction of the
+            strike's top speed and has settled; without one in reach, the lowest speed in
+            the search window is taken.
+        rest_settle: the speed has settled when it falls by less than this fraction of the
+            strike's top speed per second.
+        max_phase: seconds searched before the peak (strike) and after it (retraction).
+        plateau: frames whose reach is within this of a region's maximum form the
+            extension plateau (a post-processed capture may hold the arm straight for
+            several frames); the peak is its middle frame.
+        min_gap: candidate runs closer than this many seconds are one punch, and a peak
+            must be the largest reach within this many seconds.
+        reach_hysteresis: reach noise ignored when following the extension back from the
+            peak and the retraction after it.
+    """
+
+    reach_min: float = 0.8
+    forward_min: float = 0.5
+    height_min: float = -0.15
+    speed_min: float = 1.5
+    rest_fraction: float = 0.15
+    rest_settle: float = 0.5
+    max_phase: float = 1.0
+    plateau: float = 0.01
+    min_gap: float = 0.2
+    reach_hysteresis: float = 0.03
+
+    def __post_init__(self) -> None:
+        for name in ("reach_min", "speed_min", "rest_fraction", "rest_settle", "max_phase",
+                     "plateau", "min_gap", "reach_hysteresis"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"PunchDetector.{name} must be a finite number >= 0, got "
+                                 f"{value}")
+        for name in ("forward_min", "height_min"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"PunchDetector.{name} must be finite")
+
+    def candidates(self, features: PunchFeatures) -> np.ndarray:
+        """(T,) bool: frames where the hand is extended in front of the body."""
+        return ((features.reach >= self.reach_min) & (features.forward >= self.forward_min)
+                & (features.height_over_pelvis >= self.height_min))
+
+    def peaks(self, features: PunchFeatures, frame_time: float) -> list[int]:
+        """Frames of full extension in front of the body: one per run of candidate frames
+        (runs closer than ``min_gap`` merge), the middle of its reach plateau, kept when it
+        is a maximum of reach within ``min_gap``."""
+        mask = self.candidates(features)
+        runs = []
+        for value, group in itertools.groupby(enumerate(mask), key=lambda item: item[1]):
+            frames = [t for t, _ in group]
+            if value:
+                runs.append([frames[0], frames[-1] + 1])
+        gap = max(1, round(self.min_gap / frame_time))
+        merged: list[list[int]] = []
+        for run in runs:
+            if merged and run[0] - merged[-1][1] < gap:
+                merged[-1][1] = run[1]
+            else:
+                merged.append(run)
+        peaks = []
+        for start, end in merged:
+            reach = features.reach[start:end]
+            plateau = np.flatnonzero(reach >= reach.max() - self.plateau) + start
+            peak = int(plateau[len(plateau) // 2])
+            # Full extension is a maximum of reach, not the moment the hand leaves the
+            # region in front of the body on its way to full reach elsewhere (dropping the
+            # guard to hang the arm, raising it sideways).
+            around = features.reach[max(0, peak - gap):peak + gap + 1].max()
+            if features.reach[peak] < around - self.plateau:
+                logger.debug("frames %d-%d: reach keeps growing outside the front region "
+                             "(%.2f -> %.2f): not a punch", start, end,
+                             features.reach[peak], around)
+                continue
+            peaks.append(peak)
+        return peaks
+
+    def detect(self, features: PunchFeatures, frame_time: float) -> list[Punch]:
+        """All punches in the take, in time order.
+
+        Around each peak (:meth:`peaks`), the extension and retraction are the stretches
+        over which reach grows into and shrinks out of the peak (up to
+        ``reach_hysteresis`` of noise); the strike and the retraction are their top hand
+        speeds, and the punch runs from the rest before the strike to the rest after the
+        retraction (:func:`_rest`). A punch whose strike is slower than ``speed_min`` is
+        dropped. Each punch searches at most ``max_phase`` seconds, and only up to halfway
+        to its neighbours' peaks.
+
+        Args:
+            features: :func:`punch_features` of the punching arm.
+            frame_time: seconds per frame.
+        """
+        speed, reach = features.speed, features.reach
+        num_frames = len(speed)
+        peaks = self.peaks(features, frame_time)
+        window = max(1, round(self.max_phase / frame_time))
+        punches = []
+        for k, peak in enumerate(peaks):
+            lo = max(0, peak - window, (peaks[k - 1] + peak) // 2 if k > 0 else 0)
+            hi = min(num_frames, peak + window + 1,
+                     (peak + peaks[k + 1]) // 2 + 1 if k + 1 < len(peaks) else num_frames)
+            extension = _valley(reach, peak, lo - 1, -1, self.reach_hysteresis)
+            retraction = _valley(reach, peak, hi, 1, self.reach_hysteresis)
+            strike = extension + int(np.argmax(speed[extension:peak + 1]))
+            retract = peak + int(np.argmax(speed[peak:retraction + 1]))
+            if speed[strike] < self.speed_min:
+                logger.debug("peak at frame %d: strike too slow (%.2f m/s < %.2f)", peak,
+                             speed[strike], self.speed_min)
+                continue
+            threshold = self.rest_fraction * speed[strike]
+            settle = self.rest_settle * speed[strike] * frame_time
+            start = _rest(speed, strike, lo - 1, -1, threshold, settle)
+            end = _rest(speed, retract, hi, 1, threshold, settle) + 1
+            punches.append(_describe(features, start, peak, end))
+        logger.info("detected %d punches, peaks at frames %s", len(punches),
+                    [p.peak for p in punches])
+        return punches
+
+
+def _valley(signal: np.ndarray, begin: int, stop: int, step: int, hysteresis: float) -> int:
+    """Walk from ``begin`` towards ``stop`` (exclusive, direction ``step``); the frame of the
+    smallest value seen before the signal climbs more than ``hysteresis`` above it."""
+    best = begin
+    for t in range(begin, stop, step):
+        if signal[t] < signal[best]:
+            best = t
+        elif signal[t] > signal[best] + hysteresis:
+            break
+    return best
+
+
+def _rest(speed: np.ndarray, top: int, stop: int, step: int, threshold: float, settle: float
+          ) -> int:
+    """Walk from the speed peak ``top`` towards ``stop`` (exclusive, direction ``step``) to
+    the first frame below ``threshold`` after which the speed falls by less than ``settle``
+    per frame (it has settled: a minimum, or the slow drift of a body moving at rest); else
+    the lowest speed seen."""
+    frames = list(range(top, stop, step))
+    for k in range(1, len(frames)):
+        t = frames[k]
+        after = frames[k + 1] if k + 1 < len(frames) else None
+        if speed[t] < threshold and (after is None or speed[after] >= speed[t] - settle):
+            return t
+    return frames[int(np.argmin(speed[frames]))] if frames else top
+
+
+def _describe(features: PunchFeatures, start: int, peak: int, end: int, label: str = ""
+              ) -> Punch:
+    facing = features.facing[peak]
+    right = np.cross(facing, features.up)
+    travel = features.hand[peak] - features.hand[start]
+    body = np.array([travel @ facing, travel @ features.up, travel @ right])
+    norm = np.linalg.norm(body)
+    style = np.concatenate([[features.elbow_flexion[peak]],
+                            body / norm if norm > 0 else body])
+    strike = features.speed[start:peak + 1].max()
+    return Punch(start, peak, end, float(features.hand_height[peak]),
+                 float(features.reach[peak]), float(strike), style, label)
+
+
+def height_labels(num: int) -> list[str]:
+    """Labels from lowest to highest: ``low, middle, high`` for three, ``low, high`` for
+    two, ``height0, height1, ...`` otherwise."""
+    names = {1: ["middle"], 2: ["low", "high"], 3: ["low", "middle", "high"]}
+    return names.get(num, [f"height{i}" for i in range(num)])
+
+
+def select_punches(punches: Sequence[Punch], num: int = 3, style_tolerance: float = 0.1
+                   ) -> list[Punch]:
+    """Pick ``num`` punches that differ most in hand height, labelled by height.
+
+    The subset maximising the smallest height difference between two of its punches wins;
+    among subsets within ``style_tolerance`` (a fraction) of the best such difference, the
+    one whose punches are most alike in style (:attr:`Punch.style`, summed pairwise
+    distances) is preferred. The choice is logged.
+
+    Returns:
+        The chosen punches ordered from lowest to highest, with :func:`height_labels`.
+
+    Raises:
+        ValueError: if fewer than ``num`` punches are given.
+    """
+    if num < 1:
+        raise ValueError(f"num must be >= 1, got {num}")
+    if len(punches) < num:
+        raise ValueError(f"asked for {num} punches but only {len(punches)} were detected "
+                         f"(peaks at {[p.peak for p in punches]}); loosen the PunchDetector "
+                         "thresholds or give frame_ranges explicitly")
+
+    def spread(subset: Sequence[Punch]) -> float:
+        heights = sorted(p.hand_height for p in subset)
+        return min(np.diff(heights)) if len(heights) > 1 else 0.0
+
+    def style_spread(subset: Sequence[Punch]) -> float:
+        return sum(float(np.linalg.norm(a.style - b.style))
+                   for a, b in itertools.combinations(subset, 2))
+
+    subsets = list(itertools.combinations(punches, num))
+    best = max(spread(s) for s in subsets)
+    close = [s for s in subsets if spread(s) >= (1.0 - style_tolerance) * best]
+    chosen = sorted(min(close, key=style_spread), key=lambda p: p.hand_height)
+    labels = height_labels(num)
+    chosen = [replace(p, label=label) for p, label in zip(chosen, labels)]
+    logger.info("selected %d of %d punches (smallest height difference %.3f m): %s", num,
+                len(punches), spread(chosen),
+                "; ".join(f"{p.label}: frames {p.start}-{p.end} (peak {p.peak}, hand at "
+                          f"{p.hand_height:.3f} m)" for p in chosen))
+    return chosen
+
+
+def _parse_frame_ranges(frame_ranges: Mapping[str, Sequence[int]] | Sequence[Sequence[int]],
+                        num_frames: int) -> tuple[list[tuple[int, int]], list[str] | None]:
+    if isinstance(frame_ranges, Mapping):
+        labels: list[str] | None = [str(k) for k in frame_ranges]
+        ranges = list(frame_ranges.values())
+    else:
+        labels, ranges = None, list(frame_ranges)
+    out = []
+    for r in ranges:
+        if len(r) != 2:
+            raise ValueError(f"frame range {r!r} must be (start, end)")
+        start, end = int(r[0]), int(r[1])
+        if not 0 <= start < end <= num_frames:
+            raise ValueError(f"frame range ({start}, {end}) must satisfy 0 <= start < end <= "
+                             f"{num_frames} (frames in the take)")
+        out.append((start, end))
+    return out, labels
+
+
+class PunchSet:
+    """Selected punches of one take and their joint-space representation.
+
+    Attributes:
+        Y_list: per punch a (T_i, D) float64 tensor: the kept channels, rotations in
+            radians, positions in metres.
+        labels: per punch its height label.
+        punches: the selected :class:`Punch` records (same order).
+        detected: every punch the detector found (empty when frame ranges were given).
+        channels: (D,) BVH motion columns kept in ``Y``.
+        channel_names: (D,) their names, ``"<joint>.<channel>"``.
+        arm_dims: indices into ``Y``'s columns of the punching arm's channels (for the
+            staged eigenmap initialisation).
+        skeleton: the take's :class:`Skeleton` (``.robot`` for FK/IK).
+        hand: the punching hand's joint name.
+        frame_time: seconds per frame.
+    """
+
+    def __init__(self, skeleton: Skeleton, punches: Sequence[Punch], detected: Sequence[Punch],
+                 hand: str, arm: ArmJoints, constant_tol: float = 1e-8):
+        bvh = skeleton.bvh
+        self.skeleton = skeleton
+        self.punches = list(punches)
+        self.detected = list(detected)
+        self.hand = hand
+        self.frame_time = bvh.frame_time
+        frames = np.concatenate([np.arange(p.start, p.end) for p in self.punches])
+        moving = ~bvh.constant_channels(constant_tol, frames=frames)
+        self.channels = np.flatnonzero(moving)
+        self.channel_names = [bvh.channel_names[c] for c in self.channels]
+        arm_set = set(arm.joints)
+        self.arm_dims = [k for k, c in enumerate(self.channels)
+                         if bvh.channel_joint[c] in arm_set]
+        # Y's columns inside q; the other entries of q are constant over the punches and
+        # are filled from the first punch's first frame.
+        q_of_channel = {int(c): k for k, c in enumerate(skeleton.q_channels)}
+        self._q_index = torch.as_tensor([q_of_channel[int(c)] for c in self.channels])
+        q_all = skeleton.bvh_to_q(bvh)
+        self._q_template = q_all[self.punches[0].start].clone()
+        self.Y_list = [q_all[p.start:p.end][:, self._q_index].clone() for p in self.punches]
+        logger.info("punch representation: %d of %d channels move (%d rotations, %d "
+                    "positions; %d in the punching arm)", len(self.channels), bvh.num_channels,
+                    int(bvh.rotation_mask[self.channels].sum()),
+                    int(bvh.position_mask[self.channels].sum()), len(self.arm_dims))
+
+    @property
+    def labels(self) -> list[str]:
+        """Height label per punch."""
+        return [p.label for p in self.punches]
+
+    @property
+    def frame_ranges(self) -> list[tuple[int, int]]:
+        """Half-open ``(start, end)`` frames per punch in the take."""
+        return [p.frame_range for p in self.punches]
+
+    @property
+    def dim(self) -> int:
+        """D, the number of kept channels."""
+        return len(self.channels)
+
+    @property
+    def robot(self):  # noqa: ANN201 - the Robot type lives in motionlatent.kinematics
+        """The skeleton as a Robot (end effector: the punching hand)."""
+        return self.skeleton.robot
+
+    def _check_Y(self, Y: torch.Tensor) -> torch.Tensor:
+        if not isinstance(Y, torch.Tensor):
+            Y = torch.as_tensor(np.asarray(Y, dtype=np.float64))
+        if Y.shape[-1:] != (self.dim,):
+            raise ValueError(f"Y must have shape (..., T, {self.dim}), got {tuple(Y.shape)}")
+        if not torch.isfinite(Y).all():
+            raise ValueError("Y has NaN or inf entries")
+        return Y
+
+    def to_q(self, Y: torch.Tensor) -> torch.Tensor:
+        """The full joint vector for a movement in the representation.
+
+        Args:
+            Y: (..., T, D) kept channels (radians, metres).
+
+        Returns:
+            q: (..., T, dof) for :attr:`skeleton` (metres, radians), same dtype/device as Y;
+            channels outside Y take their (constant) value during the punches.
+        """
+        Y = self._check_Y(Y)
+        q = self._q_template.to(dtype=Y.dtype, device=Y.device).expand(*Y.shape[:-1], -1)
+        index = self._q_index.to(Y.device).expand(*Y.shape[:-1], -1)
+        return q.scatter(-1, index, Y)
+
+    def to_bvh_motion(self, Y: torch.Tensor) -> np.ndarray:
+        """(T, C) BVH motion (radians, file units) of a movement ``Y`` (T, D)."""
+        return self.skeleton.q_to_bvh_motion(self.to_q(Y))
+
+    def to_bvh(self, Y: torch.Tensor, path: str | os.PathLike) -> Path:
+        """Write a movement ``Y`` (T, D) as a BVH file with the take's hierarchy."""
+        return write_bvh(self.skeleton.bvh.with_motion(self.to_bvh_motion(Y)), path)
+
+    def joint_positions(self, Y: torch.Tensor) -> torch.Tensor:
+        """(..., T, J, 3) world positions of all joints, metres."""
+        return self.skeleton.joint_positions(self.to_q(Y))
+
+    def hand_positions(self, Y: torch.Tensor) -> torch.Tensor:
+        """(..., T, 3) world position of the punching hand, metres (the task space)."""
+        index = self.skeleton.bvh.joint_index(self.hand)
+        return self.joint_positions(Y)[..., index, :]
+
+
+def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int = 3,
+                 frame_ranges: Mapping[str, Sequence[int]] | Sequence[Sequence[int]]
+                 | None = None, *, detector: PunchDetector | None = None,
+                 units_to_metres: float | None = None, style_tolerance: float = 0.1,
+                 constant_tol: float = 1e-8) -> PunchSet:
+    """Load a take and extract punches of one hand: the experiment's entry point.
+
+    Args:
+        path: a BVH file, or an already read :class:`BVH`.
+        hand: ``"right"``, ``"left"`` or the hand joint's name.
+        select: how many punches to keep (those that differ most in hand height).
+        frame_ranges: skip detection and use these half-open ``(start, end)`` ranges: a
+            mapping ``label -> (start, end)``, or a sequence labelled by height.
+        detector: detection thresholds (defaults of :class:`PunchDetector`).
+        units_to_metres: metres per file unit (guessed from the skeleton when ``None``).
+        style_tolerance: see :func:`select_punches`.
+        constant_tol: channels whose range over the selected punches is at most this
+            (radians / file units) are dropped from ``Y``.
+
+    Returns:
+        The :class:`PunchSet`.
+    """
+    bvh = path if isinstance(path, BVH) else read_bvh(path)
+    if hand in ("right", "left"):
+        hand_name = find_hand(bvh, hand)
+        other_name = find_hand(bvh, "left" if hand == "right" else "right")
+    else:
+        hand_name = hand
+        bvh.joint_index(hand_name)
+        right = find_hand(bvh, "right")
+        other_name = find_hand(bvh, "left") if right == hand_name else right
+    skeleton = Skeleton(bvh, end_effector=hand_name, units_to_metres=units_to_metres,
+                        constant_tol=constant_tol)
+    arm = arm_joints(bvh, hand_name, other_name)
+    other_arm = arm_joints(bvh, other_name, hand_name)
+    positions = skeleton.joint_positions(skeleton.bvh_to_q(bvh)).numpy()
+    features = punch_features(skeleton, arm, other_arm, positions, bvh.frame_time)
+
+    if frame_ranges is not None:
+        ranges, labels = _parse_frame_ranges(frame_ranges, bvh.num_frames)
+        given = []
+        for start, end in ranges:
+            peak = start + int(np.argmax(features.reach[start:end]))
+            given.append(_describe(features, start, peak, end))
+        if labels is None:
+            given.sort(key=lambda p: p.hand_height)
+            labels = height_labels(len(given))
+        chosen = [replace(p, label=label) for p, label in zip(given, labels)]
+        logger.info("punches given by frame_ranges: %s",
+                    "; ".join(f"{p.label}: frames {p.start}-{p.end}" for p in chosen))
+        return PunchSet(skeleton, chosen, [], hand_name, arm, constant_tol)
+
+    detected = (detector or PunchDetector()).detect(features, bvh.frame_time)
+    chosen = select_punches(detected, select, style_tolerance)
+    return PunchSet(skeleton, chosen, detected, hand_name, arm, constant_tol)
