@@ -316,7 +316,8 @@ def _parse_joint(tokens: _Tokens, name: str, parent: int, joints: list[BVHJoint]
 def _header_value(line: str, key: str, source: str, number: int) -> str:
     head, _, value = line.partition(":")
     if head.strip().lower() != key.lower() or not value.strip():
-        raise ValueError(f"{source}, line {number}: expected '{key}: <value>', got {line.strip()!r}")
+        raise ValueError(f"{source}, line {number}: expected '{key}: <value>', got "
+                         f"{line.strip()!r}")
     return value.strip()
 
 

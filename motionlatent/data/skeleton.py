@@ -23,6 +23,7 @@ Notation: ``T`` frames, ``C`` BVH channels, ``J`` BVH joints, ``dof`` movable UR
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import re
@@ -269,6 +270,7 @@ class Skeleton:
         self._folded = bvh.position_mask & constant & ~is_root
         self.q_channels = np.flatnonzero(~self._folded)
         self.q_names = [bvh.channel_names[c] for c in self.q_channels]
+        self._origins: dict[str, np.ndarray] = {}
         self.urdf = self._make_urdf()
         self._chains: dict[tuple[torch.dtype, torch.device], pk.Chain] = {}
         logger.info("skeleton %s: %d joints, %d channels -> %d dof (%d constant position "
@@ -314,6 +316,7 @@ class Skeleton:
 
         def joint_xml(name: str, kind: str, parent: str, child: str, xyz: np.ndarray,
                       axis: tuple[float, float, float] | None) -> str:
+            self._origins[name] = xyz
             xml = [f"  <joint name={quoteattr(name)} type=\"{kind}\">",
                    f"    <parent link={quoteattr(parent)}/>",
                    f"    <child link={quoteattr(child)}/>",
@@ -414,9 +417,13 @@ class Skeleton:
 
     # ------------------------------------------------------------------------------- FK
     def _chain(self, dtype: torch.dtype, device: torch.device) -> pk.Chain:
-        key = (dtype, device)
+        exact_key = (torch.float64, torch.device("cpu"))
+        if exact_key not in self._chains:
+            self._chains[exact_key] = _exact_chain(self.urdf, self._origins)
+        key = (dtype, torch.device(device))
         if key not in self._chains:
-            self._chains[key] = _exact_chain(self.urdf).to(dtype=dtype, device=device)
+            self._chains[key] = copy.deepcopy(self._chains[exact_key]).to(dtype=dtype,
+                                                                          device=device)
         return self._chains[key]
 
     def joint_positions(self, q: torch.Tensor) -> torch.Tensor:
@@ -445,15 +452,12 @@ class Skeleton:
         return Robot.from_urdf_string(self.urdf, end_effector=self.end_effector, name=self.name)
 
 
-def _exact_chain(urdf: str) -> pk.Chain:
-    """A float64 pytorch-kinematics chain of ``urdf`` whose origins are exactly the text's.
+def _exact_chain(urdf: str, origins: dict[str, np.ndarray]) -> pk.Chain:
+    """A float64 pytorch-kinematics chain of ``urdf`` with exactly these joint origins.
 
     pytorch-kinematics' URDF loader rounds origins to float32 (~1e-8 m errors); the origins
-    here are pure translations (rpy = 0), rebuilt from the parsed float64 values.
+    of the generated URDF are pure translations (rpy = 0), set again here in float64.
     """
-    from pytorch_kinematics.urdf_parser_py.urdf import URDF
-
-    origins = {j.name: j.origin.xyz for j in URDF.from_xml_string(urdf).joints}
     chain = pk.build_chain_from_urdf(urdf)
     stack = [chain._root]
     while stack:

@@ -21,6 +21,12 @@ def _capture(name: str) -> Path:
 
 
 @pytest.fixture
+def mocap_file():
+    """``mocap_file(name)``: the path of a real capture, skipping the test when absent."""
+    return _capture
+
+
+@pytest.fixture
 def cmu_path() -> Path:
     """The CMU boxing excerpt (120 fps, CMU units, ZYX rotations)."""
     return _capture(CMU)
