@@ -430,16 +430,21 @@ class PunchSet:
             staged eigenmap initialisation).
         skeleton: the take's :class:`Skeleton` (``.robot`` for FK/IK).
         hand: the punching hand's joint name.
+        arm: the punching arm's joints (:class:`ArmJoints`).
+        features: the whole take's :class:`PunchFeatures` (reach, speed, hand path...).
         frame_time: seconds per frame.
     """
 
     def __init__(self, skeleton: Skeleton, punches: Sequence[Punch], detected: Sequence[Punch],
-                 hand: str, arm: ArmJoints, constant_tol: float = 1e-8):
+                 hand: str, arm: ArmJoints, features: PunchFeatures,
+                 constant_tol: float = 1e-8):
         bvh = skeleton.bvh
         self.skeleton = skeleton
         self.punches = list(punches)
         self.detected = list(detected)
         self.hand = hand
+        self.arm = arm
+        self.features = features
         self.frame_time = bvh.frame_time
         frames = np.concatenate([np.arange(p.start, p.end) for p in self.punches])
         moving = ~bvh.constant_channels(constant_tol, frames=frames)
@@ -533,8 +538,9 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         path: a BVH file, or an already read :class:`BVH`.
         hand: ``"right"``, ``"left"`` or the hand joint's name.
         select: how many punches to keep (those that differ most in hand height).
-        frame_ranges: skip detection and use these half-open ``(start, end)`` ranges: a
-            mapping ``label -> (start, end)``, or a sequence labelled by height.
+        frame_ranges: skip detection (and ``select``) and use these half-open
+            ``(start, end)`` ranges: a mapping ``label -> (start, end)``, or a sequence
+            labelled by height.
         detector: detection thresholds (defaults of :class:`PunchDetector`).
         units_to_metres: metres per file unit (guessed from the skeleton when ``None``).
         style_tolerance: see :func:`select_punches`.
@@ -545,6 +551,8 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         The :class:`PunchSet`.
     """
     bvh = path if isinstance(path, BVH) else read_bvh(path)
+    ranges, labels = (_parse_frame_ranges(frame_ranges, bvh.num_frames)
+                      if frame_ranges is not None else (None, None))
     if hand in ("right", "left"):
         hand_name = find_hand(bvh, hand)
         other_name = find_hand(bvh, "left" if hand == "right" else "right")
@@ -560,8 +568,7 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
     positions = skeleton.joint_positions(skeleton.bvh_to_q(bvh)).numpy()
     features = punch_features(skeleton, arm, other_arm, positions, bvh.frame_time)
 
-    if frame_ranges is not None:
-        ranges, labels = _parse_frame_ranges(frame_ranges, bvh.num_frames)
+    if ranges is not None:
         given = []
         for start, end in ranges:
             peak = start + int(np.argmax(features.reach[start:end]))
@@ -572,8 +579,8 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         chosen = [replace(p, label=label) for p, label in zip(given, labels)]
         logger.info("punches given by frame_ranges: %s",
                     "; ".join(f"{p.label}: frames {p.start}-{p.end}" for p in chosen))
-        return PunchSet(skeleton, chosen, [], hand_name, arm, constant_tol)
+        return PunchSet(skeleton, chosen, [], hand_name, arm, features, constant_tol)
 
     detected = (detector or PunchDetector()).detect(features, bvh.frame_time)
     chosen = select_punches(detected, select, style_tolerance)
-    return PunchSet(skeleton, chosen, detected, hand_name, arm, constant_tol)
+    return PunchSet(skeleton, chosen, detected, hand_name, arm, features, constant_tol)

@@ -20,25 +20,25 @@ def _capture(name: str) -> Path:
     return path
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def mocap_file():
     """``mocap_file(name)``: the path of a real capture, skipping the test when absent."""
     return _capture
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def cmu_path() -> Path:
     """The CMU boxing excerpt (120 fps, CMU units, ZYX rotations)."""
     return _capture(CMU)
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def bandai_path() -> Path:
     """The Bandai Namco punch take (30 fps, centimetres, ZXY rotations, dummy root)."""
     return _capture(BANDAI)
 
 
-@pytest.fixture(params=[CMU, BANDAI])
+@pytest.fixture(scope="session", params=[CMU, BANDAI])
 def capture_path(request: pytest.FixtureRequest) -> Path:
     """Each real capture in turn."""
     return _capture(request.param)
