@@ -87,7 +87,8 @@ def _pelvis(bvh: BVH) -> int:
 
 
 def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
-                   positions: np.ndarray, frame_time: float) -> PunchFeatures:
+                   positions: np.ndarray, frame_time: float, side: str = "right"
+                   ) -> PunchFeatures:
     """Compute :class:`PunchFeatures` from joint positions.
 
     Args:
@@ -96,7 +97,10 @@ def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
         other_arm: the other arm (for the body's left-right axis).
         positions: (T, J, 3) joint positions, metres (:meth:`Skeleton.joint_positions`).
         frame_time: seconds per frame.
+        side: ``"right"`` or ``"left"``: which of the person's arms ``arm`` is.
     """
+    if side not in ("right", "left"):
+        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
     hand = positions[:, arm.hand]
     shoulder = positions[:, arm.shoulder]
     elbow = positions[:, arm.elbow]
@@ -113,7 +117,7 @@ def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
     up[axis] = np.sign(torso[axis])
     # Facing = up x (body's right), with the body's right from the shoulders (right-handed
     # world axes, as BVH uses).
-    right_sign = 1.0 if _is_right(skeleton, arm) else -1.0
+    right_sign = 1.0 if side == "right" else -1.0
     right = right_sign * (shoulder - other_shoulder)
     right -= (right @ up)[:, None] * up
     right /= np.linalg.norm(right, axis=1, keepdims=True)
@@ -136,13 +140,6 @@ def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
         up=up,
         facing=facing,
     )
-
-
-def _is_right(skeleton: Skeleton, arm: ArmJoints) -> bool:
-    try:
-        return skeleton.bvh.joint_index(find_hand(skeleton.bvh, "right")) == arm.hand
-    except ValueError:
-        return False
 
 
 @dataclass(frozen=True)
@@ -370,6 +367,8 @@ def select_punches(punches: Sequence[Punch], num: int = 3, style_tolerance: floa
     """
     if num < 1:
         raise ValueError(f"num must be >= 1, got {num}")
+    if not 0.0 <= style_tolerance <= 1.0:
+        raise ValueError(f"style_tolerance must be in [0, 1], got {style_tolerance}")
     if len(punches) < num:
         raise ValueError(f"asked for {num} punches but only {len(punches)} were detected "
                          f"(peaks at {[p.peak for p in punches]}); loosen the PunchDetector "
@@ -531,12 +530,13 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
                  frame_ranges: Mapping[str, Sequence[int]] | Sequence[Sequence[int]]
                  | None = None, *, detector: PunchDetector | None = None,
                  units_to_metres: float | None = None, style_tolerance: float = 0.1,
-                 constant_tol: float = 1e-8) -> PunchSet:
+                 constant_tol: float = 1e-8, hand_joint: str | None = None,
+                 other_hand_joint: str | None = None) -> PunchSet:
     """Load a take and extract punches of one hand: the experiment's entry point.
 
     Args:
         path: a BVH file, or an already read :class:`BVH`.
-        hand: ``"right"``, ``"left"`` or the hand joint's name.
+        hand: the punching hand, ``"right"`` or ``"left"``.
         select: how many punches to keep (those that differ most in hand height).
         frame_ranges: skip detection (and ``select``) and use these half-open
             ``(start, end)`` ranges: a mapping ``label -> (start, end)``, or a sequence
@@ -546,27 +546,29 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         style_tolerance: see :func:`select_punches`.
         constant_tol: channels whose range over the selected punches is at most this
             (radians / file units) are dropped from ``Y``.
+        hand_joint, other_hand_joint: the BVH joints of the punching and the other hand,
+            for skeletons whose names :func:`find_hand` does not recognise.
 
     Returns:
         The :class:`PunchSet`.
+
+    Raises:
+        ValueError: on a bad ``hand`` or frame range, or when fewer than ``select`` punches
+            are detected (the message lists the peaks found).
     """
+    if hand not in ("right", "left"):
+        raise ValueError(f"hand must be 'right' or 'left', got {hand!r}")
     bvh = path if isinstance(path, BVH) else read_bvh(path)
     ranges, labels = (_parse_frame_ranges(frame_ranges, bvh.num_frames)
                       if frame_ranges is not None else (None, None))
-    if hand in ("right", "left"):
-        hand_name = find_hand(bvh, hand)
-        other_name = find_hand(bvh, "left" if hand == "right" else "right")
-    else:
-        hand_name = hand
-        bvh.joint_index(hand_name)
-        right = find_hand(bvh, "right")
-        other_name = find_hand(bvh, "left") if right == hand_name else right
+    hand_name = hand_joint or find_hand(bvh, hand)
+    other_name = other_hand_joint or find_hand(bvh, "left" if hand == "right" else "right")
     skeleton = Skeleton(bvh, end_effector=hand_name, units_to_metres=units_to_metres,
                         constant_tol=constant_tol)
     arm = arm_joints(bvh, hand_name, other_name)
     other_arm = arm_joints(bvh, other_name, hand_name)
     positions = skeleton.joint_positions(skeleton.bvh_to_q(bvh)).numpy()
-    features = punch_features(skeleton, arm, other_arm, positions, bvh.frame_time)
+    features = punch_features(skeleton, arm, other_arm, positions, bvh.frame_time, hand)
 
     if ranges is not None:
         given = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -197,3 +198,16 @@ def test_bandai_punches_match_readme(bandai_path):
     assert punches.dim <= 66
     with pytest.raises(ValueError, match="only 0 were detected"):
         load_punches(bvh, hand="left", select=1)
+
+
+def test_custom_hand_names(take):
+    renamed = {"RightHand": "paw_a", "LeftHand": "paw_b"}
+    joints = tuple(replace(j, name=renamed.get(j.name, j.name)) for j in take.bvh.joints)
+    bvh = take.bvh.__class__(joints, take.bvh.motion, take.bvh.frame_time)
+    with pytest.raises(ValueError, match="no right hand joint found"):
+        load_punches(bvh)
+    punches = load_punches(bvh, hand_joint="paw_a", other_hand_joint="paw_b")
+    assert [p.peak for p in punches.detected] == pytest.approx(take.peaks, abs=2)
+    assert punches.hand == "paw_a"
+    with pytest.raises(ValueError, match="hand must be 'right' or 'left'"):
+        load_punches(bvh, hand="RightHand")
