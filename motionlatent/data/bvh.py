@@ -19,6 +19,7 @@ Holden et al.'s ``BVH.py``):
   The pose is unchanged by unwrapping: each angle moves by a multiple of 2*pi.
 * Positions stay in the file's units (centimetres, CMU units, ...); the file does not say
   which, see :func:`motionlatent.data.skeleton.guess_units_to_metres`.
+* Joint names are single tokens (no spaces), one ``ROOT`` per file.
 
 The writer prints every number with Python's shortest round-trip representation, so that
 ``read_bvh(write_bvh(b))`` reproduces ``b`` to the last bit of the degrees (radians to one
@@ -84,7 +85,7 @@ class BVH:
     def __post_init__(self) -> None:
         if not self.joints:
             raise ValueError("BVH needs at least one joint")
-        motion = np.asarray(self.motion, dtype=np.float64)
+        motion = np.array(self.motion, dtype=np.float64)  # a copy: it is made read-only
         num_channels = sum(len(j.channels) for j in self.joints)
         if motion.ndim != 2 or motion.shape[1] != num_channels:
             raise ValueError(
@@ -196,7 +197,7 @@ class BVH:
 
     def with_motion(self, motion: np.ndarray) -> BVH:
         """The same hierarchy and frame time with another motion (T', C), e.g. a generated one."""
-        return replace(self, motion=np.asarray(motion, dtype=np.float64))
+        return replace(self, motion=motion)
 
     def motion_degrees(self) -> np.ndarray:
         """(T, C) motion as stored in a file: rotations in degrees, positions in file units."""

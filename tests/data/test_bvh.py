@@ -247,3 +247,11 @@ def test_bvh_validates_motion_and_frame_time():
         bvh.joint_index("Elbow")
     assert bvh.with_motion(np.zeros((5, 9))).num_frames == 5
     assert not bvh.motion.flags.writeable
+
+
+def test_bvh_copies_the_motion_it_is_given():
+    bvh = parse_bvh(TWO_JOINT)
+    motion = np.zeros((2, 9))
+    other = bvh.with_motion(motion)
+    motion[0, 0] = 5.0  # the caller's array stays writable and does not leak in
+    assert other.motion[0, 0] == 0.0

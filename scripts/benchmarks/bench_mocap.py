@@ -1,0 +1,61 @@
+"""Benchmark the motion-capture path: BVH parsing, skeleton FK of a whole take, punch loading.
+
+Runs on the real captures (``$MOTIONLATENT_MOCAP_DIR`` or ``../shared/data/mocap``) and
+prints one JSON object with the median wall time of ``--runs`` runs per step.
+
+    python scripts/benchmarks/bench_mocap.py --runs 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import statistics
+import time
+
+import torch
+
+from motionlatent.data import Skeleton, load_punches, mocap_dir, read_bvh
+
+CAPTURES = {"cmu": "cmu_14_03_excerpt.bvh", "bandai": "dataset-1_punch_normal_002.bvh"}
+
+
+def _median_seconds(fn, runs: int) -> float:
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+    logging.disable(logging.INFO)
+    torch.set_num_threads(2)
+    result: dict[str, object] = {"runs": args.runs, "threads": torch.get_num_threads()}
+    for key, name in CAPTURES.items():
+        path = mocap_dir() / name
+        if not path.is_file():
+            result[key] = f"skipped: {path} not found"
+            continue
+        bvh = read_bvh(path)
+        skeleton = Skeleton(bvh)
+        q = skeleton.bvh_to_q(bvh)
+        skeleton.joint_positions(q[:1])  # builds the float64 chain once
+        result[key] = {
+            "frames": bvh.num_frames,
+            "channels": bvh.num_channels,
+            "dof": skeleton.dof,
+            "parse_s": _median_seconds(lambda: read_bvh(path), args.runs),
+            "fk_all_frames_s": _median_seconds(lambda: skeleton.joint_positions(q), args.runs),
+            "load_punches_s": _median_seconds(lambda: load_punches(bvh), args.runs),
+        }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
