@@ -177,6 +177,11 @@ class Punch:
 class PunchDetector:
     """Finds punches of one hand in a take. Thresholds are in arm lengths where relative.
 
+    The defaults leave margin on both sides of what the two real captures show: punches
+    reach 0.87-1.0 with the hand 0.6-0.9 ahead of the shoulders and strike at 4-9 m/s; a
+    guard has reach <= 0.65; a hand hanging at the side or winding up is at most ~0.15
+    ahead (often behind) and 0.2-0.4 arm lengths below the pelvis.
+
     Args:
         reach_min: a punch straightens the arm to at least this reach.
         forward_min: the hand is at least this far ahead of the shoulders' midpoint along
@@ -199,10 +204,10 @@ class PunchDetector:
             peak and the retraction after it.
     """
 
-    reach_min: float = 0.8
-    forward_min: float = 0.5
+    reach_min: float = 0.75
+    forward_min: float = 0.4
     height_min: float = -0.15
-    speed_min: float = 1.5
+    speed_min: float = 1.0
     rest_fraction: float = 0.15
     rest_settle: float = 0.5
     max_phase: float = 1.0
