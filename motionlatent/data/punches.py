@@ -498,24 +498,37 @@ class PunchSet:
             raise ValueError("Y has NaN or inf entries")
         return Y
 
-    def to_q(self, Y: torch.Tensor) -> torch.Tensor:
-        """The full joint vector for a movement in the representation.
+    def to_skeleton_q(self, Y: torch.Tensor) -> torch.Tensor:
+        """The skeleton's whole joint vector for a movement in the representation.
 
         Args:
             Y: (..., T, D) kept channels (radians, metres).
 
         Returns:
-            q: (..., T, dof) for :attr:`skeleton` (metres, radians), same dtype/device as Y;
-            channels outside Y take their (constant) value during the punches.
+            (..., T, skeleton.dof) joint vector of :attr:`skeleton` (every joint; metres,
+            radians), same dtype/device as Y; channels outside Y take their (constant)
+            value during the punches.
         """
         Y = self._check_Y(Y)
         q = self._q_template.to(dtype=Y.dtype, device=Y.device).expand(*Y.shape[:-1], -1)
         index = self._q_index.to(Y.device).expand(*Y.shape[:-1], -1)
         return q.scatter(-1, index, Y)
 
+    def to_q(self, Y: torch.Tensor) -> torch.Tensor:
+        """The :attr:`robot`'s joint vector (root to punching hand) for a movement.
+
+        Args:
+            Y: (..., T, D) kept channels.
+
+        Returns:
+            (..., T, robot dof) in the Robot's joint order: ``robot.fk(to_q(Y))`` is the
+            hand's path in metres.
+        """
+        return self.skeleton.robot_q(self.to_skeleton_q(Y))
+
     def to_bvh_motion(self, Y: torch.Tensor) -> np.ndarray:
         """(T, C) BVH motion (radians, file units) of a movement ``Y`` (T, D)."""
-        return self.skeleton.q_to_bvh_motion(self.to_q(Y))
+        return self.skeleton.q_to_bvh_motion(self.to_skeleton_q(Y))
 
     def to_bvh(self, Y: torch.Tensor, path: str | os.PathLike) -> Path:
         """Write a movement ``Y`` (T, D) as a BVH file with the take's hierarchy."""
@@ -523,7 +536,7 @@ class PunchSet:
 
     def joint_positions(self, Y: torch.Tensor) -> torch.Tensor:
         """(..., T, J, 3) world positions of all joints, metres."""
-        return self.skeleton.joint_positions(self.to_q(Y))
+        return self.skeleton.joint_positions(self.to_skeleton_q(Y))
 
     def hand_positions(self, Y: torch.Tensor) -> torch.Tensor:
         """(..., T, 3) world position of the punching hand, metres (the task space)."""

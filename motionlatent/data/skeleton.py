@@ -402,6 +402,19 @@ class Skeleton:
         motion[:, self.q_channels] = values
         return motion
 
+    @cached_property
+    def chain_index(self) -> np.ndarray:
+        """(robot dof,) entries of ``q`` on the path from the root to the end effector, in
+        order: the joints of :attr:`robot` (a serial chain)."""
+        path = set(_ancestors(self.bvh, self.bvh.joint_index(self.end_effector)))
+        return np.array([k for k, c in enumerate(self.q_channels)
+                         if self.bvh.channel_joint[c] in path])
+
+    def robot_q(self, q: torch.Tensor) -> torch.Tensor:
+        """The :attr:`robot`'s joint vector (..., robot dof) from the skeleton's (..., dof)."""
+        q = self._check_q(q)
+        return q[..., torch.as_tensor(self.chain_index, device=q.device)]
+
     def _q_scale(self, q: torch.Tensor) -> torch.Tensor:
         scale = np.where(self.bvh.position_mask[self.q_channels], self.units_to_metres, 1.0)
         return torch.as_tensor(scale, dtype=q.dtype, device=q.device)

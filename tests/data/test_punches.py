@@ -77,9 +77,11 @@ def test_mapping_back_to_q_hand_and_bvh(take, take_punches, tmp_path):
         expected = reference_fk(take.bvh.with_motion(take.bvh.motion[start:end]))[:, hand]
         np.testing.assert_allclose(punches.hand_positions(Y).numpy(), expected * 0.01,
                                    rtol=0, atol=1e-12)
-        q = punches.to_q(Y)
+        q = punches.to_skeleton_q(Y)
         torch.testing.assert_close(q, punches.skeleton.bvh_to_q(take.bvh)[start:end],
                                    rtol=0, atol=1e-15)
+        torch.testing.assert_close(punches.to_q(Y), q[:, punches.skeleton.chain_index],
+                                   rtol=0, atol=0)
     # A generated movement (here: a blend of two punches) exported as BVH reads back.
     Y = 0.5 * (punches.Y_list[0][:20] + punches.Y_list[1][:20])
     again = read_bvh(punches.to_bvh(Y, tmp_path / "generated.bvh"))

@@ -123,6 +123,16 @@ def test_units_and_arms_of_real_captures(cmu_path, bandai_path):
     assert names == ["Hand_R", "LowerArm_R", "UpperArm_R", "Shoulder_R"]
 
 
+def test_chain_to_the_end_effector():
+    take = synthetic_take()
+    skeleton = Skeleton(take.bvh)
+    path = ["Hips", "Chest", "RightCollar", "RightArm", "RightForeArm", "RightHand"]
+    expected = [f"{j.name}.{c}" for j in take.bvh.joints if j.name in path for c in j.channels]
+    assert [skeleton.q_names[k] for k in skeleton.chain_index] == expected
+    q = skeleton.bvh_to_q(take.bvh)
+    torch.testing.assert_close(skeleton.robot_q(q), q[:, skeleton.chain_index], rtol=0, atol=0)
+
+
 def test_units_guess_follows_scale():
     take = synthetic_take().bvh  # centimetres
     for unit, scale in UNITS_TO_METRES.items():
