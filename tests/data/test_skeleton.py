@@ -209,3 +209,33 @@ def test_batches_dtypes_and_bad_input():
         Skeleton(take.bvh, end_effector="Wrist")
     with pytest.raises(ValueError, match="units_to_metres"):
         Skeleton(take.bvh, units_to_metres=-1.0)
+
+
+def _robot_or_skip(skeleton: Skeleton):
+    pytest.importorskip("motionlatent.kinematics",
+                        reason="motionlatent.kinematics.Robot (branch kin) is not merged yet")
+    return skeleton.robot
+
+
+def test_robot_is_the_chain_to_the_hand():
+    take = synthetic_take()
+    skeleton = Skeleton(take.bvh)
+    robot = _robot_or_skip(skeleton)
+    assert robot.joint_names == [skeleton.q_names[k] for k in skeleton.chain_index]
+    assert robot.end_effector == "RightHand"
+    q = skeleton.bvh_to_q(take.bvh)
+    expected = reference_fk(take.bvh)[:, take.bvh.joint_index("RightHand")] * 0.01
+    np.testing.assert_allclose(robot.fk(skeleton.robot_q(q)).numpy(), expected, rtol=0,
+                               atol=1e-12)
+
+
+@pytest.mark.mocap
+def test_robot_fk_of_real_captures(capture_path):
+    full = read_bvh(capture_path)
+    skeleton = Skeleton(full)
+    robot = _robot_or_skip(skeleton)
+    bvh = full.with_motion(full.motion[::3])
+    hand = bvh.joint_index(skeleton.end_effector)
+    expected = reference_fk(bvh)[:, hand] * skeleton.units_to_metres
+    x = robot.fk(skeleton.robot_q(skeleton.bvh_to_q(bvh)))
+    np.testing.assert_allclose(x.numpy(), expected, rtol=0, atol=1e-9)
