@@ -203,27 +203,33 @@ def _replace_line(text: str, number: int, new: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.parametrize("line,new,match", [
+    (9, "    CHANNELS 3 Xrotation Zrotation Wrotation", r"line 9: joint 'Link'.*'Wrotation'"),
+    (8, "    OFSET 1.5 -0.25 0", r"line 8: expected 'OFFSET' \(joint 'Link'"),
+    (8, "    OFFSET 1.5 abc 0", r"line 8: expected a number"),
+    (9, "    CHANNELS x Xrotation", r"line 9: joint 'Link': CHANNELS count"),
+    (9, "    CHANNELS 2 Xrotation Xrotation", r"line 9: joint 'Link': repeated"),
+    (10, "    End Sight", r"line 10: expected 'Site'"),
+    (19, "1 2 3 90 0 0 0 45", r"line 19: expected 9 channel values.*got 8"),
+    (20, "1 2 3 90 0 0 0 45 x", r"line 20: 'x' is not a number"),
+    (21, "2 2.5 3 0 nan 0 0 0 0", r"line 21: non-finite"),
+    (17, "Frames: 4", r"Frames: 4 but 3 frame lines"),
+    (18, "Frame Time: 0", r"line 18: Frame Time must be > 0"),
+    (18, "FrameTime 0.1", r"line 18: expected 'Frame Time: <value>'"),
+    (2, "JOINT Base", r"line 2: expected 'ROOT'"),
+])
+def test_malformed_lines_are_named(line, new, match):
+    with pytest.raises(ValueError, match=match):
+        parse_bvh(_replace_line(TWO_JOINT, line, new))
+
+
 @pytest.mark.parametrize("text,match", [
-    (_replace_line(TWO_JOINT, 9, "    CHANNELS 3 Xrotation Zrotation Wrotation"),
-     r"line 9: joint 'Link'.*'Wrotation'"),
-    (_replace_line(TWO_JOINT, 8, "    OFSET 1.5 -0.25 0"), r"line 8: expected 'OFFSET' \(joint 'Link'"),
-    (_replace_line(TWO_JOINT, 8, "    OFFSET 1.5 abc 0"), r"line 8: expected a number"),
-    (_replace_line(TWO_JOINT, 9, "    CHANNELS x Xrotation"), r"line 9: joint 'Link': CHANNELS count"),
-    (_replace_line(TWO_JOINT, 9, "    CHANNELS 2 Xrotation Xrotation"), r"line 9: joint 'Link': repeated"),
-    (_replace_line(TWO_JOINT, 10, "    End Sight"), r"line 10: expected 'Site'"),
-    (_replace_line(TWO_JOINT, 19, "1 2 3 90 0 0 0 45"), r"line 19: expected 9 channel values.*got 8"),
-    (_replace_line(TWO_JOINT, 20, "1 2 3 90 0 0 0 45 x"), r"line 20: 'x' is not a number"),
-    (_replace_line(TWO_JOINT, 21, "2 2.5 3 0 nan 0 0 0 0"), r"line 21: non-finite"),
-    (_replace_line(TWO_JOINT, 17, "Frames: 4"), r"Frames: 4 but 3 frame lines"),
-    (_replace_line(TWO_JOINT, 18, "Frame Time: 0"), r"line 18: Frame Time must be > 0"),
-    (_replace_line(TWO_JOINT, 18, "FrameTime 0.1"), r"line 18: expected 'Frame Time: <value>'"),
     (TWO_JOINT.replace("MOTION", "MOTON"), "no MOTION section"),
     (TWO_JOINT.replace("JOINT Link", "JOINT Base"), "joint names must be unique"),
     (TWO_JOINT.split("}\nMOTION")[0].rsplit("}", 1)[0] + "\nMOTION\nFrames: 0\nFrame Time: 1\n",
      "unexpected end of file"),
-    ("HIERARCHY\nJOINT A\n{\n}\nMOTION\n", r"line 2: expected 'ROOT'"),
 ])
-def test_malformed_files_name_line_and_joint(text, match):
+def test_malformed_files(text, match):
     with pytest.raises(ValueError, match=match):
         parse_bvh(text)
 
