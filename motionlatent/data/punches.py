@@ -31,6 +31,7 @@ import torch
 
 from motionlatent.data.bvh import BVH, read_bvh, write_bvh
 from motionlatent.data.skeleton import ArmJoints, Skeleton, arm_joints, find_hand
+from motionlatent.kinematics import Robot
 
 logger = logging.getLogger(__name__)
 
@@ -485,8 +486,8 @@ class PunchSet:
         return len(self.channels)
 
     @property
-    def robot(self):  # noqa: ANN201 - the Robot type lives in motionlatent.kinematics
-        """The skeleton as a Robot (end effector: the punching hand)."""
+    def robot(self) -> Robot:
+        """The skeleton as a Robot: the chain from the root to the punching hand."""
         return self.skeleton.robot
 
     def _check_Y(self, Y: torch.Tensor) -> torch.Tensor:

@@ -29,7 +29,6 @@ import math
 import re
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -37,9 +36,7 @@ import pytorch_kinematics as pk
 import torch
 
 from motionlatent.data.bvh import BVH, ROTATION_CHANNELS
-
-if TYPE_CHECKING:
-    from motionlatent.kinematics import Robot
+from motionlatent.kinematics import Robot
 
 logger = logging.getLogger(__name__)
 
@@ -459,9 +456,9 @@ class Skeleton:
 
     @cached_property
     def robot(self) -> Robot:
-        """The skeleton as a :class:`motionlatent.kinematics.Robot` (end effector: the hand)."""
-        from motionlatent.kinematics import Robot
-
+        """The skeleton as a :class:`motionlatent.kinematics.Robot`: the serial chain from
+        the root to the end effector (joints ``q_names[chain_index]``, see :meth:`robot_q`),
+        for batched FK, Jacobian and IK of the hand."""
         return Robot.from_urdf_string(self.urdf, end_effector=self.end_effector, name=self.name)
 
 

@@ -216,8 +216,6 @@ def test_custom_hand_names(take):
 
 
 def test_robot_fk_of_the_representation(take_punches):
-    pytest.importorskip("motionlatent.kinematics",
-                        reason="motionlatent.kinematics.Robot (branch kin) is not merged yet")
     Y = take_punches.Y_list[1]
     torch.testing.assert_close(take_punches.robot.fk(take_punches.to_q(Y)),
                                take_punches.hand_positions(Y), rtol=0, atol=1e-12)

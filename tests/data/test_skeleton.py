@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
+import yourdfpy
 from mocap_reference import reference_fk, synthetic_take
 
 from motionlatent.data.bvh import BVH, BVHJoint, parse_bvh, read_bvh
@@ -146,7 +147,6 @@ def test_units_guess_follows_scale():
 
 
 def test_urdf_is_valid_and_named_after_channels(tmp_path):
-    yourdfpy = pytest.importorskip("yourdfpy")
     take = synthetic_take()
     skeleton = Skeleton(take.bvh)
     path = tmp_path / "person.urdf"
@@ -211,16 +211,10 @@ def test_batches_dtypes_and_bad_input():
         Skeleton(take.bvh, units_to_metres=-1.0)
 
 
-def _robot_or_skip(skeleton: Skeleton):
-    pytest.importorskip("motionlatent.kinematics",
-                        reason="motionlatent.kinematics.Robot (branch kin) is not merged yet")
-    return skeleton.robot
-
-
 def test_robot_is_the_chain_to_the_hand():
     take = synthetic_take()
     skeleton = Skeleton(take.bvh)
-    robot = _robot_or_skip(skeleton)
+    robot = skeleton.robot
     assert robot.joint_names == [skeleton.q_names[k] for k in skeleton.chain_index]
     assert robot.end_effector == "RightHand"
     q = skeleton.bvh_to_q(take.bvh)
@@ -233,7 +227,7 @@ def test_robot_is_the_chain_to_the_hand():
 def test_robot_fk_of_real_captures(capture_path):
     full = read_bvh(capture_path)
     skeleton = Skeleton(full)
-    robot = _robot_or_skip(skeleton)
+    robot = skeleton.robot
     bvh = full.with_motion(full.motion[::3])
     hand = bvh.joint_index(skeleton.end_effector)
     expected = reference_fk(bvh)[:, hand] * skeleton.units_to_metres
