@@ -6,7 +6,7 @@ the paper reports no value.
 
 from __future__ import annotations
 
-__all__ = ["TABLES", "comparison_table"]
+__all__ = ["DECIMALS", "TABLES", "at_or_below_paper", "comparison_table"]
 
 Cell = tuple[float, float] | None
 
@@ -31,7 +31,16 @@ TABLES: dict[str, dict[str, dict[str, Cell]]] = {
     },
 }
 
+# Decimals the paper prints per column: a cell is compared at that precision (the paper's
+# "0.000 +- 0.000" means below 0.0005e-3, not exactly zero).
+DECIMALS = {"reconstruction": 3, "fitted": 2, "modulated": 2, "interpolated": 2}
+
 _SPACES = ("latent", "joint", "task")
+
+
+def at_or_below_paper(ours: float, paper_mean: float, column: str) -> bool:
+    """Whether our mean, rounded as the paper prints ``column``, is <= the paper's mean."""
+    return round(ours, DECIMALS[column]) <= paper_mean
 
 
 def _fmt(mean: float | None, std: float | None) -> str:
@@ -43,8 +52,8 @@ def _fmt(mean: float | None, std: float | None) -> str:
 def comparison_table(metrics: dict, experiment: str | None) -> str:
     """Markdown table of ``metrics`` (pipeline schema) beside the paper's numbers.
 
-    A cell reads ``ours | paper`` and is marked ``(above paper)`` where our mean exceeds the
-    paper's mean, so misses are never hidden.
+    A cell reads ``ours (paper m +- s)`` and is marked **above paper** where our mean, at the
+    paper's printed precision, exceeds the paper's mean, so misses are never hidden.
     """
     paper = TABLES.get(experiment or "", {})
     columns = [c for c in ("reconstruction", "fitted", "modulated", "interpolated")
@@ -59,7 +68,8 @@ def comparison_table(metrics: dict, experiment: str | None) -> str:
             ref = paper.get(column, {}).get(space)
             if ref is not None:
                 cell += f" (paper {ref[0]:g} +- {ref[1]:g})"
-                if ours["mean"] is not None and ours["mean"] > ref[0]:
+                if ours["mean"] is not None and not at_or_below_paper(ours["mean"], ref[0],
+                                                                      column):
                     cell += " **above paper**"
             cells.append(cell)
         lines.append(f"| {space} | " + " | ".join(cells) + " |")

@@ -343,39 +343,45 @@ class GridResult:
         }
 
 
+def _ranks(values: torch.Tensor) -> torch.Tensor:
+    return values.argsort().argsort().to(torch.float64)
+
+
 def grid_topology(Z: torch.Tensor, shape: tuple[int, int]) -> dict[str, float]:
     """How well latents ``Z (rows * cols, 2)`` keep a grid's topology.
 
     Returns:
-        ``neighbour_preservation``: fraction of grid neighbours (4-neighbourhood) that are
-        among each point's ``k`` nearest latent points (k = its number of grid neighbours);
-        ``fold_free``: fraction of grid cells whose latent quadrilateral has the orientation
-        of the majority (1.0 means no folds).
+        ``fold_free``: fraction of grid cells whose latent quadrilateral is simple
+        (non-self-intersecting) with the orientation of the majority: 1.0 means no folds
+        and no flipped cells, i.e. neighbours stay neighbours in the same arrangement;
+        ``distance_rank_correlation``: Spearman correlation between grid distances and
+        latent distances over all pairs of points (1.0 for any monotone distortion; smooth
+        anisotropic stretching, as in the paper's Fig. 2, keeps it high, tearing lowers it).
     """
     rows, cols = shape
     if Z.shape != (rows * cols, 2):
         raise ValueError(f"Z must have shape ({rows * cols}, 2), got {tuple(Z.shape)}")
     index = torch.arange(rows * cols).reshape(rows, cols)
-    pairs = torch.cat([
-        torch.stack([index[:, :-1].reshape(-1), index[:, 1:].reshape(-1)], dim=-1),
-        torch.stack([index[:-1].reshape(-1), index[1:].reshape(-1)], dim=-1),
-    ])
-    pairs = torch.cat([pairs, pairs.flip(-1)])
-    dist = torch.cdist(Z, Z)
-    dist.fill_diagonal_(float("inf"))
-    degree = torch.bincount(pairs[:, 0], minlength=rows * cols)
-    rank = dist.argsort(dim=1).argsort(dim=1)  # rank[i, j]: position of j among i's neighbours
-    kept = rank[pairs[:, 0], pairs[:, 1]] < degree[pairs[:, 0]]
-    a, b = Z[index[:-1, :-1]], Z[index[:-1, 1:]]
-    c, d = Z[index[1:, 1:]], Z[index[1:, :-1]]
-    # Signed area of each cell's quadrilateral (shoelace formula).
-    quad = torch.stack([a, b, c, d], dim=0)
-    nxt = quad.roll(-1, dims=0)
-    area = 0.5 * (quad[..., 0] * nxt[..., 1] - nxt[..., 0] * quad[..., 1]).sum(dim=0)
+    corners = torch.stack([Z[index[:-1, :-1]], Z[index[:-1, 1:]], Z[index[1:, 1:]],
+                           Z[index[1:, :-1]]], dim=0)  # (4, rows-1, cols-1, 2), cyclic order
+    edges = corners.roll(-1, dims=0) - corners
+    # Cross products of consecutive edges: all of one sign <=> a convex cell with that
+    # orientation; the shoelace area gives the cell's orientation otherwise.
+    turns = edges[..., 0] * edges.roll(-1, dims=0)[..., 1] - edges[..., 1] * edges.roll(
+        -1, dims=0)[..., 0]
+    nxt = corners.roll(-1, dims=0)
+    area = 0.5 * (corners[..., 0] * nxt[..., 1] - nxt[..., 0] * corners[..., 1]).sum(dim=0)
     majority = torch.sign(area.sum())
+    oriented = (torch.sign(area) == majority) & ((torch.sign(turns) == majority).sum(0) >= 3)
+    grid_points = torch.stack(torch.meshgrid(torch.arange(rows), torch.arange(cols),
+                                             indexing="ij"), dim=-1).reshape(-1, 2)
+    upper = torch.triu_indices(rows * cols, rows * cols, offset=1)
+    grid_dist = torch.cdist(grid_points.double(), grid_points.double())[upper[0], upper[1]]
+    latent_dist = torch.cdist(Z, Z)[upper[0], upper[1]]
+    rank_corr = torch.corrcoef(torch.stack([_ranks(grid_dist), _ranks(latent_dist)]))[0, 1]
     return {
-        "neighbour_preservation": float(kept.double().mean()),
-        "fold_free": float((torch.sign(area) == majority).double().mean()),
+        "fold_free": float(oriented.double().mean()),
+        "distance_rank_correlation": float(rank_corr),
     }
 
 

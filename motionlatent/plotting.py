@@ -20,12 +20,16 @@ from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
 __all__ = ["plot_grids", "plot_trajectories"]
 
 
-def _plane_coordinates(x: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
-    """Project positions ``(..., 3)`` on the two principal axes of ``reference (N, 3)``."""
-    flat = reference.reshape(-1, 3)
-    mean = flat.mean(dim=0)
-    _, _, vh = torch.linalg.svd(flat - mean, full_matrices=False)
-    return (x - mean) @ vh[:2].T
+def _plane_axes(reference: torch.Tensor) -> list[int]:
+    """The two coordinate axes (0 = x, 1 = y, 2 = z) along which ``reference (..., 3)`` varies
+    most, in increasing order: the task plane of the paper's data sets."""
+    variance = reference.reshape(-1, 3).var(dim=0)
+    return sorted(variance.argsort(descending=True)[:2].tolist())
+
+
+def _label_axes(ax: plt.Axes, axes: list[int]) -> None:
+    ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
+    ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
 
 
 def _shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 80) -> None:
@@ -52,16 +56,17 @@ def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str |
     """Task grid of the first result plus every result's latent grid (Fig. 2)."""
     fig, axes = plt.subplots(1, len(results) + 1, figsize=(4 * (len(results) + 1), 4))
     first = results[0]
-    task = _plane_coordinates(first.dataset.x, first.dataset.x)
-    _draw_grid(axes[0], task, first.dataset.shape, color="k", lw=0.8)
+    plane = _plane_axes(first.dataset.x)
+    _draw_grid(axes[0], first.dataset.x[:, plane], first.dataset.shape, color="k", lw=0.8)
+    _label_axes(axes[0], plane)
     axes[0].set_title(f"task space ({first.dataset.spacing:g} m grid)")
     axes[0].set_aspect("equal")
     for ax, result, title in zip(axes[1:], results, titles):
         _shade_confidence(ax, result.model, result.Z)
         _draw_grid(ax, result.Z, result.dataset.shape, color="tab:red", lw=0.8)
         topo = result.topology
-        ax.set_title(f"{title}\nneighbours {topo['neighbour_preservation']:.2f}, "
-                     f"fold-free {topo['fold_free']:.2f}", fontsize=9)
+        ax.set_title(f"{title}\nfold-free {topo['fold_free']:.2f}, distance rank corr. "
+                     f"{topo['distance_rank_correlation']:.3f}", fontsize=9)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -74,10 +79,10 @@ def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
     """
     fig, (ax_z, ax_x) = plt.subplots(1, 2, figsize=(11, 5))
     _shade_confidence(ax_z, result.model, torch.cat([result.Z[m] for m in result.train]))
-    reference = torch.cat(result.x)
+    axes = _plane_axes(torch.cat(result.x))
 
     def plane(x: torch.Tensor) -> torch.Tensor:
-        return _plane_coordinates(x, reference)
+        return x[..., axes]
 
     spaces = (
         (ax_z, result.Z, result.Z_fitted, result.Z_modulated, result.Z_interpolated),
@@ -95,7 +100,8 @@ def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
         ax.plot(interpolated[:, 0], interpolated[:, 1], "--", lw=1.5, color="tab:red",
                 label="interpolated")
     ax_z.set_title(f"{result.name}: latent space (dots: data; orange: held out)")
-    ax_x.set_title("task space (principal plane of the data, m)")
+    ax_x.set_title("task space")
+    _label_axes(ax_x, axes)
     ax_x.set_aspect("equal")
     ax_x.legend(loc="best", fontsize=8)
     fig.tight_layout()

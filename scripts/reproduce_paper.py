@@ -23,7 +23,7 @@ from hydra import compose, initialize_config_dir
 
 from motionlatent._paths import conf_dir
 from motionlatent.cli.app import run, write_json_atomic
-from motionlatent.paper import TABLES, comparison_table
+from motionlatent.paper import TABLES, at_or_below_paper, comparison_table
 from motionlatent.plotting import plot_grids, plot_trajectories
 
 # Report key -> experiment preset.
@@ -72,12 +72,12 @@ def pool(per_seed: list[dict]) -> dict:
 
 
 def misses(key: str, metrics: dict) -> list[str]:
-    """Cells whose mean is above the paper's mean."""
+    """Cells whose mean is above the paper's mean (at the paper's printed precision)."""
     out = []
     for column, spaces in TABLES.get(key, {}).items():
         for space, ref in spaces.items():
             ours = metrics.get(column, {}).get(space, {}).get("mean")
-            if ref is not None and ours is not None and ours > ref[0]:
+            if ref is not None and ours is not None and not at_or_below_paper(ours, ref[0], column):
                 out.append(f"{column}/{space}: {ours:.4g} > paper {ref[0]:g}")
     return out
 
@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     report = ["# motionlatent: reproduction of Bitzer et al. (SAB 2008), simulated experiments",
               "", f"Seeds: {args.seeds}. Cells: nMSE in units of 1e-3, mean +- std over the "
               "evaluated movements of all seeds; `(paper m +- s)` beside each; cells above the "
-              "paper's mean are marked **above paper**.", ""]
+              "paper's mean (compared at the paper's printed precision) are marked **above paper**.",
+              ""]
     everything: dict[str, dict] = {}
     grid_results, grid_titles = [], []
     start = time.perf_counter()

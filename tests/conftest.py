@@ -23,6 +23,19 @@ def _seed_everything():
     torch.set_rng_state(state)
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Run each test on one intra-op thread (restored afterwards).
+
+    The tensors here are small; on the shared 2-core CI machines intra-op threads only add
+    oversubscription stalls (small LAPACK calls slow down by 10-100x under load).
+    """
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 @pytest.fixture
 def compose_app():
     """``compose_app(overrides) -> DictConfig`` of ``conf/config.yaml`` (Hydra state cleared)."""

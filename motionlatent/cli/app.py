@@ -59,6 +59,7 @@ def run(
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     fitter = LatentSpaceFitter(

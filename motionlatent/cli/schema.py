@@ -28,6 +28,7 @@ class AppSchema:
     """Type-checked run-level keys; component groups are validated by their constructors."""
 
     seed: int = 0
+    threads: int = 1
     ik: dict[str, Any] = field(default_factory=dict)
     fixed_orientation: bool = False
     pipeline: PipelineSchema = field(default_factory=PipelineSchema)

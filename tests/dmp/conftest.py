@@ -52,16 +52,3 @@ def nmse():
         return (error / data.var(dim=(0, 1), unbiased=False)).mean().item()
 
     return measure
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Run each DMP test on one thread (restored afterwards).
-
-    The tensors here are tiny; on the shared 2-core CI machines intra-op threads only add
-    oversubscription stalls (small LAPACK calls slow down by 10-100x under load).
-    """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
