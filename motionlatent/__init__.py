@@ -3,10 +3,67 @@
 Bitzer, Havoutis & Vijayakumar (SAB 2008), reproduced and extended: inverse kinematics of
 task-space demonstrations, a GPLVM latent space, DMPs in that space, modulation, and the
 map back to joint and task space.
+
+Subpackages by role: ``kinematics`` (robots from URDF, FK, IK), ``gplvm`` (latent-space
+models), ``training`` (Lightning-style trainer), ``dmp`` (control policies), ``data``
+(task-space generators, BVH motion capture, punches); ``pipeline`` chains the seven steps,
+``cli`` is the Hydra app.
 """
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+from motionlatent.data import BVH, PunchSet, Skeleton, load_punches, read_bvh, write_bvh
+from motionlatent.data.synthetic import (
+    GridDataset,
+    TrajectoryDataset,
+    figure8,
+    grid,
+    parallel_reaches,
+    star,
+)
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.export import export_latent_space, load_latent_space
+from motionlatent.gplvm import GPLVM, PCA
+from motionlatent.kinematics import IKResult, Robot
+from motionlatent.pipeline import (
+    PipelineResult,
+    decode,
+    run_grid,
+    run_latent_pipeline,
+    run_pipeline,
+)
+from motionlatent.training import GPLVMLitModule, Trainer, fit_latent_space
+
+__all__ = [
+    "BVH",
+    "GPLVM",
+    "PCA",
+    "DiscreteDMP",
+    "GPLVMLitModule",
+    "GridDataset",
+    "IKResult",
+    "PeriodicDMP",
+    "PipelineResult",
+    "PunchSet",
+    "Robot",
+    "Skeleton",
+    "Trainer",
+    "TrajectoryDataset",
+    "__version__",
+    "decode",
+    "export_latent_space",
+    "figure8",
+    "fit_latent_space",
+    "grid",
+    "load_latent_space",
+    "load_punches",
+    "parallel_reaches",
+    "read_bvh",
+    "run_grid",
+    "run_latent_pipeline",
+    "run_pipeline",
+    "star",
+    "write_bvh",
+]

@@ -1,0 +1,112 @@
+"""The Hydra app in-process and as a subprocess (single run, multirun sweep, config errors);
+generating a new movement from an exported latent space without retraining."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from motionlatent import load_latent_space
+from motionlatent.cli.app import run
+from motionlatent.dmp import DiscreteDMP
+from motionlatent.kinematics import Robot
+from motionlatent.pipeline import decode
+
+TINY = ["dataset.num_steps=30", "dataset.num_reaches=5", "dataset.spacing=0.075",
+        "trainer.max_steps=30", "plots=true"]
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def parallel_run(tmp_path_factory):
+    from hydra import compose, initialize_config_dir
+
+    import motionlatent.cli  # noqa: F401  (registers the app schema)
+    from motionlatent._paths import conf_dir
+
+    out = tmp_path_factory.mktemp("run")
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=puma_parallel", *TINY])
+    torch.set_num_threads(1)
+    metrics, result = run(cfg, out, "puma_parallel")
+    return out, metrics, result
+
+
+def test_run_writes_every_output(parallel_run):
+    out, metrics, _ = parallel_run
+    written = json.loads((out / "metrics.json").read_text())
+    assert written == json.loads(json.dumps(metrics))
+    for column in ("reconstruction", "fitted", "modulated", "interpolated"):
+        for space in ("latent", "joint", "task"):
+            assert set(written[column][space]) == {"mean", "std"}
+    assert "units" in written and "nmse_normaliser" in written
+    table = (out / "table.md").read_text()
+    assert "paper 4.12" in table  # side by side with Table 2
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    assert (out / "config.yaml").read_text().count("puma560") >= 1
+
+
+def test_exported_latent_space_generates_without_retraining(parallel_run):
+    out, _, result = parallel_run
+    space = load_latent_space(out / "latent_space.pt")
+    torch.testing.assert_close(space.Z, result.model.Z.detach(), rtol=0, atol=0)
+    robot = Robot.load(space.metadata["robot"])
+    # A new reach: the first training movement's latent shape, modulated to a new goal.
+    Z_demo = space.Z[:30]
+    policy = DiscreteDMP().fit(Z_demo[None], dt=1.0 / 29)
+    goal = (space.Z[30 * 1 - 1] + space.Z[30 * 2 - 1]) / 2
+    Z_new = policy.modulate(g=goal[None]).rollout()[0][0]
+    q_new = decode(space, Z_new)
+    x_new = robot.fk(q_new)
+    assert x_new.shape == (30, 3) and torch.isfinite(x_new).all()
+    # Decoding the training latents through the loaded model reproduces the run's decoding.
+    torch.testing.assert_close(decode(space, space.Z[:30]), result.q_reconstructed[0],
+                               rtol=0, atol=1e-12)
+
+
+def _app(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, "-m", "motionlatent", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.slow
+def test_two_job_multirun_and_aggregation(tmp_path):
+    sweep = tmp_path / "sweep"
+    proc = _app(["-m", "experiment=puma_parallel", "seed=0,1", *TINY, "plots=false",
+                 f"hydra.sweep.dir={sweep}"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = sorted(sweep.rglob("metrics.json"))
+    assert len(runs) == 2
+    first, second = (json.loads(p.read_text()) for p in runs)
+    assert first["modulated"]["task"]["mean"] != second["modulated"]["task"]["mean"]  # seeds
+    agg = subprocess.run([sys.executable, str(REPO / "scripts" / "aggregate_sweep.py"),
+                          str(sweep), "--out", str(tmp_path / "table.md")],
+                         capture_output=True, text=True, timeout=120)
+    assert agg.returncode == 0, agg.stderr
+    table = json.loads(agg.stdout)
+    (group,) = table.values()  # both seeds in one group
+    assert group["num_seeds"] == 2
+    expected = (first["modulated"]["task"]["mean"] + second["modulated"]["task"]["mean"]) / 2
+    assert group["modulated/task"]["mean"] == pytest.approx(expected)
+    assert "modulated/task" in (tmp_path / "table.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["robot=not_a_robot"], "not_a_robot"),
+        (["pipeline.held_out=abc"], "held_out"),
+        (["dataset.spacing=-1"], "spacing"),
+    ],
+)
+def test_config_mistakes_fail_fast_with_a_message(tmp_path, args, message):
+    proc = _app([*args, "trainer.max_steps=1", f"hydra.run.dir={tmp_path}"], tmp_path)
+    assert proc.returncode != 0
+    assert message in proc.stderr
