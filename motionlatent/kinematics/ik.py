@@ -21,27 +21,39 @@ Algorithm (all targets at once, float64). In scaled joints u = W^{1/2} q the cri
   Lagrangian Hessian B = I + sum_k nu_k d^2 p_k / du^2 (exact position second derivatives
   from the Jacobian's columns, :func:`position_hessian`), solve
   (P B P + I - P) z = -P (g + B du_t) and step du_n = P z (falling back to the gradient
-  step -P g where P B P is not positive definite on the null space).
+  step -P g where P B P is not positive definite on the null space). The curvature of
+  orientation rows is left out of B, so a redundant arm with an orientation task converges
+  linearly rather than quadratically in the null space.
 
-The step q + W^{-1/2} (du_t + du_n) is clipped to the joint limits and accepted when the
-KKT residual ||e||^2 + ||P g||^2 does not grow; otherwise it is retried with 4x damping and a
-4x smaller null-space trust radius (the damping shrinks 3x after an accepted step). At a
-fixed point e = 0 and P g = 0, i.e. W (q - q*) lies in the row space of J: the KKT
-conditions of the problem above. A solution counts as converged when the position error,
-the orientation error and ||P g|| are below tolerance, the reduced Hessian is positive
-definite (a minimum, not a maximum, along the self-motion manifold) and, for arms with an
-:class:`~motionlatent.kinematics.branch.ArmBranch`, the solution is on the requested branch.
+The step q + W^{-1/2} (du_t + du_n) is accepted when the KKT residual ||e||^2 + ||P g||^2
+does not grow; otherwise it is retried with 4x damping and a 4x smaller null-space trust
+radius (the damping shrinks 3x after an accepted step). An attempt ends when it converges or
+after 10 iterations without a 1 % lower residual. At a fixed point e = 0 and P g = 0, i.e.
+W (q - q*) lies in the row space of J: the KKT conditions of the problem above. A solution
+counts as converged when the position error, the orientation error and ||P g|| are below
+``tol``, the reduced Hessian is positive definite (a minimum, not a maximum, along the
+self-motion manifold), q lies within the joint limits and, for arms with an
+:class:`~motionlatent.kinematics.branch.ArmBranch`, on the requested branch.
 
-Joint limits are enforced by clipping; the optimality test is the equality-constrained one,
-so a target whose minimiser would need a joint beyond its limit is reported as not converged.
+Joint limits: the iterations ignore them, because revolute joints are periodic and a task
+that fixes every joint has one solution per branch up to 2*pi shifts, which a clipped path
+could not reach around a limit. Each solution is shifted by multiples of 2*pi towards q*
+(trajectory mode: towards the previous point) into the limits and rejected if it cannot be.
+The optimality test is the equality-constrained one, so a target whose minimiser would put a
+joint beyond its limit is reported as not converged. Configurations returned for failed
+targets are clipped to the limits, with the residuals they actually have.
 
-Seeding: from ``q0`` (default: the default pose). For a branch-constrained arm the first seed
-is the nearest configuration (in task space) from a fixed table of on-branch, within-limits
-configurations, and targets that fail are retried from the next-nearest table entries and from
-the default pose (``num_seeds`` attempts in all). In trajectory mode point t starts from the
-solution of point t - 1 and is not reseeded, so the joint path stays on one branch; revolute
-joints are finally shifted by multiples of 2*pi towards q* (trajectory mode: towards the
-previous point) within the limits.
+Branches (PUMA-type arms): steps that would leave the requested shoulder/elbow branch are
+rejected (they would cross a singularity); an iterate that crosses the wrist singularity is
+replaced by its wrist flip (q4 + pi, -q5, q6 + pi), which reaches the same pose on the
+requested wrist branch.
+
+Seeding: from ``q0`` (default: the default pose q*). For a branch-constrained arm the first
+seed comes from tables of on-branch configurations (joints 1-3 nearest in wrist-centre
+position, joints 4-6 nearest in relative rotation, see ``_seeds``), and targets that fail are
+retried from the next-nearest entries and finally from q* (``num_seeds`` attempts in all). In
+trajectory mode point t starts from the solution of point t - 1 and is not reseeded, so the
+joint path stays on one branch and never jumps by 2*pi.
 
 References:
     C. W. Wampler, "Manipulator inverse kinematic solutions based on vector formulations and
@@ -77,7 +89,9 @@ logger = logging.getLogger(__name__)
 _DTYPE = torch.float64
 _MU_INIT, _MU_MIN, _MU_MAX = 1e-3, 1e-12, 1e8  # damping, relative to trace(A A^T) / m
 _TRUST_INIT, _TRUST_MIN = 0.5, 1e-9  # null-space step radius in scaled joints (rad)
+_PROGRESS, _STALL = 1e-2, 10  # give up after 10 iterations without 1 % progress
 _RANK_RTOL = 1e-10  # eigenvalues of A A^T below this fraction of the largest count as zero
+_BLOCK_ELEMENTS = 1 << 23  # redundant solves: targets per block * 3 * dof^2 at most
 
 
 @dataclass
@@ -87,8 +101,9 @@ class IKResult:
     Attributes:
         q: (..., dof) joint solutions in the targets' dtype and device (for targets that did
             not converge: the best attempt).
-        converged: (...,) True where the target was reached to tolerance, the solution is a
-            (KKT) minimiser of the redundancy criterion and lies on the requested branch.
+        converged: (...,) True where the target was reached to tolerance within the joint
+            limits, the solution is a (KKT) minimiser of the redundancy criterion and lies on
+            the requested branch.
         residual: (...,) position error ||x - k(q)|| in metres (position only, also when the
             orientation is constrained; see ``orientation_residual``).
         orientation_residual: (...,) rotation angle in radians between the target and the
@@ -156,7 +171,7 @@ class _Problem:
 
 
 def _evaluate(problem: _Problem, q: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Task error, scaled Jacobian, null-space quantities and merit at q (B, n)."""
+    """Task error, scaled Jacobian, null-space quantities and merits at q (B, n)."""
     jac, pose = problem.chain.jacobian_tensor(q, ret_eef_pose=True)
     pos_err = problem.x - pose[:, :3, 3]
     if problem.rotation is None:
@@ -169,7 +184,7 @@ def _evaluate(problem: _Problem, q: torch.Tensor) -> dict[str, torch.Tensor]:
     a = task_jac / problem.scale
     out = {"q": q, "jac": jac, "err": err, "a": a, "pos_err": pos_err.norm(dim=-1),
            "rot_err": rot_err}
-    merit = err.square().sum(-1)
+    kkt = err.square().sum(-1)
     if problem.redundant:
         gram = a @ a.transpose(-1, -2)
         evals, evecs = torch.linalg.eigh(gram)
@@ -189,37 +204,44 @@ def _evaluate(problem: _Problem, q: torch.Tensor) -> dict[str, torch.Tensor]:
         out.update(evals=evals, evecs=evecs, keep=keep, proj=proj, grad=grad,
                    proj_grad=proj_grad, lagr_hess=lagr_hess, chol=chol, pd=info == 0,
                    opt=proj_grad.norm(dim=-1))
-        merit = merit + proj_grad.square().sum(-1)
-    out["merit"] = merit
+        kkt = kkt + proj_grad.square().sum(-1)
+        out.update(objective=0.5 * grad.square().sum(-1), infeasibility=err.norm(dim=-1))
+    out["kkt"] = kkt
     if problem.branch is not None:
         out["on_branch"] = problem.branch.contains(jac)
     return out
 
 
 def _step(problem: _Problem, ev: dict[str, torch.Tensor], mu: torch.Tensor,
-          trust: torch.Tensor) -> torch.Tensor:
-    """Joint step (B, n) from an evaluation, damping mu (B,) and trust radius (B,)."""
+          trust: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Joint step (B, n) from an evaluation, damping mu (B,) and trust radius (B,).
+
+    Also returns, for redundant tasks, the norm (B,) of the step's QP multipliers
+    nu = -(A A^T)^+ A (g + B du), which sets the penalty of the merit function.
+    """
     a, err = ev["a"], ev["err"]
     damping = mu * a.square().sum((-1, -2)) / a.shape[-2]
-    if problem.redundant:
-        evals, evecs = ev["evals"], ev["evecs"]
-        coeff = torch.where(ev["keep"], 1.0 / (evals + damping.unsqueeze(-1)), 0.0)
-        rhs = (evecs.transpose(-1, -2) @ err.unsqueeze(-1)).squeeze(-1) * coeff
-        du = (a.transpose(-1, -2) @ (evecs @ rhs.unsqueeze(-1))).squeeze(-1)
-        proj = ev["proj"]
-        rhs_null = (proj @ (ev["grad"].unsqueeze(-1)
-                            + ev["lagr_hess"] @ du.unsqueeze(-1))).squeeze(-1)
-        newton = -torch.cholesky_solve(rhs_null.unsqueeze(-1), ev["chol"]).squeeze(-1)
-        z = torch.where(ev["pd"].unsqueeze(-1), newton, -ev["proj_grad"])
-        du_null = (proj @ z.unsqueeze(-1)).squeeze(-1)
-        norm = du_null.norm(dim=-1, keepdim=True)
-        du = du + du_null * torch.clamp(trust.unsqueeze(-1) / norm.clamp_min(1e-300), max=1.0)
-    else:
+    if not problem.redundant:
         normal = a.transpose(-1, -2) @ a
         normal = normal + damping[:, None, None] * torch.eye(a.shape[-1], dtype=a.dtype,
                                                              device=a.device)
         du = torch.linalg.solve(normal, (a.transpose(-1, -2) @ err.unsqueeze(-1))).squeeze(-1)
-    return du / problem.scale
+        return du / problem.scale, None
+    evals, evecs = ev["evals"], ev["evecs"]
+    coeff = torch.where(ev["keep"], 1.0 / (evals + damping.unsqueeze(-1)), 0.0)
+    rhs = (evecs.transpose(-1, -2) @ err.unsqueeze(-1)).squeeze(-1) * coeff
+    du = (a.transpose(-1, -2) @ (evecs @ rhs.unsqueeze(-1))).squeeze(-1)
+    proj, pd = ev["proj"], ev["pd"].unsqueeze(-1)
+    rhs_null = (proj @ (ev["grad"].unsqueeze(-1)
+                        + ev["lagr_hess"] @ du.unsqueeze(-1))).squeeze(-1)
+    newton = -torch.cholesky_solve(rhs_null.unsqueeze(-1), ev["chol"]).squeeze(-1)
+    du_null = (proj @ torch.where(pd, newton, -ev["proj_grad"]).unsqueeze(-1)).squeeze(-1)
+    norm = du_null.norm(dim=-1, keepdim=True)
+    du = du + du_null * torch.clamp(trust.unsqueeze(-1) / norm.clamp_min(1e-300), max=1.0)
+    curvature = torch.where(pd, (ev["lagr_hess"] @ du.unsqueeze(-1)).squeeze(-1), du)
+    inv = torch.where(ev["keep"], 1.0 / torch.where(ev["keep"], evals, 1.0), 0.0)
+    moved = (evecs.transpose(-1, -2) @ (a @ (ev["grad"] + curvature).unsqueeze(-1))).squeeze(-1)
+    return du / problem.scale, (moved * inv).norm(dim=-1)
 
 
 def _onto_wrist_branch(problem: _Problem, ev: dict[str, torch.Tensor]
@@ -263,6 +285,8 @@ def _iterate(problem: _Problem, q0: torch.Tensor) -> dict[str, torch.Tensor]:
     ev = _onto_wrist_branch(problem, _evaluate(problem, q0))
     mu = torch.full((batch,), _MU_INIT, dtype=_DTYPE, device=q0.device)
     trust = torch.full((batch,), _TRUST_INIT, dtype=_DTYPE, device=q0.device)
+    stall = torch.zeros(batch, dtype=torch.long, device=q0.device)
+    penalty = torch.zeros(batch, dtype=_DTYPE, device=q0.device)
     active = ~_success(problem, ev)
     for _ in range(problem.max_iters):
         index = active.nonzero().squeeze(-1)
@@ -270,9 +294,24 @@ def _iterate(problem: _Problem, q0: torch.Tensor) -> dict[str, torch.Tensor]:
             break
         sub = problem.subset(index)
         cur = {key: value[index] for key, value in ev.items()}
-        step = _step(sub, cur, mu[index], trust[index])
+        step, multiplier = _step(sub, cur, mu[index], trust[index])
         trial = _onto_wrist_branch(sub, _evaluate(sub, cur["q"] + step))
-        accept = trial["merit"] <= cur["merit"]
+        if problem.redundant:
+            # Exact-penalty merit f + rho ||e|| with rho above the multipliers' norm: the
+            # combined step is a descent direction for it (Nocedal & Wright, sec. 18.3).
+            penalty[index] = torch.maximum(penalty[index], 2 * multiplier + 1e-3)
+            rho = penalty[index]
+            # Near the solution the Newton step raises ||e|| at second order and this merit
+            # would reject it (the Maratos effect), so a step that shrinks the KKT residual
+            # ||e||^2 + ||P g||^2 by 1 % is accepted too.
+            kkt_progress = trial["kkt"] < (1 - _PROGRESS) * cur["kkt"]
+            accept = kkt_progress | (trial["objective"] + rho * trial["infeasibility"]
+                                     <= cur["objective"] + rho * cur["infeasibility"])
+            progress = kkt_progress | (
+                trial["objective"] < (1 - _PROGRESS ** 2) * cur["objective"])
+        else:
+            accept = trial["kkt"] <= cur["kkt"]
+            progress = trial["kkt"] < (1 - _PROGRESS) * cur["kkt"]
         if problem.branch is not None:
             # Never leave the requested shoulder/elbow branch: the step would cross a
             # singularity; retry it shorter and more damped instead.
@@ -280,8 +319,9 @@ def _iterate(problem: _Problem, q0: torch.Tensor) -> dict[str, torch.Tensor]:
         _merge(ev, trial, index, accept)
         mu[index] = torch.where(accept, mu[index] / 3, mu[index] * 4).clamp(_MU_MIN)
         trust[index] = torch.where(accept, (trust[index] * 2).clamp(max=1.0), trust[index] / 4)
-        done = _success(sub, {key: value[index] for key, value in ev.items()})
-        stuck = (mu[index] > _MU_MAX) | (trust[index] < _TRUST_MIN)
+        stall[index] = torch.where(accept & progress, 0, stall[index] + 1)
+        done = torch.where(accept, _success(sub, trial), _success(sub, cur))
+        stuck = (mu[index] > _MU_MAX) | (trust[index] < _TRUST_MIN) | (stall[index] >= _STALL)
         active[index] = ~(done | stuck)
     return ev
 
@@ -404,7 +444,7 @@ def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = N
              default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
              orientation: torch.Tensor | None = None, trajectory: bool = False,
              branch: ArmBranch | None = None, tol: float = 1e-9, max_iters: int = 100,
-             num_seeds: int = 4) -> IKResult:
+             num_seeds: int = 8) -> IKResult:
     """Implementation of :meth:`Robot.ik <motionlatent.kinematics.robot.Robot.ik>`."""
     targets = _as_tensor(targets, "targets")
     device = targets.device
@@ -470,25 +510,19 @@ def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = N
         lower=robot.joint_limits[:, 0].to(device), upper=robot.joint_limits[:, 1].to(device),
         redundant=_task_rank(robot, task_rows) < robot.dof, branch=branch, tol=float(tol),
         max_iters=max_iters)
-    if trajectory:
-        steps = batch_shape[-1]
-        grid = torch.arange(problem.x.shape[0], device=device).reshape(-1, steps)
-        results = []
-        previous = None if q0 is None else q0.reshape(-1, robot.dof)
-        for t in range(steps):
-            sub = problem.subset(grid[:, t])
-            if t == 0:
-                ev = _solve_points(sub, previous, num_seeds)
-            else:
-                ev, ok = _attempt(sub, previous, previous)
-                ev["ok"] = ok
-            previous = torch.minimum(torch.maximum(ev["q"], problem.lower), problem.upper)
-            results.append(ev)
-        final = {key: torch.stack([r[key] for r in results], dim=1).flatten(0, 1)
-                 for key in ("q", "ok", "pos_err", "rot_err", "jac")}
-    else:
-        final = _solve_points(problem, None if q0 is None else q0.reshape(-1, robot.dof),
-                              num_seeds)
+    steps = batch_shape[-1] if trajectory else 1
+    num_items = problem.x.shape[0] // steps  # points, or trajectories
+    rows = torch.arange(problem.x.shape[0], device=device).reshape(num_items, steps)
+    q0 = None if q0 is None else q0.reshape(num_items, robot.dof)
+    # Redundant solves hold (B, n, n) matrices and (B, 3, n, n) Hessians: bound the memory of
+    # long chains by solving blocks of targets (whole trajectories) one after the other.
+    per_block = num_items
+    if problem.redundant:
+        per_block = max(1, _BLOCK_ELEMENTS // (3 * robot.dof ** 2 * steps))
+    blocks = [_solve_block(problem.subset(rows[i:i + per_block].flatten()),
+                           None if q0 is None else q0[i:i + per_block], steps, num_seeds)
+              for i in range(0, num_items, per_block)]
+    final = {key: torch.cat([b[key] for b in blocks]) for key in blocks[0]}
     # Targets that failed may have left the limits: return the clipped configuration and the
     # errors it actually has.
     outside = ((final["q"] < problem.lower) | (final["q"] > problem.upper)).any(-1)
@@ -510,6 +544,31 @@ def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = N
         orientation_residual=None if rotation is None
         else final["rot_err"].to(dtype).reshape(batch_shape),
         on_branch=on_branch)
+
+
+def _solve_block(problem: _Problem, q0: torch.Tensor | None, steps: int, num_seeds: int
+                 ) -> dict[str, torch.Tensor]:
+    """Solve points (steps = 1) or trajectories of ``steps`` points (rows trajectory-major).
+
+    Returns q, ok, pos_err, rot_err and jac for every row.
+    """
+    keys = ("q", "ok", "pos_err", "rot_err", "jac")
+    if steps == 1:
+        ev = _solve_points(problem, q0, num_seeds)
+        return {key: ev[key] for key in keys}
+    grid = torch.arange(problem.x.shape[0], device=problem.x.device).reshape(-1, steps)
+    results = []
+    previous = q0
+    for t in range(steps):
+        sub = problem.subset(grid[:, t])
+        if t == 0:
+            ev = _solve_points(sub, previous, num_seeds)
+        else:
+            ev, ok = _attempt(sub, previous, previous)
+            ev["ok"] = ok
+        previous = torch.minimum(torch.maximum(ev["q"], problem.lower), problem.upper)
+        results.append(ev)
+    return {key: torch.stack([r[key] for r in results], dim=1).flatten(0, 1) for key in keys}
 
 
 def _task_rank(robot: Robot, task_rows: int) -> int:

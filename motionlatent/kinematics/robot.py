@@ -251,7 +251,7 @@ class Robot:
            default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
            orientation: torch.Tensor | None = None, trajectory: bool = False,
            branch: ArmBranch | None = None, tol: float = 1e-9, max_iters: int = 100,
-           num_seeds: int = 4) -> IKResult:
+           num_seeds: int = 8) -> IKResult:
         """Batched inverse kinematics with the paper's redundancy resolution.
 
         Among the joint configurations that reach each target (within the joint limits) this

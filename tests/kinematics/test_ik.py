@@ -280,6 +280,47 @@ def test_prismatic_chain_redundancy_closed_form(weights):
     np.testing.assert_allclose(result.q.numpy(), expected, atol=1e-8)
 
 
+def _skeleton_urdf(num_balls: int, length: float = 0.12) -> str:
+    """Root translation (3 prismatic joints) + ball joints as 3 revolute joints on zero-length
+    links, without limits: the kind of chain generated from a BVH skeleton."""
+    links, joints, parent = ['<link name="root"/>'], [], "root"
+    for name, axis in (("tx", "1 0 0"), ("ty", "0 1 0"), ("tz", "0 0 1")):
+        links.append(f'<link name="{name}"/>')
+        joints.append(f'<joint name="{name}" type="prismatic"><parent link="{parent}"/>'
+                      f'<child link="{name}"/><axis xyz="{axis}"/></joint>')
+        parent = name
+    for ball in range(num_balls):
+        for k, axis in enumerate(("0 0 1", "1 0 0", "0 1 0")):
+            name = f"b{ball}_{k}"
+            origin = f'<origin xyz="0 {length} 0"/>' if k == 0 and ball > 0 else ""
+            links.append(f'<link name="{name}"/>')
+            joints.append(f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+                          f'<child link="{name}"/>{origin}<axis xyz="{axis}"/></joint>')
+            parent = name
+    links.append('<link name="hand"/>')
+    joints.append(f'<joint name="hand" type="fixed"><parent link="{parent}"/>'
+                  f'<child link="hand"/><origin xyz="0 {length} 0"/></joint>')
+    return '<robot name="skeleton">' + "".join(links + joints) + "</robot>"
+
+
+def test_long_skeleton_chain_reaches_kkt_points(monkeypatch):
+    robot = Robot.from_urdf_string(_skeleton_urdf(8))  # 27 joints
+    generator = torch.Generator().manual_seed(5)
+    q = (torch.rand(40, robot.dof, generator=generator, dtype=F64) - 0.5) * 0.8
+    weights = 1 + torch.rand(robot.dof, generator=generator, dtype=F64)
+    result = robot.ik(robot.fk(q), weights=weights)
+    assert result.converged.all() and result.residual.max() <= 1e-9
+    # KKT: W (q - q*) lies in the row space of the position Jacobian.
+    jac = robot.jacobian(result.q)[:, :3]
+    gradient = weights * (result.q - robot.default_q)
+    projected = gradient - (torch.linalg.pinv(jac) @ (jac @ gradient.unsqueeze(-1))).squeeze(-1)
+    assert projected.abs().max() < 1e-7
+    # Solving in memory-bounded blocks gives the same solutions.
+    monkeypatch.setattr("motionlatent.kinematics.ik._BLOCK_ELEMENTS", 3 * 27 ** 2 * 7)
+    blocked = robot.ik(robot.fk(q), weights=weights)
+    torch.testing.assert_close(blocked.q, result.q, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("name", ["puma560", "slider"])
 def test_position_hessian_matches_finite_differences(name):
     robot = Robot.load(name) if name == "puma560" else Robot.from_urdf_string(CHAIN)
