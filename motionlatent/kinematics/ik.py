@@ -25,14 +25,19 @@ Algorithm (all targets at once, float64). In scaled joints u = W^{1/2} q the cri
   orientation rows is left out of B, so a redundant arm with an orientation task converges
   linearly rather than quadratically in the null space.
 
-The step q + W^{-1/2} (du_t + du_n) is accepted when the KKT residual ||e||^2 + ||P g||^2
-does not grow; otherwise it is retried with 4x damping and a 4x smaller null-space trust
-radius (the damping shrinks 3x after an accepted step). An attempt ends when it converges or
-after 10 iterations without a 1 % lower residual. At a fixed point e = 0 and P g = 0, i.e.
-W (q - q*) lies in the row space of J: the KKT conditions of the problem above. A solution
-counts as converged when the position error, the orientation error and ||P g|| are below
-``tol``, the reduced Hessian is positive definite (a minimum, not a maximum, along the
-self-motion manifold), q lies within the joint limits and, for arms with an
+Step acceptance (per target): without redundancy the step q + W^{-1/2} (du_t + du_n) is
+accepted when ||e||^2 does not grow. With redundancy it is accepted when it lowers the
+exact-penalty merit f + rho ||e|| (rho twice the norm of the step's QP multipliers, never
+decreasing) or cuts the KKT residual ||e||^2 + ||P g||^2 by 1 % (near the solution the
+Newton step raises ||e|| at second order, which the penalty merit alone would reject: the
+Maratos effect). A rejected step is retried with 4x damping and a 4x smaller null-space trust
+radius; after an accepted one the damping shrinks 3x (it starts at the task error, at most
+1e-3, relative to trace(A A^T) / m). An attempt ends when it converges or after 10
+iterations without 1 % progress. At a fixed point e = 0 and P g = 0, i.e. W (q - q*) lies in
+the row space of J: the KKT conditions of the problem above. A solution counts as converged
+when the position error, the orientation error and ||P g|| are below ``tol``, the reduced
+Hessian is positive definite (a minimum, not a maximum, along the self-motion manifold), q
+lies within the joint limits and, for arms with an
 :class:`~motionlatent.kinematics.branch.ArmBranch`, on the requested branch.
 
 Joint limits: the iterations ignore them, because revolute joints are periodic and a task
@@ -52,8 +57,10 @@ Seeding: from ``q0`` (default: the default pose q*). For a branch-constrained ar
 seed comes from tables of on-branch configurations (joints 1-3 nearest in wrist-centre
 position, joints 4-6 nearest in relative rotation, see ``_seeds``), and targets that fail are
 retried from the next-nearest entries and finally from q* (``num_seeds`` attempts in all). In
-trajectory mode point t starts from the solution of point t - 1 and is not reseeded, so the
-joint path stays on one branch and never jumps by 2*pi.
+trajectory mode point t starts from the extrapolation 2 q(t-1) - q(t-2) of the previous
+solutions and is not reseeded, so the joint path stays on one branch and never jumps by 2*pi.
+Redundant solves of long chains run in blocks of targets to bound the memory of the
+(B, 3, n, n) Hessians.
 
 References:
     C. W. Wampler, "Manipulator inverse kinematic solutions based on vector formulations and
@@ -88,6 +95,7 @@ logger = logging.getLogger(__name__)
 
 _DTYPE = torch.float64
 _MU_INIT, _MU_MIN, _MU_MAX = 1e-3, 1e-12, 1e8  # damping, relative to trace(A A^T) / m
+# (initial damping: the task error in m/rad, clipped to [_MU_MIN, _MU_INIT])
 _TRUST_INIT, _TRUST_MIN = 0.5, 1e-9  # null-space step radius in scaled joints (rad)
 _PROGRESS, _STALL = 1e-2, 10  # give up after 10 iterations without 1 % progress
 _RANK_RTOL = 1e-10  # eigenvalues of A A^T below this fraction of the largest count as zero
@@ -283,7 +291,8 @@ def _iterate(problem: _Problem, q0: torch.Tensor) -> dict[str, torch.Tensor]:
     """Run the damped Newton iterations from q0 (B, n); return the final evaluation."""
     batch = q0.shape[0]
     ev = _onto_wrist_branch(problem, _evaluate(problem, q0))
-    mu = torch.full((batch,), _MU_INIT, dtype=_DTYPE, device=q0.device)
+    # Damp less when the start is already close (warm starts converge in one or two steps).
+    mu = ev["err"].norm(dim=-1).clamp(_MU_MIN, _MU_INIT)
     trust = torch.full((batch,), _TRUST_INIT, dtype=_DTYPE, device=q0.device)
     stall = torch.zeros(batch, dtype=torch.long, device=q0.device)
     penalty = torch.zeros(batch, dtype=_DTYPE, device=q0.device)
@@ -558,15 +567,19 @@ def _solve_block(problem: _Problem, q0: torch.Tensor | None, steps: int, num_see
         return {key: ev[key] for key in keys}
     grid = torch.arange(problem.x.shape[0], device=problem.x.device).reshape(-1, steps)
     results = []
-    previous = q0
+    previous = before = q0
     for t in range(steps):
         sub = problem.subset(grid[:, t])
         if t == 0:
             ev = _solve_points(sub, previous, num_seeds)
         else:
-            ev, ok = _attempt(sub, previous, previous)
+            # Start from the linear extrapolation of the last two solutions (second-order
+            # close on smooth paths, so fewer iterations); 2*pi shifts refer to the last one.
+            seed = previous if t == 1 else 2 * previous - before
+            ev, ok = _attempt(sub, seed, previous)
             ev["ok"] = ok
-        previous = torch.minimum(torch.maximum(ev["q"], problem.lower), problem.upper)
+        before, previous = previous, torch.minimum(torch.maximum(ev["q"], problem.lower),
+                                                   problem.upper)
         results.append(ev)
     return {key: torch.stack([r[key] for r in results], dim=1).flatten(0, 1) for key in keys}
 
