@@ -23,8 +23,8 @@ from motionlatent.kinematics.branch import ArmBranch
 if TYPE_CHECKING:
     from motionlatent.kinematics.robot import Robot
 
-_ARM_SAMPLES = 8192  # configurations drawn for the joints 1-3 table
-_WRIST_SAMPLES = 8192  # configurations drawn for the joints 4-6 table
+_ARM_SAMPLES = 4096  # configurations drawn for the joints 1-3 table
+_WRIST_SAMPLES = 4096  # configurations drawn for the joints 4-6 table
 _MARGIN = 0.1  # |indicator| >= 0.1: about 6 deg from the branch singularities
 _BLOCK = 2048  # targets per distance matrix
 
@@ -103,8 +103,40 @@ def nearest_seeds(robot: Robot, branch: ArmBranch, x: torch.Tensor,
     arm = tables.arm_q[_nearest(x, tables.arm_pos, num).T]  # (num, B, 3)
     seeds = torch.cat([arm, q_star[:, 3:].expand(num, -1, -1)], dim=-1)
     if rotation is not None:
+        # Seed k pairs the k-th nearest arm entry with the k-th nearest wrist entry for it:
+        # near the wrist singularity many (q4, q6) splits give almost the same rotation, and
+        # only a few of them are reachable without a long crawl along that valley.
         relative = _link3_rotation(robot, seeds.flatten(0, 1)).transpose(-1, -2) @ (
             rotation.repeat(num, 1, 1))
-        wrist = _nearest(relative.flatten(-2), tables.wrist_rot.flatten(-2), 1)[:, 0]
-        seeds[..., 3:] = tables.wrist_q[wrist].reshape(num, -1, 3)
+        wrist = _nearest(relative.flatten(-2), tables.wrist_rot.flatten(-2), num)
+        rank = torch.arange(num, device=x.device).repeat_interleave(x.shape[0])
+        seeds[..., 3:] = tables.wrist_q[wrist[torch.arange(len(rank)), rank]].reshape(num, -1, 3)
     return seeds
+
+
+def spin_wrist(robot: Robot, q: torch.Tensor, x: torch.Tensor, rotation: torch.Tensor,
+               num: int = 16) -> torch.Tensor:
+    """Re-choose the split of q4 and q6 in configurations stalled near the wrist singularity.
+
+    At q5 = 0 only q4 + q6 matters, so close to it the solver crawls along the valley
+    (q4 + d, q6 - d). This scans ``num`` values of d over a full turn and keeps, per target,
+    the one with the smallest pose error (position in m plus rotation Frobenius distance).
+
+    Args:
+        robot: a robot that passed :meth:`ArmBranch.check_robot`.
+        q: (B, 6) configurations.
+        x: (B, 3) target positions.
+        rotation: (B, 3, 3) target rotations.
+        num: number of splits tried.
+
+    Returns:
+        (B, 6) configurations.
+    """
+    shift = torch.arange(num, dtype=q.dtype, device=q.device) * (2 * math.pi / num)
+    candidates = q.expand(num, -1, -1).clone()
+    candidates[..., 3] += shift[:, None]
+    candidates[..., 5] -= shift[:, None]
+    pose = robot.fk_pose(candidates)
+    error = ((pose[..., :3, 3] - x).norm(dim=-1)
+             + (pose[..., :3, :3] - rotation).flatten(-2).norm(dim=-1))
+    return candidates[error.argmin(0), torch.arange(q.shape[0], device=q.device)]

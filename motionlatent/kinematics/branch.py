@@ -78,8 +78,9 @@ class ArmBranch:
         """Raise ValueError unless ``robot`` is a PUMA-type 6R arm.
 
         Checked on a few fixed configurations: the end effector is the wrist centre (its
-        position does not depend on joints 4-6) and :meth:`flip_wrist` keeps the pose, as for
-        a spherical wrist in standard-DH frames (``urdf/puma560.urdf``).
+        position does not depend on joints 4-6), :meth:`flip_wrist` keeps the pose, and at
+        q5 = 0 only q4 + q6 matters, as for a spherical wrist in standard-DH frames
+        (``urdf/puma560.urdf``).
         """
         if robot.dof != 6 or not bool(robot.joint_is_revolute.all()):
             raise ValueError(f"arm branches need a 6-joint revolute arm with a spherical "
@@ -92,11 +93,18 @@ class ArmBranch:
         if (robot.fk(moved) - robot.fk(q)).abs().max() > 1e-9:
             raise ValueError(f"robot {robot.name!r}: the end effector moves with joints 4-6; "
                              "arm branches need the end effector at the wrist centre")
-        error = (robot.fk_pose(ArmBranch.flip_wrist(q)) - robot.fk_pose(q)).abs().max()
+        spun = q.clone()
+        spun[:, 4] = 0.0
+        aligned = spun.clone()
+        aligned[:, 3] += 1.0
+        aligned[:, 5] -= 1.0
+        error = max((robot.fk_pose(ArmBranch.flip_wrist(q)) - robot.fk_pose(q)).abs().max(),
+                    (robot.fk_pose(aligned) - robot.fk_pose(spun)).abs().max())
         if error > 1e-9:
             raise ValueError(f"robot {robot.name!r}: the wrist flip (q4 + pi, -q5, q6 + pi) "
-                             f"changes the end-effector pose by {float(error):.3g}; arm "
-                             "branches need a PUMA-type spherical wrist in standard-DH frames")
+                             "or, at q5 = 0, the spin (q4 + d, q6 - d) changes the end-effector "
+                             f"pose by {float(error):.3g}; arm branches need a PUMA-type "
+                             "spherical wrist in standard-DH frames")
 
     @staticmethod
     def flip_wrist(q: torch.Tensor) -> torch.Tensor:

@@ -83,7 +83,7 @@ from typing import TYPE_CHECKING
 import pytorch_kinematics as pk
 import torch
 
-from motionlatent.kinematics._seeds import nearest_seeds
+from motionlatent.kinematics._seeds import nearest_seeds, spin_wrist
 from motionlatent.kinematics.branch import ArmBranch
 
 if TYPE_CHECKING:
@@ -159,7 +159,6 @@ class _Problem:
     """Flat float64 tensors of one batched solve (B targets)."""
 
     robot: Robot
-    chain: pk.SerialChain
     x: torch.Tensor  # (B, 3)
     rotation: torch.Tensor | None  # (B, 3, 3)
     q_star: torch.Tensor  # (B, n)
@@ -172,7 +171,7 @@ class _Problem:
     max_iters: int
 
     def subset(self, index: torch.Tensor) -> _Problem:
-        return _Problem(self.robot, self.chain, self.x[index],
+        return _Problem(self.robot, self.x[index],
                         None if self.rotation is None else self.rotation[index],
                         self.q_star[index], self.scale, self.lower, self.upper, self.redundant,
                         self.branch, self.tol, self.max_iters)
@@ -180,7 +179,7 @@ class _Problem:
 
 def _evaluate(problem: _Problem, q: torch.Tensor) -> dict[str, torch.Tensor]:
     """Task error, scaled Jacobian, null-space quantities and merits at q (B, n)."""
-    jac, pose = problem.chain.jacobian_tensor(q, ret_eef_pose=True)
+    jac, pose = problem.robot._jacobian_and_pose(q)
     pos_err = problem.x - pose[:, :3, 3]
     if problem.rotation is None:
         err, task_jac = pos_err, jac[:, :3]
@@ -372,11 +371,12 @@ def _wrap_towards(q: torch.Tensor, reference: torch.Tensor, lower: torch.Tensor,
 
 
 def _candidate_seeds(problem: _Problem, q0: torch.Tensor | None, ok: torch.Tensor,
-                     num_table: int):
-    """Yield (B, n) seeds: q0, then (branch only) nearest table entries, then q*.
+                     best: dict[str, torch.Tensor], num_table: int):
+    """Yield (B, n) seeds: q0, then (branch only) table seeds, then q*.
 
     Table seeds are looked up lazily for the targets still unsolved (``ok`` False): the
-    nearest entry first, the next-nearest ones only for the targets that still fail.
+    nearest entry first, then (orientation tasks) the best attempt so far with its wrist split
+    re-chosen by :func:`spin_wrist`, then the next-nearest entries.
     """
     if q0 is not None:
         yield q0
@@ -384,6 +384,11 @@ def _candidate_seeds(problem: _Problem, q0: torch.Tensor | None, ok: torch.Tenso
         used = 0
         while used < num_table:
             index = (~ok).nonzero().squeeze(-1)
+            if used == 1 and problem.rotation is not None:
+                full = problem.q_star.clone()
+                full[index] = spin_wrist(problem.robot, best["q"][index], problem.x[index],
+                                         problem.rotation[index])
+                yield full
             count = 1 if used == 0 else num_table
             near = nearest_seeds(problem.robot, problem.branch, problem.x[index],
                                  None if problem.rotation is None else problem.rotation[index],
@@ -404,7 +409,7 @@ def _solve_points(problem: _Problem, q0: torch.Tensor | None, num_seeds: int
     ok = torch.zeros(batch, dtype=torch.bool, device=problem.x.device)
     best: dict[str, torch.Tensor] = {}
     num_table = num_seeds - 1 - (q0 is not None)
-    seeds = _candidate_seeds(problem, q0, ok, num_table)
+    seeds = _candidate_seeds(problem, q0, ok, best, num_table)
     for _, seed in zip(range(num_seeds), seeds):
         index = (~ok).nonzero().squeeze(-1)
         if index.numel() == 0:
@@ -412,8 +417,8 @@ def _solve_points(problem: _Problem, q0: torch.Tensor | None, num_seeds: int
         ev, success = _attempt(problem.subset(index), seed[index], problem.q_star[index])
         ev["ok"] = success
         if not best:
-            best = {key: torch.empty((batch, *v.shape[1:]), dtype=v.dtype, device=v.device)
-                    for key, v in ev.items()}
+            best.update({key: torch.empty((batch, *v.shape[1:]), dtype=v.dtype, device=v.device)
+                         for key, v in ev.items()})
             _merge(best, ev, index, torch.ones_like(success))
         else:
             error = ev["pos_err"] + ev["rot_err"]
@@ -512,7 +517,7 @@ def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = N
 
     task_rows = 3 if rotation is None else 6
     problem = _Problem(
-        robot=robot, chain=robot.chain(_DTYPE, device),
+        robot=robot,
         x=x.to(_DTYPE).reshape(-1, 3),
         rotation=None if rotation is None else rotation.to(_DTYPE).reshape(-1, 3, 3),
         q_star=q_star.reshape(-1, robot.dof), scale=weights.to(_DTYPE).to(device).sqrt(),

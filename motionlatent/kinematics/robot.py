@@ -20,8 +20,9 @@ __all__ = ["Robot"]
 logger = logging.getLogger(__name__)
 
 # Rows per pytorch-kinematics call: FK materialises (num_frames, B, 4, 4) temporaries, and
-# blocks of this size stay in cache (about twice as fast as one 100k call on 2 cores).
-_CHUNK = 8192
+# blocks of this size stay in cache (FK of 100k PUMA configurations: ~20 % faster than 8192
+# rows per call, ~2x faster than one call).
+_CHUNK = 2048
 
 
 class Robot:
@@ -242,10 +243,14 @@ class Robot:
             the angular velocity, both in root-frame coordinates, per unit joint velocity.
         """
         q = self.check_q(q)
+        jac, _ = self._jacobian_and_pose(q.reshape(-1, self.dof))
+        return jac.reshape(*q.shape[:-1], 6, self.dof)
+
+    def _jacobian_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, 6, dof) Jacobians and (B, 4, 4) poses of validated (B, dof) q, one FK each."""
         chain = self.chain(q.dtype, q.device)
-        flat = q.reshape(-1, self.dof)
-        jac = [chain.jacobian_tensor(block) for block in flat.split(_CHUNK)]
-        return torch.cat(jac).reshape(*q.shape[:-1], 6, self.dof)
+        out = [chain.jacobian_tensor(block, ret_eef_pose=True) for block in q.split(_CHUNK)]
+        return torch.cat([jac for jac, _ in out]), torch.cat([pose for _, pose in out])
 
     def ik(self, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
            default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
