@@ -15,6 +15,9 @@ geometric Jacobian (columns: joints 1..6; ``v_i`` linear, ``z_i`` angular = join
   iff ``z5 . (z4 x z6) > 0``, which in the standard-DH frames of ``urdf/puma560.urdf`` is
   ``sin(q5) > 0`` (Paul & Zhang's ``n4 = -1``).
 
+:meth:`ArmBranch.indicators` divides each quantity by the norms involved, so that its
+magnitude (at most 1) measures the distance from the singularity where the branches meet.
+
 The end effector must be the wrist centre (the flange of ``urdf/puma560.urdf``, d6 = 0);
 exactly singular configurations (an indicator of 0) belong to no branch.
 
@@ -54,6 +57,12 @@ class ArmBranch:
     righty: bool | None = None
     elbow_up: bool | None = None
     wrist_flip: bool | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("righty", "elbow_up", "wrist_flip"):
+            if getattr(self, name) not in (True, False, None):
+                raise TypeError(f"ArmBranch.{name} must be True, False or None, got "
+                                f"{getattr(self, name)!r}")
 
     @classmethod
     def from_metadata(cls, entry: dict[str, object]) -> ArmBranch:

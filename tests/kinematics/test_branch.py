@@ -10,6 +10,7 @@ import pytest
 import torch
 from kinematics_reference import puma_fk, puma_ik
 
+from motionlatent._paths import urdf_dir
 from motionlatent.kinematics import ArmBranch, Robot
 
 F64 = torch.float64
@@ -87,4 +88,16 @@ def test_metadata_and_robot_checks():
         ArmBranch.from_metadata({"righty": "yes"})
     with pytest.raises(ValueError, match="6-joint revolute arm"):
         ArmBranch.check_robot(Robot.load("planar3"))
+    with pytest.raises(TypeError, match="righty must be True, False or None"):
+        ArmBranch(righty="yes")
     assert not ArmBranch().is_constrained and ArmBranch(elbow_up=False).is_constrained
+
+
+def test_arm_branch_needs_the_wrist_centre_as_end_effector():
+    # A tool 0.1 m along z6 makes the end effector move with joints 4-6.
+    text = (urdf_dir() / "puma560.urdf").read_text()
+    flange = '<child link="flange"/>\n    <origin xyz="0 0 0" rpy="0 0 0"/>'
+    assert flange in text
+    text = text.replace(flange, flange.replace('xyz="0 0 0"', 'xyz="0 0 0.1"'))
+    with pytest.raises(ValueError, match="end effector moves with joints 4-6"):
+        Robot.from_urdf_string(text)
