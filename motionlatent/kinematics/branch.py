@@ -15,6 +15,9 @@ geometric Jacobian (columns: joints 1..6; ``v_i`` linear, ``z_i`` angular = join
   iff ``z5 . (z4 x z6) > 0``, which in the standard-DH frames of ``urdf/puma560.urdf`` is
   ``sin(q5) > 0`` (Paul & Zhang's ``n4 = -1``).
 
+:meth:`ArmBranch.indicators` divides each quantity by the norms involved, so that its
+magnitude (at most 1) measures the distance from the singularity where the branches meet.
+
 The end effector must be the wrist centre (the flange of ``urdf/puma560.urdf``, d6 = 0);
 exactly singular configurations (an indicator of 0) belong to no branch.
 
@@ -55,6 +58,12 @@ class ArmBranch:
     elbow_up: bool | None = None
     wrist_flip: bool | None = None
 
+    def __post_init__(self) -> None:
+        for name in ("righty", "elbow_up", "wrist_flip"):
+            if getattr(self, name) not in (True, False, None):
+                raise TypeError(f"ArmBranch.{name} must be True, False or None, got "
+                                f"{getattr(self, name)!r}")
+
     @classmethod
     def from_metadata(cls, entry: dict[str, object]) -> ArmBranch:
         """Build from a parsed ``<arm_branch righty=".." elbow_up=".." wrist_flip=".."/>``.
@@ -78,8 +87,9 @@ class ArmBranch:
         """Raise ValueError unless ``robot`` is a PUMA-type 6R arm.
 
         Checked on a few fixed configurations: the end effector is the wrist centre (its
-        position does not depend on joints 4-6) and :meth:`flip_wrist` keeps the pose, as for
-        a spherical wrist in standard-DH frames (``urdf/puma560.urdf``).
+        position does not depend on joints 4-6), :meth:`flip_wrist` keeps the pose, and at
+        q5 = 0 only q4 + q6 matters, as for a spherical wrist in standard-DH frames
+        (``urdf/puma560.urdf``).
         """
         if robot.dof != 6 or not bool(robot.joint_is_revolute.all()):
             raise ValueError(f"arm branches need a 6-joint revolute arm with a spherical "
@@ -92,11 +102,18 @@ class ArmBranch:
         if (robot.fk(moved) - robot.fk(q)).abs().max() > 1e-9:
             raise ValueError(f"robot {robot.name!r}: the end effector moves with joints 4-6; "
                              "arm branches need the end effector at the wrist centre")
-        error = (robot.fk_pose(ArmBranch.flip_wrist(q)) - robot.fk_pose(q)).abs().max()
+        spun = q.clone()
+        spun[:, 4] = 0.0
+        aligned = spun.clone()
+        aligned[:, 3] += 1.0
+        aligned[:, 5] -= 1.0
+        error = max((robot.fk_pose(ArmBranch.flip_wrist(q)) - robot.fk_pose(q)).abs().max(),
+                    (robot.fk_pose(aligned) - robot.fk_pose(spun)).abs().max())
         if error > 1e-9:
             raise ValueError(f"robot {robot.name!r}: the wrist flip (q4 + pi, -q5, q6 + pi) "
-                             f"changes the end-effector pose by {float(error):.3g}; arm "
-                             "branches need a PUMA-type spherical wrist in standard-DH frames")
+                             "or, at q5 = 0, the spin (q4 + d, q6 - d) changes the end-effector "
+                             f"pose by {float(error):.3g}; arm branches need a PUMA-type "
+                             "spherical wrist in standard-DH frames")
 
     @staticmethod
     def flip_wrist(q: torch.Tensor) -> torch.Tensor:
