@@ -23,7 +23,7 @@ closed-form gradient), ``priors`` (Gaussian, GPDM dynamics) and ``back_constrain
 from __future__ import annotations
 
 from motionlatent.gplvm.back_constraints import BackConstraint, KernelBackConstraint
-from motionlatent.gplvm.constraints import inverse_softplus, softplus
+from motionlatent.gplvm.constraints import POSITIVE_FLOOR, inverse_softplus, softplus
 from motionlatent.gplvm.init import (
     init_from_array,
     init_from_model,
@@ -53,6 +53,7 @@ __all__ = [
     "KernelBackConstraint",
     "LatentPrior",
     "NotPositiveDefiniteError",
+    "POSITIVE_FLOOR",
     "gaussian_nll",
     "init_from_array",
     "init_from_model",

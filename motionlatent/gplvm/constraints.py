@@ -9,17 +9,23 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
-__all__ = ["inverse_softplus", "softplus"]
+__all__ = ["POSITIVE_FLOOR", "inverse_softplus", "softplus"]
+
+#: Smallest value :func:`softplus` returns. A line-search trial can push ``raw`` to -1e3,
+#: where the softplus underflows to 0 and ``1 / lengthscale^2`` or ``log(variance)`` would
+#: turn the loss into NaN; at the floor they stay finite (the loss is merely bad), so the
+#: line search backs off.
+POSITIVE_FLOOR = 1e-30
 
 
 def softplus(raw: torch.Tensor) -> torch.Tensor:
-    """``log(1 + exp(raw))``: maps the reals onto the positive reals, elementwise.
+    """``max(log(1 + exp(raw)), POSITIVE_FLOOR)``: the reals onto the positive reals, elementwise.
 
     Example:
         >>> float(softplus(torch.tensor(0.0)))  # log 2
         0.6931471805599453
     """
-    return F.softplus(raw)
+    return F.softplus(raw).clamp_min(POSITIVE_FLOOR)
 
 
 def inverse_softplus(value: torch.Tensor) -> torch.Tensor:

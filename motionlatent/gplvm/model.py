@@ -147,10 +147,10 @@ class GPLVM(nn.Module):
         self.register_buffer("data_scale", scale)
         self.register_buffer("Y", (Y - mean) / scale)
 
-        Z0 = self._initial_latents(Z_init)
         data_variance = float(self.Y.var(dim=0, correction=0).mean())
         if not data_variance > 0:
             raise ValueError("Y is constant in every dimension: there is nothing to model")
+        Z0 = self._initial_latents(Z_init)
         b1 = data_variance if signal_variance is None else check_positive(
             signal_variance, "signal_variance"
         )

@@ -176,6 +176,8 @@ class Trainer:
                 data (``GPLVMLitModule``).
             ckpt_path: resume from this checkpoint (``Trainer.save_checkpoint`` /
                 ``ModelCheckpoint``): module, optimizer, scheduler, step and callback state.
+                If it was written with another optimizer class (the first phase of a
+                two-phase fit), only the module, step and callback states are restored.
 
         Raises:
             TypeError: if ``module`` is not a ``LitModule``.
@@ -236,7 +238,7 @@ class Trainer:
             for scheduler in self.lr_schedulers:
                 scheduler.step()
             self.global_step += 1
-            value = float(loss)
+            value = float(loss.detach())
             self.record_metric("train/nll", value)
             module.on_train_batch_end(loss, batch, 0)
             self._call("on_train_batch_end", loss, batch, 0)
@@ -275,6 +277,7 @@ class Trainer:
             "epoch": 0,
             "global_step": self.global_step,
             "state_dict": module.state_dict(),
+            "optimizer_types": [type(o).__name__ for o in self.optimizers],
             "optimizer_states": [o.state_dict() for o in self.optimizers],
             "lr_schedulers": [s.state_dict() for s in self.lr_schedulers],
             "callbacks": {c.state_key: c.state_dict() for c in self.callbacks},
@@ -291,15 +294,25 @@ class Trainer:
         checkpoint = load_plain(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
         try:
             module.load_state_dict(checkpoint["state_dict"])
-            for optimizer, state in zip(self.optimizers, checkpoint["optimizer_states"], strict=True):
-                optimizer.load_state_dict(state)
-            for scheduler, state in zip(self.lr_schedulers, checkpoint["lr_schedulers"], strict=True):
-                scheduler.load_state_dict(state)
-        except (RuntimeError, ValueError, KeyError) as err:
+        except RuntimeError as err:
             raise ValueError(
-                f"checkpoint {path} does not match this module/optimizer "
-                f"({type(module).__name__}, {type(self.optimizers[0]).__name__}): {err}"
+                f"checkpoint {path} does not match this {type(module).__name__}: {err}"
             ) from err
+        types = [type(o).__name__ for o in self.optimizers]
+        if checkpoint.get("optimizer_types") == types:
+            try:
+                for optimizer, state in zip(self.optimizers, checkpoint["optimizer_states"]):
+                    optimizer.load_state_dict(state)
+                for scheduler, state in zip(self.lr_schedulers, checkpoint["lr_schedulers"]):
+                    scheduler.load_state_dict(state)
+            except (RuntimeError, ValueError, KeyError) as err:
+                raise ValueError(
+                    f"checkpoint {path}: optimizer state does not match {types}: {err}"
+                ) from err
+        else:
+            # A two-phase fit (Adam warm-up, then L-BFGS) resumes the module's state only.
+            log.info("checkpoint %s was written with %s; starting fresh %s state",
+                     os.fspath(path), checkpoint.get("optimizer_types"), types)
         self.global_step = int(checkpoint["global_step"])
         for callback in self.callbacks:
             state = checkpoint["callbacks"].get(callback.state_key)
