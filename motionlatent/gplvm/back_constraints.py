@@ -87,7 +87,7 @@ class KernelBackConstraint(BackConstraint):
         self.register_buffer("lengthscale", torch.tensor(value, dtype=Y.dtype, device=Y.device))
         K = rbf_kernel(Y, Y, 1.0, self.lengthscale)
         K.diagonal().add_(self.ridge)
-        self.weights = nn.Parameter(torch.linalg.solve(K, Z_init))
+        self.weights = nn.Parameter(torch.linalg.solve(K, Z_init).contiguous())
 
     def forward(self, Y: torch.Tensor, Y_train: torch.Tensor) -> torch.Tensor:
         """``Z (M, q) = k(Y, Y_train) A`` for normalised data ``Y (M, D)``."""

@@ -203,7 +203,8 @@ class GPLVM(nn.Module):
                 f"{name} must have shape ({self.num_data}, {self.latent_dim}), got "
                 f"{tuple(Z.shape)}"
             )
-        return Z.detach().clone()
+        # Contiguous: optimizers such as L-BFGS view parameters and gradients flat.
+        return Z.detach().clone(memory_format=torch.contiguous_format)
 
     @staticmethod
     def _median_distance(Z: torch.Tensor) -> float:

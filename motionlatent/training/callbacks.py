@@ -124,12 +124,13 @@ class TQDMProgressBar(Callback):
 
 
 class EarlyStopping(Callback):
-    """Stop when the monitored loss has stopped improving by a relative amount.
+    """Stop when the monitored loss has stopped improving by a relative amount per step.
 
-    A step improves if ``(best - value) / max(|best|, |value|) > min_rel_delta`` (for
-    ``mode="min"``); after ``patience`` steps in a row without improvement the trainer
-    stops. The relative test makes the criterion independent of the scale of the NLL
-    (which grows with ``N D``). A non-finite loss stops at once (``check_finite``).
+    A step improves if ``(previous - value) / max(|previous|, |value|) > min_rel_delta``
+    (for ``mode="min"``; an increase never counts as an improvement); after ``patience``
+    steps in a row without improvement the trainer stops. The relative test makes the
+    criterion independent of the scale of the NLL (which grows with ``N D``). A
+    non-finite loss stops at once (``check_finite``).
 
     Args:
         monitor: metric in ``trainer.callback_metrics`` to watch.
@@ -158,7 +159,7 @@ class EarlyStopping(Callback):
         self.patience = patience
         self.sign = 1.0 if mode == "min" else -1.0
         self.check_finite = check_finite
-        self.best: float | None = None
+        self.previous: float | None = None
         self.wait = 0
         self.stopped_step: int | None = None
 
@@ -179,12 +180,12 @@ class EarlyStopping(Callback):
                             trainer.global_step)
                 self._stop(trainer)
             return
-        if self.best is None:
-            self.best = value
+        previous, self.previous = self.previous, value
+        if previous is None:
             return
-        scale = max(abs(self.best), abs(value), 1e-300)
-        if self.sign * (self.best - value) / scale > self.min_rel_delta:
-            self.best, self.wait = value, 0
+        scale = max(abs(previous), abs(value), 1e-300)
+        if self.sign * (previous - value) / scale > self.min_rel_delta:
+            self.wait = 0
             return
         self.wait += 1
         if self.wait >= self.patience:
@@ -197,12 +198,12 @@ class EarlyStopping(Callback):
         self.stopped_step = trainer.global_step
 
     def state_dict(self) -> dict[str, Any]:
-        """Best value, wait counter and the step it stopped at."""
-        return {"best": self.best, "wait": self.wait, "stopped_step": self.stopped_step}
+        """Previous value, wait counter and the step it stopped at."""
+        return {"previous": self.previous, "wait": self.wait, "stopped_step": self.stopped_step}
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         """Restore the counters."""
-        self.best = state_dict["best"]
+        self.previous = state_dict["previous"]
         self.wait = state_dict["wait"]
         self.stopped_step = state_dict["stopped_step"]
 

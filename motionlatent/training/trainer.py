@@ -288,10 +288,10 @@ class Trainer:
         save_atomic(checkpoint, Path(path))
 
     def _restore(self, module: LitModule, ckpt_path: str | Path) -> None:
-        from motionlatent.export import load_plain
+        from motionlatent.export import load_versioned
 
         path = Path(ckpt_path)
-        checkpoint = load_plain(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
+        checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
         try:
             module.load_state_dict(checkpoint["state_dict"])
         except RuntimeError as err:

@@ -1,0 +1,93 @@
+"""One-call fits: fit_latent_space, fit_gplvm, fit_staged and LatentSpaceFitter."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import pytest
+import torch
+
+from motionlatent.gplvm import GPLVM, DynamicsPrior, init_random, nmse
+from motionlatent.training import (
+    JSONLogger,
+    LatentSpaceFitter,
+    fit_gplvm,
+    fit_latent_space,
+    fit_staged,
+)
+
+
+def test_fit_latent_space_defaults(curve_data) -> None:
+    model = fit_latent_space(curve_data, 1)
+    assert isinstance(model, GPLVM) and model.Z.shape == (30, 1)
+    assert model.Y.dtype == torch.float64
+    with torch.no_grad():
+        assert float(nmse(model.reconstruct(), curve_data)) < 1e-4
+        initial = GPLVM(curve_data, 1).nll().item()
+        assert model.nll().item() < initial
+
+
+def test_fit_latent_space_is_deterministic_given_the_seed(curve_data) -> None:
+    def fit(seed: int) -> torch.Tensor:
+        return fit_latent_space(curve_data, 2, init=init_random, seed=seed, max_steps=3).Z
+
+    torch.testing.assert_close(fit(1), fit(1), rtol=0, atol=0)
+    assert not torch.equal(fit(1), fit(2))
+
+
+def test_fit_gplvm_passes_training_options(curve_data, tmp_path) -> None:
+    model = GPLVM(curve_data, 2)
+    fit_gplvm(model, max_steps=2, logger=JSONLogger(tmp_path),
+              optimizer=functools.partial(torch.optim.Adam, lr=0.01))
+    assert (tmp_path / "metrics.json").is_file()
+
+
+def _three_sequences(num_steps: int = 25) -> torch.Tensor:
+    """Three movements of increasing "height" h; columns 0-2 are the "arm"."""
+    g = torch.Generator().manual_seed(0)
+    parts = []
+    for h in (0.0, 1.0, 2.0):
+        s = torch.linspace(0, 1, num_steps, dtype=torch.float64)
+        arm = torch.stack([torch.sin(math.pi * s) * (1 + 0.3 * h), 0.5 * h + 0.2 * s,
+                           torch.cos(math.pi * s)], 1)
+        rest = torch.stack([torch.sin(2 * math.pi * s + h), 0.3 * torch.cos(3 * s) * h, 0.1 * s], 1)
+        parts.append(torch.cat([arm, rest], 1)
+                     + 0.01 * torch.randn(num_steps, 6, generator=g, dtype=torch.float64))
+    return torch.cat(parts)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("order", [[0, 1, 2], [2, 1, 0]])
+def test_fit_staged_imposes_the_order_of_the_sequences(order) -> None:
+    Y = _three_sequences()
+    model = fit_staged(Y, [0, 1, 2], 2, order=order, sequence_lengths=[25] * 3, max_steps=15)
+    assert model.data_dim == 6 and model.Z.shape == (75, 2)
+    means = model.Z.detach()[:, 0].reshape(3, 25).mean(1)
+    assert means.argsort().tolist() == order
+    with torch.no_grad():  # the reconstruction error is at the level of the added noise
+        assert float((model.reconstruct() - Y).pow(2).mean()) < 0.01**2
+
+
+def test_fit_staged_validation() -> None:
+    Y = _three_sequences(5)
+    with pytest.raises(ValueError, match="subset_dims"):
+        fit_staged(Y, [7])
+    with pytest.raises(ValueError, match="sequence_lengths"):
+        fit_staged(Y, [0, 1], order=[0, 1, 2])
+
+
+def test_latent_space_fitter_builds_from_config_pieces(curve_data) -> None:
+    fitter = LatentSpaceFitter(
+        model=functools.partial(GPLVM, latent_dim=1, prior=DynamicsPrior()),
+        init=functools.partial(init_random, seed=0),
+        trainer={"max_steps": 3},
+        seed=0,
+    )
+    first = fitter(curve_data, sequence_lengths=[10, 20])
+    second = fitter(curve_data, sequence_lengths=[10, 20])
+    assert first.sequence_lengths == [10, 20] and first.latent_dim == 1
+    torch.testing.assert_close(first.Z, second.Z, rtol=0, atol=0)
+    assert first.priors[0] is not second.priors[0]
+    with pytest.raises(TypeError, match="mapping"):
+        LatentSpaceFitter(trainer=[("max_steps", 3)])
