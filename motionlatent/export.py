@@ -8,7 +8,7 @@
   ``sequence_lengths`` and the priors / back-constraint as ``{"_target_": ..., args}``;
 - ``state_dict``: latents (or back-constraint weights), ``raw_*`` hyperparameters, the
   normalised training data ``Y`` and the normalisation ``data_mean`` / ``data_scale``;
-- ``checksum``: SHA-256 of the state tensors, so silent corruption is caught;
+- ``checksum``: SHA-256 of the settings and state tensors, so silent corruption is caught;
 - ``metadata``: plain data from the caller (robot name, dataset, resolved config).
 
 ``load_latent_space(path)`` reads it with ``torch.load(weights_only=True)`` (no pickled code
@@ -21,6 +21,7 @@ interrupted export never destroys an existing file.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import tempfile
@@ -114,8 +115,9 @@ def load_versioned(
     return data
 
 
-def _checksum(state_dict: dict[str, torch.Tensor]) -> str:
-    digest = hashlib.sha256()
+def _checksum(settings: dict[str, Any], state_dict: dict[str, torch.Tensor]) -> str:
+    """SHA-256 of the model settings and every state tensor (name, dtype, shape, bytes)."""
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode())
     for name in sorted(state_dict):
         tensor = state_dict[name].detach().cpu().contiguous()
         digest.update(f"{name}:{tensor.dtype}:{tuple(tensor.shape)};".encode())
@@ -157,25 +159,26 @@ def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -
         raise TypeError(f"metadata must be a dict, got {type(metadata).__name__}")
     _check_plain(metadata, "metadata")
     state_dict = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    settings = {
+        "_target_": "motionlatent.gplvm.GPLVM",
+        "latent_dim": model.latent_dim,
+        "num_data": model.num_data,
+        "data_dim": model.data_dim,
+        "scale_data": model.scale_data,
+        "dtype": str(model.Y.dtype).removeprefix("torch."),
+        "sequence_lengths": model.sequence_lengths,
+        "prior": [p.config for p in model.priors],
+        "back_constraint": (
+            None if model.back_constraint is None else model.back_constraint.config
+        ),
+    }
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "motionlatent_version": __version__,
-        "model": {
-            "_target_": "motionlatent.gplvm.GPLVM",
-            "latent_dim": model.latent_dim,
-            "num_data": model.num_data,
-            "data_dim": model.data_dim,
-            "scale_data": model.scale_data,
-            "dtype": str(model.Y.dtype).removeprefix("torch."),
-            "sequence_lengths": model.sequence_lengths,
-            "prior": [p.config for p in model.priors],
-            "back_constraint": (
-                None if model.back_constraint is None else model.back_constraint.config
-            ),
-        },
+        "model": settings,
         "state_dict": state_dict,
-        "checksum": _checksum(state_dict),
+        "checksum": _checksum(settings, state_dict),
         "metadata": metadata,
     }
 
@@ -246,7 +249,7 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
         if key not in data:
             raise ValueError(f"latent space file {path} lacks its {key!r} entry")
     settings, state_dict = data["model"], data["state_dict"]
-    if _checksum(state_dict) != data["checksum"]:
+    if _checksum(settings, state_dict) != data["checksum"]:
         raise ValueError(f"latent space file {path} is corrupt: its checksum does not match")
     try:
         dtype = _DTYPES[settings["dtype"]]

@@ -22,7 +22,7 @@ def softplus(raw: torch.Tensor) -> torch.Tensor:
     """``max(log(1 + exp(raw)), POSITIVE_FLOOR)``: the reals onto the positive reals, elementwise.
 
     Example:
-        >>> float(softplus(torch.tensor(0.0)))  # log 2
+        >>> float(softplus(torch.tensor(0.0, dtype=torch.float64)))  # log 2
         0.6931471805599453
     """
     return F.softplus(raw).clamp_min(POSITIVE_FLOOR)
