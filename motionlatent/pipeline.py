@@ -129,7 +129,7 @@ class PipelineResult:
             if isinstance(self.policy, DiscreteDMP)
             else ""
         )
-        out["noise_variance"] = float(self.model.noise_variance)
+        out["noise_variance"] = float(self.model.noise_variance.detach())
         return out
 
 
@@ -339,7 +339,7 @@ class GridResult:
             "topology": self.topology,
             "units": "1e-3 (nMSE)",
             "nmse_normaliser": NMSE_NORMALISER,
-            "noise_variance": float(self.model.noise_variance),
+            "noise_variance": float(self.model.noise_variance.detach()),
         }
 
 
