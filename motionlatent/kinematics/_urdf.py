@@ -187,13 +187,22 @@ def _parse_metadata(xml_root: ET.Element, source: str) -> dict[str, dict[str, ob
     return metadata
 
 
-def build_serial_chain(description: URDFDescription) -> pk.SerialChain:
-    """Assemble the float64 pytorch-kinematics chain of the root -> end-effector path."""
+def build_serial_chain(description: URDFDescription) -> tuple[pk.SerialChain, np.ndarray]:
+    """Assemble the float64 pytorch-kinematics chain of the root -> end-effector path.
+
+    Fixed joints after the last movable joint are not part of the chain (one frame fewer to
+    propagate per configuration); their product is returned as the constant (4, 4) transform
+    from the last movable joint's link to the end effector.
+    """
     dtype = torch.float64
+    last = max(i for i, spec in enumerate(description.path) if spec.joint_type != "fixed")
+    tail = np.eye(4)
+    for spec in description.path[last + 1:]:
+        tail = tail @ spec.origin
     root = pk.Frame(description.root_link, link=pk.Link(description.root_link),
                     joint=pk.Joint(dtype=dtype))
     parent = root
-    for spec in description.path:
+    for spec in description.path[:last + 1]:
         joint = pk.Joint(spec.name,
                          offset=pk.Transform3d(matrix=torch.tensor(spec.origin, dtype=dtype)),
                          joint_type=spec.joint_type, axis=torch.tensor(spec.axis, dtype=dtype),
@@ -201,4 +210,5 @@ def build_serial_chain(description: URDFDescription) -> pk.SerialChain:
         frame = pk.Frame(spec.child, link=pk.Link(spec.child), joint=joint)
         parent.add_child(frame)
         parent = frame
-    return pk.SerialChain(pk.Chain(root, dtype=dtype), description.end_effector, dtype=dtype)
+    chain = pk.SerialChain(pk.Chain(root, dtype=dtype), parent.name, dtype=dtype)
+    return chain, tail

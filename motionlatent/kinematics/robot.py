@@ -91,9 +91,12 @@ class Robot:
                         self.end_effector, self.dof, len(self._movable))
             branch = None
         self.metadata = metadata
-        self._chains = {(torch.float64, torch.device("cpu")): build_serial_chain(description)}
-        self._ee_index = self._chains[(torch.float64, torch.device("cpu"))].frame_to_idx[
-            self.end_effector]
+        chain, tail = build_serial_chain(description)
+        self._chains = {(torch.float64, torch.device("cpu")): chain}
+        self._last_index = chain.frame_to_idx[self._joint_links[-1]]
+        # Fixed end-effector offset from the last movable joint's link (None: identity).
+        tail = torch.from_numpy(tail)
+        self._tail = None if torch.equal(tail, torch.eye(4, dtype=torch.float64)) else tail
         self._ik_cache: dict[object, object] = {}
         self.default_rotation = self.fk_pose(self.default_q)[:3, :3]
         self.branch = None if branch is None else ArmBranch.from_metadata(branch)
@@ -177,7 +180,11 @@ class Robot:
     # ------------------------------------------------------------------ kinematics
     def chain(self, dtype: torch.dtype = torch.float64,
               device: torch.device | str = "cpu") -> pk.SerialChain:
-        """The pytorch-kinematics chain in ``dtype`` on ``device`` (cached copies)."""
+        """The pytorch-kinematics chain in ``dtype`` on ``device`` (cached copies).
+
+        It ends at the link of the last movable joint; a fixed end-effector offset after it
+        is applied by :meth:`fk_pose` and :meth:`jacobian`.
+        """
         key = (dtype, torch.device(device))
         if key not in self._chains:
             master = self._chains[(torch.float64, torch.device("cpu"))]
@@ -217,9 +224,11 @@ class Robot:
         q = self.check_q(q)
         chain = self.chain(q.dtype, q.device)
         flat = q.reshape(-1, self.dof)
-        poses = [chain.forward_kinematics_tensor(block)[self._ee_index]
-                 for block in flat.split(_CHUNK)]
-        return torch.cat(poses).reshape(*q.shape[:-1], 4, 4)
+        poses = torch.cat([chain.forward_kinematics_tensor(block)[self._last_index]
+                           for block in flat.split(_CHUNK)])
+        if self._tail is not None:
+            poses = poses @ self._tail.to(q.dtype).to(q.device)
+        return poses.reshape(*q.shape[:-1], 4, 4)
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector positions.
@@ -250,7 +259,16 @@ class Robot:
         """(B, 6, dof) Jacobians and (B, 4, 4) poses of validated (B, dof) q, one FK each."""
         chain = self.chain(q.dtype, q.device)
         out = [chain.jacobian_tensor(block, ret_eef_pose=True) for block in q.split(_CHUNK)]
-        return torch.cat([jac for jac, _ in out]), torch.cat([pose for _, pose in out])
+        jac, pose = torch.cat([j for j, _ in out]), torch.cat([p for _, p in out])
+        if self._tail is not None:
+            # The end effector sits at the fixed offset r from the last link's origin:
+            # v_ee = v + omega x r for every joint column.
+            tool = pose @ self._tail.to(q.dtype).to(q.device)
+            offset = (tool[:, :3, 3] - pose[:, :3, 3]).unsqueeze(-1).expand_as(jac[:, 3:])
+            jac = torch.cat([jac[:, :3] + torch.linalg.cross(jac[:, 3:], offset, dim=1),
+                             jac[:, 3:]], dim=1)
+            pose = tool
+        return jac, pose
 
     def ik(self, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
            default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
