@@ -56,6 +56,7 @@ class Robot:
 
     def __init__(self, description: URDFDescription, urdf_text: str,
                  name: str | None = None) -> None:
+        """Internal: build with :meth:`from_urdf`, :meth:`from_urdf_string` or :meth:`load`."""
         joints = description.actuated
         if not joints:
             raise ValueError(f"URDF {description.source}: no movable joint between root link "
@@ -163,7 +164,10 @@ class Robot:
 
     @classmethod
     def load(cls, name: str) -> Robot:
-        """Load a shipped robot by name (``"planar3"``, ``"puma560"``).
+        """Load a shipped robot by name.
+
+        Args:
+            name: ``"planar3"`` or ``"puma560"`` (see :meth:`available`).
 
         Raises:
             ValueError: unknown name (the message lists the available ones).

@@ -15,6 +15,10 @@ Each case reports the median wall time of ``--runs`` timed runs after one untime
 (which also builds the PUMA seed tables; its time is reported as ``first_call_s``), the
 converged fraction, the fraction on the requested branch and the largest residuals.
 
+OpenMP threads that busy-wait collapse when the cores are shared (on a loaded 2-core machine
+FK took 3.6 s with 2 spinning threads, 0.7 s with passive ones), so the script sets
+``OMP_WAIT_POLICY=PASSIVE`` unless the environment already chooses a policy.
+
 Usage: python scripts/benchmarks/bench_kinematics.py [--runs 5] [--threads 2] [--device cpu]
 """
 
@@ -27,9 +31,11 @@ import platform
 import statistics
 import time
 
-import torch
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch starts its thread pool
 
-from motionlatent.kinematics import Robot
+import torch  # noqa: E402
+
+from motionlatent.kinematics import Robot  # noqa: E402
 
 F64 = torch.float64
 
@@ -78,7 +84,8 @@ def main() -> None:
     puma, planar = Robot.load("puma560"), Robot.load("planar3")
 
     report = {"benchmark": "kinematics", "torch": torch.__version__, "device": args.device,
-              "threads": args.threads, "cpu": platform.processor() or platform.machine(),
+              "threads": args.threads, "omp_wait_policy": os.environ["OMP_WAIT_POLICY"],
+              "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
               "load_average_before": os.getloadavg(), "runs": args.runs, "cases": {}}
     cases = report["cases"]
 
