@@ -284,7 +284,9 @@ class Robot:
         Among the joint configurations that reach each target (within the joint limits) this
         returns the minimiser of (q - q*)^T W (q - q*), on the requested arm branch; the
         algorithm (damped least squares + Newton steps on the self-motion manifold) is
-        described in :mod:`motionlatent.kinematics.ik`. Computation is in float64.
+        described in :mod:`motionlatent.kinematics.ik`. Computation is in float64. The
+        result is the local constrained minimiser reached from the seed (q* by default);
+        on the shipped task grids it is the global one (checked by brute force in the tests).
 
         Args:
             targets: (..., 3) end-effector positions or (..., 4, 4) poses in the root frame;
