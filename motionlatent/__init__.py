@@ -26,7 +26,7 @@ from motionlatent.data.synthetic import (
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.export import export_latent_space, load_latent_space
 from motionlatent.gplvm import GPLVM, PCA
-from motionlatent.kinematics import IKResult, Robot
+from motionlatent.kinematics import ArmBranch, IKResult, Robot
 from motionlatent.pipeline import (
     PipelineResult,
     decode,
@@ -37,6 +37,7 @@ from motionlatent.pipeline import (
 from motionlatent.training import GPLVMLitModule, Trainer, fit_latent_space
 
 __all__ = [
+    "ArmBranch",
     "BVH",
     "GPLVM",
     "PCA",
