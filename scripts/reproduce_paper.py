@@ -129,9 +129,10 @@ def main(argv: list[str] | None = None) -> int:
                 report.append("Misses (above the paper's mean): " + "; ".join(missed) + "\n")
             elif key in TABLES:
                 report.append("Every cell is at or below the paper's mean.\n")
-            report.append("Per seed (modulated task mean): " + ", ".join(
-                f"seed {s}: {m['modulated']['task']['mean']:.4g}"
-                for s, m in zip(args.seeds, per_seed) if "modulated" in m) + "\n")
+            if "modulated" in pooled:
+                report.append("Per seed (modulated task mean): " + ", ".join(
+                    f"seed {s}: {m['modulated']['task']['mean']:.4g}"
+                    for s, m in zip(args.seeds, per_seed)) + "\n")
     if grid_results:
         plot_grids(grid_results, grid_titles, args.out / "fig2_latent_grids.png")
         report.append("![Fig. 2](fig2_latent_grids.png)\n")

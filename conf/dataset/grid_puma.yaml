@@ -4,4 +4,7 @@ rows: 16
 cols: 16
 spacing: 0.027
 centre: [0.62, 0.0, 0.0]  # urdf/puma560.urdf task_grid
+# Seeds move the grid by up to +-0.01 m per axis and turn it by up to +-0.05 rad.
+placement_jitter: 0.01
+rotation_jitter: 0.05
 seed: ${seed}
