@@ -90,8 +90,12 @@ class GPLVM(nn.Module):
             initial latents.
         noise_variance: initial ``b3``; ``None`` takes 1 % of ``signal_variance``.
         min_noise_variance: floor added to the softplus of ``raw_noise_variance``; ``None``
-            takes 1e-9 of the mean data variance. It keeps ``K`` well conditioned when the
-            data are noise-free (a float64 Cholesky copes with a condition number of ~1e12).
+            takes 1e-5 of the mean data variance. Noise-free data (IK solutions) drive the
+            noise to 0, where the likelihood is unbounded and ``K`` singular; L-BFGS then
+            creeps on for thousands of iterations (at 1e-6 a 256-point fit had not
+            converged after 6000 evaluations; at 1e-5 it took ~2000, at 1e-4 ~650). The
+            floor 1e-5 still reconstructs noise-free data to an nMSE of ~1e-6 (the
+            paper's reconstructions are 1e-6 to 6e-6).
         dtype: floating dtype of data, latents and hyperparameters (float64 for GP work).
 
     Raises:
@@ -160,7 +164,7 @@ class GPLVM(nn.Module):
         b3 = 0.01 * b1 if noise_variance is None else check_positive(
             noise_variance, "noise_variance"
         )
-        floor = 1e-6 * data_variance if min_noise_variance is None else float(min_noise_variance)
+        floor = 1e-5 * data_variance if min_noise_variance is None else float(min_noise_variance)
         if not (math.isfinite(floor) and 0.0 <= floor < b3):
             raise ValueError(
                 f"min_noise_variance must be in [0, noise_variance = {b3:.3g}), got {floor!r}"

@@ -208,7 +208,7 @@ def test_default_hyperparameters_follow_the_data(small_data: torch.Tensor) -> No
     variance = float((small_data * 10).var(0, correction=0).mean())
     assert model.signal_variance.item() == pytest.approx(variance)
     assert model.noise_variance.item() == pytest.approx(0.01 * variance)
-    assert model.min_noise_variance.item() == pytest.approx(1e-6 * variance)
+    assert model.min_noise_variance.item() == pytest.approx(1e-5 * variance)
     assert model.Z.dtype == torch.float64
 
 
