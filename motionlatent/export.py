@@ -50,8 +50,12 @@ log = logging.getLogger(__name__)
 FORMAT = "motionlatent.latent_space"
 FORMAT_VERSION = 1
 _CHECKPOINT_FORMAT = "motionlatent.checkpoint"
-_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32,
-           "float64": torch.float64}
+_DTYPES = {
+    "float16": torch.float16,
+    "bfloat16": torch.bfloat16,
+    "float32": torch.float32,
+    "float64": torch.float64,
+}
 _PLAIN = (str, int, float, bool, type(None))
 
 
@@ -199,8 +203,13 @@ def export_latent_space(
     """
     path = Path(path)
     save_atomic(latent_space_payload(model, metadata), path)
-    log.info("exported latent space (N=%d, D=%d, q=%d) to %s", model.num_data, model.data_dim,
-             model.latent_dim, path)
+    log.info(
+        "exported latent space (N=%d, D=%d, q=%d) to %s",
+        model.num_data,
+        model.data_dim,
+        model.latent_dim,
+        path,
+    )
     return path
 
 
@@ -244,7 +253,9 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
             raise err from None
         data = checkpoint.get("latent_space")
         if data is None:
-            raise ValueError(f"checkpoint {path} holds no latent space (not a GPLVM fit)") from None
+            raise ValueError(
+                f"checkpoint {path} holds no latent space (not a GPLVM fit)"
+            ) from None
     for key in ("model", "state_dict", "checksum", "metadata"):
         if key not in data:
             raise ValueError(f"latent space file {path} lacks its {key!r} entry")
@@ -261,11 +272,14 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
             latent_dim,
             # Placeholders: every value below is overwritten by load_state_dict.
             Z_init=torch.zeros(Y.shape[0], latent_dim, dtype=dtype, device=Y.device),
-            signal_variance=1.0, lengthscale=1.0, noise_variance=1.0, min_noise_variance=0.0,
+            signal_variance=1.0,
+            lengthscale=1.0,
+            noise_variance=1.0,
+            min_noise_variance=0.0,
             prior=[_component(c, LatentPrior, "model.prior") for c in settings["prior"]],
-            back_constraint=None if back_constraint is None else _component(
-                back_constraint, BackConstraint, "model.back_constraint"
-            ),
+            back_constraint=None
+            if back_constraint is None
+            else _component(back_constraint, BackConstraint, "model.back_constraint"),
             sequence_lengths=settings["sequence_lengths"],
             scale_data=settings["scale_data"],
             dtype=dtype,

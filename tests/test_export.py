@@ -48,7 +48,7 @@ def test_round_trip_predicts_bit_identically(variant, tmp_path) -> None:
     loaded = load_latent_space(path)
     Z = torch.randn(7, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
-        for got, want in zip(loaded.predict(Z), model.predict(Z)):
+        for got, want in zip(loaded.predict(Z), model.predict(Z), strict=True):
             assert torch.equal(got, want)
         assert torch.equal(loaded.confidence(Z), model.confidence(Z))
         assert torch.equal(loaded.reconstruct(), model.reconstruct())
@@ -62,14 +62,22 @@ def test_round_trip_predicts_bit_identically(variant, tmp_path) -> None:
 
 def test_file_is_plain_data_with_versions_and_metadata(tmp_path) -> None:
     config = {"model": {"latent_dim": 2, "prior": None}, "seeds": [0, 1], "lr": 0.5}
-    path = export_latent_space(fitted(), tmp_path / "a.pt",
-                               metadata={"robot": "planar3", "dataset": "grid", "config": config})
+    path = export_latent_space(
+        fitted(),
+        tmp_path / "a.pt",
+        metadata={"robot": "planar3", "dataset": "grid", "config": config},
+    )
     payload = torch.load(path, weights_only=True)  # no pickled code needed
     assert payload["format_version"] == FORMAT_VERSION
     assert payload["motionlatent_version"] == motionlatent.__version__
     assert payload["metadata"]["config"] == config
-    assert set(payload["state_dict"]) >= {"Y", "data_mean", "data_scale", "latents",
-                                           "raw_signal_variance"}
+    assert set(payload["state_dict"]) >= {
+        "Y",
+        "data_mean",
+        "data_scale",
+        "latents",
+        "raw_signal_variance",
+    }
     # Re-exporting a loaded model keeps its metadata.
     again = export_latent_space(load_latent_space(path), tmp_path / "b.pt")
     assert load_latent_space(again).metadata["dataset"] == "grid"
@@ -77,8 +85,9 @@ def test_file_is_plain_data_with_versions_and_metadata(tmp_path) -> None:
 
 def test_load_from_a_training_checkpoint(tmp_path) -> None:
     model = GPLVM(data(), 2)
-    Trainer(max_steps=2, enable_progress_bar=False,
-            callbacks=[ModelCheckpoint(dirpath=tmp_path)]).fit(GPLVMLitModule(model))
+    Trainer(
+        max_steps=2, enable_progress_bar=False, callbacks=[ModelCheckpoint(dirpath=tmp_path)]
+    ).fit(GPLVMLitModule(model))
     loaded = load_latent_space(tmp_path / "last.ckpt")
     assert torch.equal(loaded.Z, model.Z.detach())
 

@@ -71,4 +71,5 @@ __all__ = [
     "robust_cholesky",
     "sequence_slices",
     "softplus",
+    "squared_distances",
 ]

@@ -38,7 +38,9 @@ def as_matrix(
         try:
             value = torch.as_tensor(value)
         except (TypeError, ValueError, RuntimeError) as err:
-            raise TypeError(f"{name} must be a tensor or array, got {type(value).__name__}") from err
+            raise TypeError(
+                f"{name} must be a tensor or array, got {type(value).__name__}"
+            ) from err
     if not (value.is_floating_point() or value.dtype in (torch.int32, torch.int64, torch.bool)):
         raise TypeError(f"{name} must hold real numbers, got dtype {value.dtype}")
     if dtype is None and not value.is_floating_point():

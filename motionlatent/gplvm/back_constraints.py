@@ -64,7 +64,9 @@ class KernelBackConstraint(BackConstraint):
 
     def __init__(self, lengthscale: float | None = None, ridge: float = 1e-3) -> None:
         super().__init__(
-            lengthscale=None if lengthscale is None else check_positive(lengthscale, "lengthscale"),
+            lengthscale=None
+            if lengthscale is None
+            else check_positive(lengthscale, "lengthscale"),
             ridge=check_positive(ridge, "ridge"),
         )
         self.ridge = float(ridge)

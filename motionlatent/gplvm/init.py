@@ -47,7 +47,7 @@ def _fix_signs(Z: torch.Tensor) -> torch.Tensor:
 
 
 def init_pca(Y: Any, latent_dim: int) -> torch.Tensor:
-    """Leading principal-component scores ``(N, q)`` of ``Y (N, D)``, axis 0 scaled to unit variance.
+    """Leading principal-component scores ``(N, q)`` of ``Y (N, D)``, axis 0 at unit variance.
 
     Raises:
         ValueError: on bad data (see ``GPLVM``) or ``latent_dim > D``.
@@ -95,16 +95,24 @@ def init_laplacian(
     """
     Y = _data(Y, latent_dim)
     num_data = Y.shape[0]
-    if isinstance(num_neighbours, bool) or not isinstance(num_neighbours, int) or not (
-        1 <= num_neighbours < num_data
+    if (
+        isinstance(num_neighbours, bool)
+        or not isinstance(num_neighbours, int)
+        or not (1 <= num_neighbours < num_data)
     ):
-        raise ValueError(f"num_neighbours must be an int in [1, {num_data}), got {num_neighbours!r}")
+        raise ValueError(
+            f"num_neighbours must be an int in [1, {num_data}), got {num_neighbours!r}"
+        )
     if latent_dim >= num_data - 1:
         raise ValueError(f"init_laplacian needs N > latent_dim + 1, got N = {num_data}")
     if dims is not None:
         dims = list(dims)
-        if not dims or any(not isinstance(d, int) or not -Y.shape[1] <= d < Y.shape[1] for d in dims):
-            raise ValueError(f"dims must be a non-empty list of column indices < {Y.shape[1]}, got {dims}")
+        if not dims or any(
+            not isinstance(d, int) or not -Y.shape[1] <= d < Y.shape[1] for d in dims
+        ):
+            raise ValueError(
+                f"dims must be a non-empty list of column indices < {Y.shape[1]}, got {dims}"
+            )
         Y = Y[:, dims]
     dist = squared_distances(Y, Y)
     dist.fill_diagonal_(float("inf"))
@@ -157,7 +165,9 @@ def init_random(
 def init_from_array(Y: Any, latent_dim: int, Z: Any) -> torch.Tensor:
     """Given latents ``Z (N, q)``, validated against ``Y (N, D)`` and cast to its dtype."""
     Y = _data(Y, latent_dim)
-    return as_matrix(Z, "Z", dtype=Y.dtype, device=Y.device, num_rows=Y.shape[0], num_cols=latent_dim)
+    return as_matrix(
+        Z, "Z", dtype=Y.dtype, device=Y.device, num_rows=Y.shape[0], num_cols=latent_dim
+    )
 
 
 def init_from_model(Y: Any, latent_dim: int, model: GPLVM) -> torch.Tensor:

@@ -17,7 +17,7 @@ __all__ = ["rbf_kernel", "squared_distances"]
 
 
 def squared_distances(Z1: torch.Tensor, Z2: torch.Tensor) -> torch.Tensor:
-    """Pairwise squared Euclidean distances ``(..., M, P)`` of ``Z1 (..., M, q)``, ``Z2 (..., P, q)``.
+    """Pairwise squared distances ``(..., M, P)`` of ``Z1 (..., M, q)`` and ``Z2 (..., P, q)``.
 
     Uses ``|a|^2 + |b|^2 - 2 a.b`` (one matrix product, no ``(M, P, q)`` temporary), clamped
     at 0 against round-off; the expansion is smooth, so gradients at coincident points are
@@ -34,7 +34,7 @@ def rbf_kernel(
     signal_variance: torch.Tensor | float,
     lengthscale: torch.Tensor | float,
 ) -> torch.Tensor:
-    """Squared-exponential covariance ``(..., M, P)`` between ``Z1 (..., M, q)`` and ``Z2 (..., P, q)``.
+    """Squared-exponential covariance ``(..., M, P)`` of ``Z1 (..., M, q)``, ``Z2 (..., P, q)``.
 
     Args:
         Z1: first set of points.

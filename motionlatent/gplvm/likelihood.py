@@ -1,4 +1,4 @@
-"""Negative log-likelihood of D independent GPs sharing one covariance, with its closed-form gradient.
+"""Negative log-likelihood of D GPs sharing one covariance, with closed-form gradients.
 
 For data ``Y (N, D)`` whose columns are independent draws from ``N(0, K)``:
 
@@ -73,7 +73,11 @@ def robust_cholesky(K: torch.Tensor) -> tuple[torch.Tensor, float]:
         if int(info) == 0:
             log.warning(
                 "covariance (%d x %d) not positive definite; added jitter %.3g "
-                "(%.0e of its mean diagonal)", K.shape[-1], K.shape[-1], jitter, relative
+                "(%.0e of its mean diagonal)",
+                K.shape[-1],
+                K.shape[-1],
+                jitter,
+                relative,
             )
             return L, jitter
     raise NotPositiveDefiniteError(

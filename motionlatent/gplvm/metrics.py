@@ -90,8 +90,10 @@ def neighbour_preservation(
     num_data = Y.shape[0]
     if Z.shape[0] != num_data:
         raise ValueError(f"Y and Z must have the same N, got {Y.shape[0]} and {Z.shape[0]}")
-    for name, k in (("num_data_neighbours", num_data_neighbours),
-                    ("num_latent_neighbours", num_latent_neighbours)):
+    for name, k in (
+        ("num_data_neighbours", num_data_neighbours),
+        ("num_latent_neighbours", num_latent_neighbours),
+    ):
         if not 1 <= k < num_data:
             raise ValueError(f"{name} must be in [1, {num_data}), got {k}")
 

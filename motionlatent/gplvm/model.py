@@ -1,4 +1,4 @@
-"""The GPLVM: learnable latents and kernel hyperparameters, priors and back-constraints composed in."""
+"""The GPLVM: learnable latents and kernel hyperparameters, with priors / back-constraints."""
 
 from __future__ import annotations
 
@@ -155,14 +155,20 @@ class GPLVM(nn.Module):
         if not data_variance > 0:
             raise ValueError("Y is constant in every dimension: there is nothing to model")
         Z0 = self._initial_latents(Z_init)
-        b1 = data_variance if signal_variance is None else check_positive(
-            signal_variance, "signal_variance"
+        b1 = (
+            data_variance
+            if signal_variance is None
+            else check_positive(signal_variance, "signal_variance")
         )
-        b2 = self._median_distance(Z0) if lengthscale is None else check_positive(
-            lengthscale, "lengthscale"
+        b2 = (
+            self._median_distance(Z0)
+            if lengthscale is None
+            else check_positive(lengthscale, "lengthscale")
         )
-        b3 = 0.01 * b1 if noise_variance is None else check_positive(
-            noise_variance, "noise_variance"
+        b3 = (
+            0.01 * b1
+            if noise_variance is None
+            else check_positive(noise_variance, "noise_variance")
         )
         floor = 1e-5 * data_variance if min_noise_variance is None else float(min_noise_variance)
         if not (math.isfinite(floor) and 0.0 <= floor < b3):
@@ -285,8 +291,9 @@ class GPLVM(nn.Module):
         """Everything prediction needs, with the Cholesky factor of ``K`` computed once."""
         Z = self.Z
         L, _ = robust_cholesky(self.covariance(Z))
-        return _Posterior(Z, L, torch.cholesky_solve(self.Y, L), self.signal_variance,
-                          self.lengthscale)
+        return _Posterior(
+            Z, L, torch.cholesky_solve(self.Y, L), self.signal_variance, self.lengthscale
+        )
 
     @staticmethod
     def _predict_normalised(
@@ -352,8 +359,9 @@ class GPLVM(nn.Module):
 
     def normalise(self, Y_new: Any) -> torch.Tensor:
         """Data ``Y_new (M, D)`` in data units -> the model's normalised units."""
-        Y_new = as_matrix(Y_new, "Y_new", dtype=self.Y.dtype, device=self.Y.device,
-                          num_cols=self.data_dim)
+        Y_new = as_matrix(
+            Y_new, "Y_new", dtype=self.Y.dtype, device=self.Y.device, num_cols=self.data_dim
+        )
         return (Y_new - self.data_mean) / self.data_scale
 
     def project(self, Y_new: Any, max_iter: int = 200, tolerance: float = 1e-10) -> torch.Tensor:
@@ -381,17 +389,21 @@ class GPLVM(nn.Module):
         Z_star = nn.Parameter(start.clone())
         noise = self.noise_variance.detach()  # the posterior was computed without grad
         optimizer = torch.optim.LBFGS(
-            [Z_star], max_iter=max_iter, line_search_fn="strong_wolfe",
-            tolerance_grad=tolerance, tolerance_change=tolerance,
+            [Z_star],
+            max_iter=max_iter,
+            line_search_fn="strong_wolfe",
+            tolerance_grad=tolerance,
+            tolerance_change=tolerance,
         )
 
         def closure() -> torch.Tensor:
             optimizer.zero_grad()
             mean, variance = self._predict_normalised(Z_star, posterior)
             total = variance + noise
-            loss = 0.5 * (
-                self.data_dim * total.log() + (Y_target - mean).pow(2).sum(dim=1) / total
-            ).sum()
+            loss = (
+                0.5
+                * (self.data_dim * total.log() + (Y_target - mean).pow(2).sum(dim=1) / total).sum()
+            )
             loss.backward()
             return loss
 

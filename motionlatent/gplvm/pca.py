@@ -90,10 +90,12 @@ class PCA(nn.Module):
         return (Y_new - self.mean) @ self.components.T
 
     def predict(self, Z_new: torch.Tensor) -> torch.Tensor:
-        """Data-space points ``(..., D)`` for scores ``Z_new (..., q)`` (no variance: PCA is linear)."""
+        """Data-space points ``(..., D)`` for scores ``Z_new (..., q)`` (PCA gives no variance)."""
         self._check_fitted()
         if Z_new.shape[-1:] != (self.latent_dim,):
-            raise ValueError(f"Z_new must have shape (..., {self.latent_dim}), got {tuple(Z_new.shape)}")
+            raise ValueError(
+                f"Z_new must have shape (..., {self.latent_dim}), got {tuple(Z_new.shape)}"
+            )
         return self.mean + Z_new.to(self.mean.dtype) @ self.components
 
     def reconstruct(self) -> torch.Tensor:

@@ -44,7 +44,7 @@ def sequence_slices(num_data: int, sequence_lengths: Sequence[int] | None) -> li
             f"got sum({lengths}) = {sum(lengths)}"
         )
     starts = [0, *torch.tensor(lengths).cumsum(0).tolist()]
-    return [slice(a, b) for a, b in zip(starts[:-1], starts[1:])]
+    return [slice(a, b) for a, b in zip(starts[:-1], starts[1:], strict=True)]
 
 
 class LatentPrior(nn.Module):

@@ -22,7 +22,12 @@ with defaults for the Python API and the pipeline.
 
 from __future__ import annotations
 
-from motionlatent.training.callbacks import Callback, EarlyStopping, ModelCheckpoint, TQDMProgressBar
+from motionlatent.training.callbacks import (
+    Callback,
+    EarlyStopping,
+    ModelCheckpoint,
+    TQDMProgressBar,
+)
 from motionlatent.training.fit import LatentSpaceFitter, fit_gplvm, fit_latent_space, fit_staged
 from motionlatent.training.gplvm_module import GPLVMLitModule, default_optimizer
 from motionlatent.training.loggers import CSVLogger, JSONLogger, Logger

@@ -50,7 +50,11 @@ class Callback:
         """Called before each optimizer step."""
 
     def on_train_batch_end(
-        self, trainer: Trainer, pl_module: LitModule, outputs: torch.Tensor, batch: Any,
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
         batch_idx: int,
     ) -> None:
         """Called after each step; ``trainer.callback_metrics`` holds the step's metrics."""
@@ -65,7 +69,9 @@ class Callback:
     ) -> None:
         """Called after a checkpoint was restored."""
 
-    def on_exception(self, trainer: Trainer, pl_module: LitModule, exception: BaseException) -> None:
+    def on_exception(
+        self, trainer: Trainer, pl_module: LitModule, exception: BaseException
+    ) -> None:
         """Called when ``fit`` raises, before the exception propagates."""
 
     def state_dict(self) -> dict[str, Any]:
@@ -92,12 +98,20 @@ class TQDMProgressBar(Callback):
     def on_train_start(self, trainer: Trainer, pl_module: LitModule) -> None:
         """Open the bar at the current step."""
         self._bar = tqdm(
-            total=trainer.max_steps, initial=trainer.global_step, desc="fit", unit="step",
-            dynamic_ncols=True, leave=False,
+            total=trainer.max_steps,
+            initial=trainer.global_step,
+            desc="fit",
+            unit="step",
+            dynamic_ncols=True,
+            leave=False,
         )
 
     def on_train_batch_end(
-        self, trainer: Trainer, pl_module: LitModule, outputs: torch.Tensor, batch: Any,
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
         batch_idx: int,
     ) -> None:
         """Advance the bar and show the loss."""
@@ -105,8 +119,9 @@ class TQDMProgressBar(Callback):
             self._bar.n = trainer.global_step
             value = trainer.callback_metrics.get(self.monitor)
             if value is not None:
-                self._bar.set_postfix({self.monitor.rsplit("/", 1)[-1]: f"{value:.6g}"},
-                                      refresh=False)
+                self._bar.set_postfix(
+                    {self.monitor.rsplit("/", 1)[-1]: f"{value:.6g}"}, refresh=False
+                )
             self._bar.refresh()
 
     def _close(self) -> None:
@@ -118,7 +133,9 @@ class TQDMProgressBar(Callback):
         """Close the bar."""
         self._close()
 
-    def on_exception(self, trainer: Trainer, pl_module: LitModule, exception: BaseException) -> None:
+    def on_exception(
+        self, trainer: Trainer, pl_module: LitModule, exception: BaseException
+    ) -> None:
         """Close the bar."""
         self._close()
 
@@ -164,7 +181,11 @@ class EarlyStopping(Callback):
         self.stopped_step: int | None = None
 
     def on_train_batch_end(
-        self, trainer: Trainer, pl_module: LitModule, outputs: torch.Tensor, batch: Any,
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
         batch_idx: int,
     ) -> None:
         """Update the counter; set ``trainer.should_stop`` on a plateau or a non-finite loss."""
@@ -176,8 +197,9 @@ class EarlyStopping(Callback):
         value = trainer.callback_metrics[self.monitor]
         if not math.isfinite(value):
             if self.check_finite:
-                log.warning("%s is %s at step %d: stopping", self.monitor, value,
-                            trainer.global_step)
+                log.warning(
+                    "%s is %s at step %d: stopping", self.monitor, value, trainer.global_step
+                )
                 self._stop(trainer)
             return
         previous, self.previous = self.previous, value
@@ -189,8 +211,13 @@ class EarlyStopping(Callback):
             return
         self.wait += 1
         if self.wait >= self.patience:
-            log.info("%s improved by < %.1e (relative) for %d steps: stopping at step %d",
-                     self.monitor, self.min_rel_delta, self.patience, trainer.global_step)
+            log.info(
+                "%s improved by < %.1e (relative) for %d steps: stopping at step %d",
+                self.monitor,
+                self.min_rel_delta,
+                self.patience,
+                trainer.global_step,
+            )
             self._stop(trainer)
 
     def _stop(self, trainer: Trainer) -> None:
@@ -233,8 +260,10 @@ class ModelCheckpoint(Callback):
     ) -> None:
         if mode not in ("min", "max"):
             raise ValueError(f"mode must be 'min' or 'max', got {mode!r}")
-        if isinstance(every_n_steps, bool) or not isinstance(every_n_steps, int) or (
-            every_n_steps < 1
+        if (
+            isinstance(every_n_steps, bool)
+            or not isinstance(every_n_steps, int)
+            or (every_n_steps < 1)
         ):
             raise ValueError(f"every_n_steps must be a positive int, got {every_n_steps!r}")
         self.dirpath = None if dirpath is None else Path(dirpath)
@@ -258,8 +287,13 @@ class ModelCheckpoint(Callback):
         directory = self._directory(trainer)
         if self.monitor is not None:
             value = trainer.callback_metrics.get(self.monitor)
-            if value is not None and math.isfinite(value) and (
-                self.best_model_score is None or self.sign * (self.best_model_score - value) > 0
+            if (
+                value is not None
+                and math.isfinite(value)
+                and (
+                    self.best_model_score is None
+                    or self.sign * (self.best_model_score - value) > 0
+                )
             ):
                 self.best_model_score = value
                 self.best_model_path = str(directory / "best.ckpt")
@@ -270,7 +304,11 @@ class ModelCheckpoint(Callback):
         self._saved_step = trainer.global_step
 
     def on_train_batch_end(
-        self, trainer: Trainer, pl_module: LitModule, outputs: torch.Tensor, batch: Any,
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
         batch_idx: int,
     ) -> None:
         """Save every ``every_n_steps`` steps."""

@@ -61,16 +61,25 @@ def fit_gplvm(
     """
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     trainer = Trainer(
-        max_steps=max_steps, callbacks=[stopping, *callbacks], logger=logger,
-        enable_progress_bar=enable_progress_bar, seed=seed,
+        max_steps=max_steps,
+        callbacks=[stopping, *callbacks],
+        logger=logger,
+        enable_progress_bar=enable_progress_bar,
+        seed=seed,
     )
     trainer.fit(GPLVMLitModule(model, optimizer=optimizer), ckpt_path=ckpt_path)
     with torch.no_grad():
         final = float(model.nll())
-    log.info("GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",
-             model.num_data, model.data_dim, model.latent_dim, final, trainer.global_step,
-             trainer.num_evaluations,
-             "" if stopping.stopped_step is None else " (converged)")
+    log.info(
+        "GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",
+        model.num_data,
+        model.data_dim,
+        model.latent_dim,
+        final,
+        trainer.global_step,
+        trainer.num_evaluations,
+        "" if stopping.stopped_step is None else " (converged)",
+    )
     return model
 
 
@@ -112,8 +121,13 @@ def fit_latent_space(
     """
     seed_everything(seed)
     model = GPLVM(
-        Y, latent_dim, Z_init=init, prior=prior, back_constraint=back_constraint,
-        sequence_lengths=sequence_lengths, scale_data=scale_data,
+        Y,
+        latent_dim,
+        Z_init=init,
+        prior=prior,
+        back_constraint=back_constraint,
+        sequence_lengths=sequence_lengths,
+        scale_data=scale_data,
     )
     return fit_gplvm(model, **training_options)
 
@@ -168,8 +182,9 @@ def fit_staged(
     options = dict(model_options or {})
     seed_everything(seed)
     eigenmap = functools.partial(init_laplacian, num_neighbours=num_neighbours)
-    partial_model = GPLVM(Y[:, subset], latent_dim, Z_init=eigenmap,
-                          sequence_lengths=sequence_lengths, **options)
+    partial_model = GPLVM(
+        Y[:, subset], latent_dim, Z_init=eigenmap, sequence_lengths=sequence_lengths, **options
+    )
     fit_gplvm(partial_model, **training_options)
     Z = partial_model.Z.detach()
     if order is not None:

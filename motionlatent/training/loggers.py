@@ -114,6 +114,5 @@ class JSONLogger(Logger):
             {k: (v if isinstance(v, int) or math.isfinite(v) else None) for k, v in row.items()}
             for row in self.rows
         ]
-        payload = {"hyperparameters": self.hyperparameters, "status": self.status,
-                   "metrics": rows}
+        payload = {"hyperparameters": self.hyperparameters, "status": self.status, "metrics": rows}
         _write_text_atomic(self.path, json.dumps(payload, indent=1))

@@ -82,7 +82,7 @@ class LitModule(nn.Module):
         raise NotImplementedError
 
     def configure_optimizers(self) -> Any:
-        """An optimizer, ``(optimizer, scheduler)``, or ``{"optimizer": .., "lr_scheduler": ..}``."""
+        """An optimizer, ``(optimizer, scheduler)`` or ``{"optimizer", "lr_scheduler"}`` dict."""
         raise NotImplementedError
 
     def on_fit_start(self) -> None:

@@ -87,8 +87,11 @@ class Trainer:
         log_every_n_steps: int = 1,
         flush_every_n_steps: int = 100,
     ) -> None:
-        for name, value in (("max_steps", max_steps), ("log_every_n_steps", log_every_n_steps),
-                            ("flush_every_n_steps", flush_every_n_steps)):
+        for name, value in (
+            ("max_steps", max_steps),
+            ("log_every_n_steps", log_every_n_steps),
+            ("flush_every_n_steps", flush_every_n_steps),
+        ):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
         if optimizer is not None and not callable(optimizer):
@@ -96,14 +99,18 @@ class Trainer:
         callbacks = list(callbacks or [])
         for callback in callbacks:
             if not isinstance(callback, Callback):
-                raise TypeError(f"callbacks must be Callback objects, got {type(callback).__name__}")
+                raise TypeError(
+                    f"callbacks must be Callback objects, got {type(callback).__name__}"
+                )
         if enable_progress_bar and not any(isinstance(c, TQDMProgressBar) for c in callbacks):
             callbacks.insert(0, TQDMProgressBar())
         # Checkpoints last (Lightning's order): they must see the other callbacks' new state.
         self.callbacks = [c for c in callbacks if not isinstance(c, ModelCheckpoint)] + [
             c for c in callbacks if isinstance(c, ModelCheckpoint)
         ]
-        loggers = [] if logger is None else [logger] if isinstance(logger, Logger) else list(logger)
+        loggers = (
+            [] if logger is None else [logger] if isinstance(logger, Logger) else list(logger)
+        )
         for item in loggers:
             if not isinstance(item, Logger):
                 raise TypeError(f"logger must be a Logger, got {type(item).__name__}")
@@ -157,7 +164,9 @@ class Trainer:
                 f"{type(optimizer).__name__}"
             )
         if isinstance(optimizer, torch.optim.LBFGS) and scheduler is not None:
-            raise ValueError("L-BFGS takes no learning-rate scheduler (its line search sets steps)")
+            raise ValueError(
+                "L-BFGS takes no learning-rate scheduler (its line search sets steps)"
+            )
         self.optimizers = [optimizer]
         self.lr_schedulers = [] if scheduler is None else [scheduler]
 
@@ -166,7 +175,9 @@ class Trainer:
         for callback in self.callbacks:
             getattr(callback, hook)(self, module, *args)
 
-    def fit(self, module: LitModule, data: Any = None, ckpt_path: str | Path | None = None) -> None:
+    def fit(
+        self, module: LitModule, data: Any = None, ckpt_path: str | Path | None = None
+    ) -> None:
         """Optimise ``module`` for up to ``max_steps`` steps (or until a callback stops it).
 
         Args:
@@ -301,9 +312,13 @@ class Trainer:
         types = [type(o).__name__ for o in self.optimizers]
         if checkpoint.get("optimizer_types") == types:
             try:
-                for optimizer, state in zip(self.optimizers, checkpoint["optimizer_states"]):
+                for optimizer, state in zip(
+                    self.optimizers, checkpoint["optimizer_states"], strict=True
+                ):
                     optimizer.load_state_dict(state)
-                for scheduler, state in zip(self.lr_schedulers, checkpoint["lr_schedulers"]):
+                for scheduler, state in zip(
+                    self.lr_schedulers, checkpoint["lr_schedulers"], strict=True
+                ):
                     scheduler.load_state_dict(state)
             except (RuntimeError, ValueError, KeyError) as err:
                 raise ValueError(
@@ -311,8 +326,12 @@ class Trainer:
                 ) from err
         else:
             # A two-phase fit (Adam warm-up, then L-BFGS) resumes the module's state only.
-            log.info("checkpoint %s was written with %s; starting fresh %s state",
-                     os.fspath(path), checkpoint.get("optimizer_types"), types)
+            log.info(
+                "checkpoint %s was written with %s; starting fresh %s state",
+                os.fspath(path),
+                checkpoint.get("optimizer_types"),
+                types,
+            )
         self.global_step = int(checkpoint["global_step"])
         for callback in self.callbacks:
             state = checkpoint["callbacks"].get(callback.state_key)

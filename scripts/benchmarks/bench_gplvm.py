@@ -40,8 +40,11 @@ GRIDS = {256: (16, 16), 512: (16, 32), 1024: (32, 32), 2000: (40, 50)}
 def manifold(num_data: int, data_dim: int, seed: int = 0) -> torch.Tensor:
     """``(N, D)``: a grid in ``[-1, 1]^2`` through a fixed random tanh network."""
     rows, cols = GRIDS[num_data]
-    u, v = torch.meshgrid(torch.linspace(-1, 1, rows, dtype=torch.float64),
-                          torch.linspace(-1, 1, cols, dtype=torch.float64), indexing="ij")
+    u, v = torch.meshgrid(
+        torch.linspace(-1, 1, rows, dtype=torch.float64),
+        torch.linspace(-1, 1, cols, dtype=torch.float64),
+        indexing="ij",
+    )
     z = torch.stack([u.reshape(-1), v.reshape(-1)], dim=1)
     g = torch.Generator().manual_seed(seed)
     hidden = 16
@@ -57,12 +60,16 @@ def autograd_nll(model: GPLVM) -> torch.Tensor:
     L = torch.linalg.cholesky(K)
     alpha = torch.cholesky_solve(model.Y, L)
     N, D = model.Y.shape
-    return (D * L.diagonal().log().sum() + 0.5 * (model.Y * alpha).sum()
-            + 0.5 * N * D * math.log(2 * math.pi))
+    return (
+        D * L.diagonal().log().sum()
+        + 0.5 * (model.Y * alpha).sum()
+        + 0.5 * N * D * math.log(2 * math.pi)
+    )
 
 
 def seconds_per_evaluation(model: GPLVM, nll, repeats: int) -> float:
     """Median wall time of one closure: zero_grad, NLL, backward."""
+
     def closure() -> None:
         model.zero_grad()
         nll(model).backward()
@@ -77,6 +84,7 @@ def seconds_per_evaluation(model: GPLVM, nll, repeats: int) -> float:
 
 
 def fit_once(Y: torch.Tensor, max_steps: int) -> dict:
+    """One fit from PCA until the NLL plateaus (or ``max_steps``); its figures."""
     model = GPLVM(Y, 2)
     stopping = EarlyStopping(min_rel_delta=1e-9, patience=3)
     trainer = Trainer(max_steps=max_steps, callbacks=[stopping], enable_progress_bar=False)
@@ -101,25 +109,39 @@ def fit_once(Y: torch.Tensor, max_steps: int) -> dict:
 
 
 def median_fit(Y: torch.Tensor, repeats: int, max_steps: int) -> dict:
+    """Median of ``repeats`` fits (convergence flags listed per run)."""
     runs = [fit_once(Y, max_steps) for _ in range(repeats)]
-    out = {key: statistics.median(r[key] for r in runs) for key in runs[0]
-           if key != "converged"}
+    out = {key: statistics.median(r[key] for r in runs) for key in runs[0] if key != "converged"}
     out["converged"] = [r["converged"] for r in runs]
     out["max_steps"] = max_steps
     return out
 
 
 def main() -> None:
+    """Run the benchmark and print its JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--quick", action="store_true", help="only N = 256")
-    parser.add_argument("--max-steps", type=int, default=300,
-                        help="trainer steps per fit (20 L-BFGS iterations each) at N <= 1024")
-    parser.add_argument("--max-steps-large", type=int, default=40,
-                        help="trainer steps per fit at N = 2000 (a cap on wall time)")
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=300,
+        help="trainer steps per fit (20 L-BFGS iterations each) at N <= 1024",
+    )
+    parser.add_argument(
+        "--max-steps-large",
+        type=int,
+        default=40,
+        help="trainer steps per fit at N = 2000 (a cap on wall time)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    # torch imports torch._dynamo when the first optimizer of a process is built (~1.5 s);
+    # pay it here so that every timed fit is alike, and report it apart.
+    start = time.perf_counter()
+    torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])
+    first_optimizer_s = time.perf_counter() - start
 
     sizes = [(256, 6)] if args.quick else [(256, 6), (1024, 6), (2000, 63)]
     scaling_sizes = [] if args.quick else [256, 512, 1024, 2000]
@@ -129,6 +151,7 @@ def main() -> None:
         "threads": torch.get_num_threads(),
         "machine": platform.processor() or platform.machine(),
         "repeats": args.repeats,
+        "first_optimizer_import_s": first_optimizer_s,
         "evaluation": {},
         "fit": {},
         "scaling": {},
@@ -139,7 +162,9 @@ def main() -> None:
         fused = seconds_per_evaluation(model, lambda m: m.nll(), max(args.repeats, 5))
         plain = seconds_per_evaluation(model, autograd_nll, args.repeats)
         result["evaluation"][f"{num_data}x{data_dim}"] = {
-            "closed_form_s": fused, "autograd_s": plain, "speedup": plain / fused,
+            "closed_form_s": fused,
+            "autograd_s": plain,
+            "speedup": plain / fused,
         }
         steps = args.max_steps if num_data <= 1024 else args.max_steps_large
         result["fit"][f"{num_data}x{data_dim}"] = median_fit(Y, args.repeats, steps)

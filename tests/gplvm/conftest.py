@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-
 import random
 
 import numpy as np
@@ -20,7 +19,11 @@ def _deterministic_single_thread():
     whole time slices (tests ran 10x slower with 2 threads under load).
     """
     threads = torch.get_num_threads()
-    torch_state, np_state, py_state = torch.get_rng_state(), np.random.get_state(), random.getstate()
+    torch_state, np_state, py_state = (
+        torch.get_rng_state(),
+        np.random.get_state(),
+        random.getstate(),
+    )
     torch.set_num_threads(1)
     torch.manual_seed(0)
     np.random.seed(0)
@@ -42,8 +45,14 @@ def cylinder(num_side: int = 12) -> torch.Tensor:
     s = torch.linspace(-1, 1, num_side, dtype=torch.float64)
     a, b = (g.reshape(-1) for g in torch.meshgrid(s, s, indexing="ij"))
     return torch.stack(
-        [torch.cos(2.5 * a), torch.sin(2.5 * a), 1.2 * b, 0.3 * torch.sin(2 * a) * b,
-         0.2 * torch.cos(3 * b), 0.1 * a * b],
+        [
+            torch.cos(2.5 * a),
+            torch.sin(2.5 * a),
+            1.2 * b,
+            0.3 * torch.sin(2 * a) * b,
+            0.2 * torch.cos(3 * b),
+            0.1 * a * b,
+        ],
         dim=1,
     )
 
@@ -53,8 +62,14 @@ def spiral(num_points: int = 60) -> tuple[torch.Tensor, torch.Tensor]:
     t = torch.linspace(0, 1, num_points, dtype=torch.float64)
     angle, radius = 3 * math.pi * t, 1 + t
     Y = torch.stack(
-        [radius * torch.cos(angle), radius * torch.sin(angle), 0.5 * torch.cos(2 * angle),
-         0.3 * t, torch.sin(angle / 2), 0.2 * radius * torch.sin(2 * angle)],
+        [
+            radius * torch.cos(angle),
+            radius * torch.sin(angle),
+            0.5 * torch.cos(2 * angle),
+            0.3 * t,
+            torch.sin(angle / 2),
+            0.2 * radius * torch.sin(2 * angle),
+        ],
         dim=1,
     )
     return t, Y

@@ -30,8 +30,16 @@ def noisy_curve(num_points: int = 200, seed: int = 0) -> tuple[np.ndarray, torch
     g = torch.Generator().manual_seed(seed)
     t = torch.rand(num_points, generator=g, dtype=torch.float64)
     angle = 2.5 * math.pi * t
-    Y = torch.stack([torch.cos(angle), torch.sin(angle), 2 * t, 0.3 * torch.sin(3 * angle),
-                     0.2 * torch.cos(2 * angle)], 1)
+    Y = torch.stack(
+        [
+            torch.cos(angle),
+            torch.sin(angle),
+            2 * t,
+            0.3 * torch.sin(3 * angle),
+            0.2 * torch.cos(2 * angle),
+        ],
+        1,
+    )
     return t.numpy(), Y + 0.01 * torch.randn(Y.shape, generator=g, dtype=torch.float64)
 
 
@@ -136,8 +144,10 @@ def three_sequences(means_axis0: list[float]) -> torch.Tensor:
     orders them 0 < 1 < 2 either.
     """
     offsets = torch.tensor([-0.3, -0.1, 0.1, 0.3], dtype=torch.float64)
-    parts = [torch.stack([m + offsets, torch.full((4,), h) + offsets / 10], 1)
-             for m, h in zip(means_axis0, (0.0, 0.2, 0.1))]
+    parts = [
+        torch.stack([m + offsets, torch.full((4,), h) + offsets / 10], 1)
+        for m, h in zip(means_axis0, (0.0, 0.2, 0.1), strict=True)
+    ]
     return torch.cat(parts)
 
 

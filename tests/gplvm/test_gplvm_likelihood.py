@@ -27,8 +27,10 @@ def numpy_nll(K: np.ndarray, Y: np.ndarray) -> float:
     N, D = Y.shape
     sign, logdet = np.linalg.slogdet(K)
     assert sign > 0
-    return 0.5 * D * logdet + 0.5 * np.trace(np.linalg.solve(K, Y @ Y.T)) + 0.5 * N * D * np.log(
-        2 * np.pi
+    return (
+        0.5 * D * logdet
+        + 0.5 * np.trace(np.linalg.solve(K, Y @ Y.T))
+        + 0.5 * N * D * np.log(2 * np.pi)
     )
 
 
@@ -46,11 +48,14 @@ def test_gaussian_nll_matches_numpy_formula() -> None:
 
 
 def test_gaussian_nll_two_points_by_hand() -> None:
-    # N = 2, D = 1: K = [[a, c], [c, b]], |K| = ab - c^2, y^T K^-1 y = (b y1^2 - 2c y1 y2 + a y2^2)/|K|.
+    # N = 2, D = 1: K = [[a, c], [c, b]], |K| = ab - c^2,
+    # y^T K^-1 y = (b y1^2 - 2c y1 y2 + a y2^2) / |K|.
     a, b, c, y1, y2 = 2.0, 1.5, 0.4, 0.3, -1.1
     det = a * b - c * c
-    expected = 0.5 * (b * y1**2 - 2 * c * y1 * y2 + a * y2**2) / det + 0.5 * math.log(det) + (
-        math.log(2 * math.pi)
+    expected = (
+        0.5 * (b * y1**2 - 2 * c * y1 * y2 + a * y2**2) / det
+        + 0.5 * math.log(det)
+        + (math.log(2 * math.pi))
     )
     K = torch.tensor([[a, c], [c, b]], dtype=torch.float64)
     Y = torch.tensor([[y1], [y2]], dtype=torch.float64)
@@ -73,8 +78,9 @@ def test_rbf_gaussian_nll_equals_composition_and_passes_gradcheck() -> None:
     Y = torch.randn(9, 3, generator=g, dtype=torch.float64)
     hyper = [torch.tensor(v, dtype=torch.float64, requires_grad=True) for v in (1.3, 0.7, 0.05)]
     K = rbf_kernel(Z, Z, hyper[0], hyper[1]) + hyper[2] * torch.eye(9, dtype=torch.float64)
-    torch.testing.assert_close(rbf_gaussian_nll(Z, *hyper, Y), gaussian_nll(K, Y), rtol=1e-13,
-                               atol=1e-12)
+    torch.testing.assert_close(
+        rbf_gaussian_nll(Z, *hyper, Y), gaussian_nll(K, Y), rtol=1e-13, atol=1e-12
+    )
     assert gradcheck(lambda Z, b1, b2, b3: rbf_gaussian_nll(Z, b1, b2, b3, Y), (Z, *hyper))
 
 
@@ -90,8 +96,9 @@ def test_squared_distances_match_cdist_and_kernel_is_psd() -> None:
     g = torch.Generator().manual_seed(5)
     A = torch.randn(30, 3, generator=g, dtype=torch.float64)
     B = torch.randn(20, 3, generator=g, dtype=torch.float64)
-    torch.testing.assert_close(squared_distances(A, B), torch.cdist(A, B) ** 2, rtol=1e-10,
-                               atol=1e-12)
+    torch.testing.assert_close(
+        squared_distances(A, B), torch.cdist(A, B) ** 2, rtol=1e-10, atol=1e-12
+    )
     K = rbf_kernel(A, A, 1.0, 0.8)
     torch.testing.assert_close(K, K.T)
     assert float(torch.linalg.eigvalsh(K).min()) > -1e-10

@@ -36,13 +36,17 @@ class _NLL(nn.Module):
 
 
 def gradcheck_parameters(model: GPLVM, include_prior: bool = True) -> bool:
-    """gradcheck of nll w.r.t. every parameter of ``model`` (latents, raw_*, priors)."""
+    """Gradcheck of nll w.r.t. every parameter of ``model`` (latents, raw_*, priors)."""
     wrapper = _NLL(model, include_prior)
-    names, values = zip(*[(f"model.{n}", p.detach().clone().requires_grad_(True))
-                          for n, p in model.named_parameters()])
+    names, values = zip(  # noqa: B905 (unzipping)
+        *[
+            (f"model.{n}", p.detach().clone().requires_grad_(True))
+            for n, p in model.named_parameters()
+        ]
+    )
 
     def nll(*params: torch.Tensor) -> torch.Tensor:
-        return functional_call(wrapper, dict(zip(names, params)), ())
+        return functional_call(wrapper, dict(zip(names, params, strict=True)), ())
 
     return gradcheck(nll, values)
 
@@ -51,12 +55,20 @@ def numpy_reference(model: GPLVM) -> dict[str, np.ndarray]:
     """K, K^-1 Y and friends from the model's hyperparameters, in numpy."""
     Z = model.Z.detach().numpy()
     Y = model.Y.numpy()
-    b1, b2, b3 = (v.item() for v in (model.signal_variance, model.lengthscale,
-                                      model.noise_variance))
+    b1, b2, b3 = (
+        v.item() for v in (model.signal_variance, model.lengthscale, model.noise_variance)
+    )
     sq = ((Z[:, None, :] - Z[None, :, :]) ** 2).sum(-1)
     K_f = b1 * np.exp(-sq / (2 * b2**2))
-    return {"Z": Z, "Y": Y, "b1": b1, "b2": b2, "b3": b3, "K_f": K_f,
-            "K": K_f + b3 * np.eye(len(Z))}
+    return {
+        "Z": Z,
+        "Y": Y,
+        "b1": b1,
+        "b2": b2,
+        "b3": b3,
+        "K_f": K_f,
+        "K": K_f + b3 * np.eye(len(Z)),
+    }
 
 
 def test_nll_is_methods_formula(small_data: torch.Tensor) -> None:
@@ -64,8 +76,10 @@ def test_nll_is_methods_formula(small_data: torch.Tensor) -> None:
     ref = numpy_reference(model)
     N, D = ref["Y"].shape
     _, logdet = np.linalg.slogdet(ref["K"])
-    expected = 0.5 * D * logdet + 0.5 * np.trace(np.linalg.solve(ref["K"], ref["Y"] @ ref["Y"].T)) + (
-        0.5 * N * D * np.log(2 * np.pi)
+    expected = (
+        0.5 * D * logdet
+        + 0.5 * np.trace(np.linalg.solve(ref["K"], ref["Y"] @ ref["Y"].T))
+        + (0.5 * N * D * np.log(2 * np.pi))
     )
     assert model.nll().item() == pytest.approx(expected, rel=1e-12)
     # The model's Y is the centred data (the zero-mean GP of the paper).
@@ -75,18 +89,27 @@ def test_nll_is_methods_formula(small_data: torch.Tensor) -> None:
 def test_gradcheck_latents_and_every_hyperparameter(small_data: torch.Tensor) -> None:
     model = GPLVM(small_data, 2, lengthscale=0.9, noise_variance=0.05)
     assert {n for n, _ in model.named_parameters()} == {
-        "latents", "raw_signal_variance", "raw_lengthscale", "raw_noise_variance"
+        "latents",
+        "raw_signal_variance",
+        "raw_lengthscale",
+        "raw_noise_variance",
     }
     assert gradcheck_parameters(model)
 
 
 def test_gradcheck_with_priors_and_back_constraint(small_data: torch.Tensor) -> None:
-    model = GPLVM(small_data, 2, prior=[GaussianPrior(2.0), DynamicsPrior()],
-                  sequence_lengths=[5, 7], noise_variance=0.05)
+    model = GPLVM(
+        small_data,
+        2,
+        prior=[GaussianPrior(2.0), DynamicsPrior()],
+        sequence_lengths=[5, 7],
+        noise_variance=0.05,
+    )
     assert any(n.startswith("priors.1.raw_") for n, _ in model.named_parameters())
     assert gradcheck_parameters(model)
-    constrained = GPLVM(small_data, 2, back_constraint=KernelBackConstraint(lengthscale=1.0),
-                        noise_variance=0.05)
+    constrained = GPLVM(
+        small_data, 2, back_constraint=KernelBackConstraint(lengthscale=1.0), noise_variance=0.05
+    )
     assert "back_constraint.weights" in dict(constrained.named_parameters())
     assert gradcheck_parameters(constrained)
 
@@ -122,8 +145,9 @@ def test_reconstruct_is_the_posterior_mean_at_the_training_latents(
     ref = numpy_reference(model)
     expected = ref["K_f"] @ np.linalg.solve(ref["K"], ref["Y"])
     expected = expected * small_data.std(0, correction=0).numpy() + small_data.mean(0).numpy()
-    np.testing.assert_allclose(model.reconstruct().detach().numpy(), expected, rtol=1e-9,
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        model.reconstruct().detach().numpy(), expected, rtol=1e-9, atol=1e-10
+    )
 
 
 def test_predict_batch_shapes_dtype_and_gradient(small_data: torch.Tensor) -> None:
@@ -220,7 +244,12 @@ def test_default_hyperparameters_follow_the_data(small_data: torch.Tensor) -> No
         (torch.randn(2, 3), {}, ValueError, "N = 2 <= latent_dim = 2"),
         (torch.randn(5), {}, ValueError, r"shape \(N, D\)"),
         (torch.randn(5, 3, 2), {}, ValueError, r"shape \(N, D\)"),
-        (torch.randn(6, 3), {"Z_init": torch.zeros(5, 2)}, ValueError, r"Z_init must have shape \(6, 2\)"),
+        (
+            torch.randn(6, 3),
+            {"Z_init": torch.zeros(5, 2)},
+            ValueError,
+            r"Z_init must have shape \(6, 2\)",
+        ),
         (torch.randn(6, 3), {"Z_init": torch.full((6, 2), float("nan"))}, ValueError, "NaN"),
         (torch.randn(6, 3), {"latent_dim": 0}, ValueError, "latent_dim"),
         (torch.randn(6, 3), {"sequence_lengths": [3, 2]}, ValueError, "sum"),

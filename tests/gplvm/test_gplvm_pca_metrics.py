@@ -11,9 +11,11 @@ from motionlatent.gplvm import PCA, neighbour_preservation, nmse, nmse_normalise
 
 def test_pca_reconstruction_error_is_the_discarded_variance() -> None:
     g = torch.Generator().manual_seed(0)
-    Y = torch.randn(200, 4, generator=g, dtype=torch.float64) @ torch.diag(
-        torch.tensor([2.0, 1.0, 0.5, 0.2], dtype=torch.float64)
-    ) + 3.0
+    Y = (
+        torch.randn(200, 4, generator=g, dtype=torch.float64)
+        @ torch.diag(torch.tensor([2.0, 1.0, 0.5, 0.2], dtype=torch.float64))
+        + 3.0
+    )
     pca = PCA(2).fit(Y)
     centred = (Y - Y.mean(0)).numpy()
     eigenvalues = np.linalg.eigvalsh(centred.T @ centred / len(Y))[::-1]

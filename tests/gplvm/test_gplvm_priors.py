@@ -28,8 +28,10 @@ def test_gaussian_prior_value() -> None:
     Z = torch.tensor([[1.0, -2.0], [0.5, 0.0], [0.0, 3.0]], dtype=torch.float64)
     expected = 0.5 * (1 + 4 + 0.25 + 9) / 2.0 + 0.5 * 6 * math.log(2 * math.pi * 2.0)
     assert GaussianPrior(2.0).nll(Z).item() == pytest.approx(expected, rel=1e-14)
-    assert GaussianPrior(2.0).config == {"_target_": "motionlatent.gplvm.GaussianPrior",
-                                         "variance": 2.0}
+    assert GaussianPrior(2.0).config == {
+        "_target_": "motionlatent.gplvm.GaussianPrior",
+        "variance": 2.0,
+    }
     with pytest.raises(ValueError, match="variance"):
         GaussianPrior(0.0)
 
@@ -38,15 +40,23 @@ def test_dynamics_prior_matches_gpdm_formula_with_sequence_boundaries() -> None:
     g = torch.Generator().manual_seed(0)
     Z = torch.randn(7, 2, generator=g, dtype=torch.float64)
     lengths = [3, 4]
-    prior = DynamicsPrior(signal_variance=0.8, lengthscale=1.3, linear_variance=0.2,
-                          noise_variance=0.05, weight=2.0, start_variance=1.5)
+    prior = DynamicsPrior(
+        signal_variance=0.8,
+        lengthscale=1.3,
+        linear_variance=0.2,
+        noise_variance=0.05,
+        weight=2.0,
+        start_variance=1.5,
+    )
     # Transitions (0->1, 1->2) and (3->4, 4->5, 5->6): none crosses the boundary 2 | 3.
     Z_in, Z_out = Z[[0, 1, 3, 4, 5]].numpy(), Z[[1, 2, 4, 5, 6]].numpy()
     sq = ((Z_in[:, None] - Z_in[None]) ** 2).sum(-1)
     K = 0.8 * np.exp(-sq / (2 * 1.3**2)) + 0.2 * Z_in @ Z_in.T + 0.05 * np.eye(5)
     _, logdet = np.linalg.slogdet(K)
-    dynamics = 0.5 * 2 * logdet + 0.5 * np.trace(np.linalg.solve(K, Z_out @ Z_out.T)) + (
-        0.5 * 5 * 2 * np.log(2 * np.pi)
+    dynamics = (
+        0.5 * 2 * logdet
+        + 0.5 * np.trace(np.linalg.solve(K, Z_out @ Z_out.T))
+        + (0.5 * 5 * 2 * np.log(2 * np.pi))
     )
     starts = Z[[0, 3]].numpy()
     start = 0.5 * (starts**2).sum() / 1.5 + 0.5 * 4 * np.log(2 * np.pi * 1.5)
@@ -73,8 +83,17 @@ def _three_noisy_loops(num_steps: int = 40) -> torch.Tensor:
     for k in range(3):
         phase = torch.linspace(0, 2 * math.pi, num_steps, dtype=torch.float64)
         h = 0.5 * k
-        Y = torch.stack([torch.cos(phase) * (1 + h), torch.sin(phase), 0.5 * torch.sin(2 * phase),
-                         h + 0 * phase, torch.cos(phase + h), 0.3 * torch.sin(3 * phase)], 1)
+        Y = torch.stack(
+            [
+                torch.cos(phase) * (1 + h),
+                torch.sin(phase),
+                0.5 * torch.sin(2 * phase),
+                h + 0 * phase,
+                torch.cos(phase + h),
+                0.3 * torch.sin(3 * phase),
+            ],
+            1,
+        )
         loops.append(Y + 0.05 * torch.randn(Y.shape, generator=g, dtype=torch.float64))
     return torch.cat(loops)
 
@@ -102,8 +121,9 @@ def test_back_constraint_keeps_a_curve_in_order(spiral_data) -> None:
     # A latent order scrambled locally (noise of ~6 point spacings): the free latents keep
     # the inversions; the kernel back-constraint z = g(y) is smooth in the data, so nearby
     # data stay nearby and the fitted latents are ordered along the curve.
-    noise = 0.3 * torch.randn(len(t), 1, dtype=torch.float64,
-                              generator=torch.Generator().manual_seed(0))
+    noise = 0.3 * torch.randn(
+        len(t), 1, dtype=torch.float64, generator=torch.Generator().manual_seed(0)
+    )
     Z_init = 3 * (t[:, None] - 0.5) + noise
     plain = fit_gplvm(GPLVM(Y, 1, Z_init=Z_init), max_steps=15)
     constrained = fit_gplvm(

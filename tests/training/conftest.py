@@ -15,7 +15,11 @@ from motionlatent.gplvm import GPLVM
 def _deterministic_single_thread():
     """Seed every generator, use one thread (small problems), restore both afterwards."""
     threads = torch.get_num_threads()
-    torch_state, np_state, py_state = torch.get_rng_state(), np.random.get_state(), random.getstate()
+    torch_state, np_state, py_state = (
+        torch.get_rng_state(),
+        np.random.get_state(),
+        random.getstate(),
+    )
     torch.set_num_threads(1)
     torch.manual_seed(0)
     np.random.seed(0)

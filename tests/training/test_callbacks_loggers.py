@@ -57,7 +57,11 @@ def test_early_stopping_treats_increases_as_no_improvement() -> None:
     assert (restored.previous, restored.wait) == (2.0, 1)
     with pytest.raises(KeyError, match="not logged"):
         EarlyStopping(monitor="val/loss").on_train_batch_end(
-            SimpleNamespace(callback_metrics={"train/nll": 1.0}, global_step=1), None, None, None, 0
+            SimpleNamespace(callback_metrics={"train/nll": 1.0}, global_step=1),
+            None,
+            None,
+            None,
+            0,
         )
     with pytest.raises(ValueError, match="patience"):
         EarlyStopping(patience=0)
@@ -85,8 +89,12 @@ def test_model_checkpoint_keeps_best_and_last(make_model, tmp_path) -> None:
 
 
 def test_model_checkpoint_default_directory(make_model, tmp_path) -> None:
-    trainer = Trainer(max_steps=1, callbacks=[ModelCheckpoint()], default_root_dir=tmp_path,
-                      enable_progress_bar=False)
+    trainer = Trainer(
+        max_steps=1,
+        callbacks=[ModelCheckpoint()],
+        default_root_dir=tmp_path,
+        enable_progress_bar=False,
+    )
     trainer.fit(GPLVMLitModule(make_model()))
     assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
 
@@ -124,5 +132,4 @@ def test_loggers_write_growing_columns_and_non_finite_values(tmp_path) -> None:
     json_logger.log_metrics({"a": math.nan}, step=1)
     json_logger.finalize("failed")
     data = json.loads((tmp_path / "metrics.json").read_text())
-    assert data == {"hyperparameters": {}, "status": "failed",
-                    "metrics": [{"step": 1, "a": None}]}
+    assert data == {"hyperparameters": {}, "status": "failed", "metrics": [{"step": 1, "a": None}]}

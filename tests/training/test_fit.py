@@ -38,8 +38,12 @@ def test_fit_latent_space_is_deterministic_given_the_seed(curve_data) -> None:
 
 def test_fit_gplvm_passes_training_options(curve_data, tmp_path) -> None:
     model = GPLVM(curve_data, 2)
-    fit_gplvm(model, max_steps=2, logger=JSONLogger(tmp_path),
-              optimizer=functools.partial(torch.optim.Adam, lr=0.01))
+    fit_gplvm(
+        model,
+        max_steps=2,
+        logger=JSONLogger(tmp_path),
+        optimizer=functools.partial(torch.optim.Adam, lr=0.01),
+    )
     assert (tmp_path / "metrics.json").is_file()
 
 
@@ -49,11 +53,16 @@ def _three_sequences(num_steps: int = 25) -> torch.Tensor:
     parts = []
     for h in (0.0, 1.0, 2.0):
         s = torch.linspace(0, 1, num_steps, dtype=torch.float64)
-        arm = torch.stack([torch.sin(math.pi * s) * (1 + 0.3 * h), 0.5 * h + 0.2 * s,
-                           torch.cos(math.pi * s)], 1)
-        rest = torch.stack([torch.sin(2 * math.pi * s + h), 0.3 * torch.cos(3 * s) * h, 0.1 * s], 1)
-        parts.append(torch.cat([arm, rest], 1)
-                     + 0.01 * torch.randn(num_steps, 6, generator=g, dtype=torch.float64))
+        arm = torch.stack(
+            [torch.sin(math.pi * s) * (1 + 0.3 * h), 0.5 * h + 0.2 * s, torch.cos(math.pi * s)], 1
+        )
+        rest = torch.stack(
+            [torch.sin(2 * math.pi * s + h), 0.3 * torch.cos(3 * s) * h, 0.1 * s], 1
+        )
+        parts.append(
+            torch.cat([arm, rest], 1)
+            + 0.01 * torch.randn(num_steps, 6, generator=g, dtype=torch.float64)
+        )
     return torch.cat(parts)
 
 

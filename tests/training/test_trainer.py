@@ -27,8 +27,12 @@ def test_lbfgs_fit_lowers_the_nll_and_counts_evaluations(make_model) -> None:
     assert trainer.global_step == 5
     assert trainer.num_evaluations > trainer.global_step  # the line search re-evaluates
     assert model.nll().item() < before - 10
-    assert set(trainer.callback_metrics) == {"train/nll", "train/signal_variance",
-                                             "train/lengthscale", "train/noise_variance"}
+    assert set(trainer.callback_metrics) == {
+        "train/nll",
+        "train/signal_variance",
+        "train/lengthscale",
+        "train/noise_variance",
+    }
     assert trainer.callback_metrics["train/noise_variance"] == pytest.approx(
         model.noise_variance.item()
     )
@@ -77,8 +81,11 @@ def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     Trainer(max_steps=6, enable_progress_bar=False).fit(GPLVMLitModule(straight, optimizer))
 
     interrupted = make_model()
-    first = Trainer(max_steps=3, enable_progress_bar=False,
-                    callbacks=[ModelCheckpoint(dirpath=tmp_path, every_n_steps=100)])
+    first = Trainer(
+        max_steps=3,
+        enable_progress_bar=False,
+        callbacks=[ModelCheckpoint(dirpath=tmp_path, every_n_steps=100)],
+    )
     first.fit(GPLVMLitModule(interrupted, optimizer))
     resumed = make_model()  # a fresh process would rebuild the model the same way
     second = Trainer(max_steps=6, enable_progress_bar=False)
@@ -121,8 +128,13 @@ def test_checkpoint_loads_with_weights_only(make_model, tmp_path) -> None:
     trainer.save_checkpoint(tmp_path / "c.ckpt")
     checkpoint = torch.load(tmp_path / "c.ckpt", weights_only=True)
     assert checkpoint["global_step"] == 2
-    assert {"state_dict", "optimizer_states", "callbacks", "hyper_parameters",
-            "latent_space"} <= set(checkpoint)
+    assert {
+        "state_dict",
+        "optimizer_states",
+        "callbacks",
+        "hyper_parameters",
+        "latent_space",
+    } <= set(checkpoint)
     assert "model" not in checkpoint["hyper_parameters"]  # modules are never hyperparameters
     assert "model.latents" in checkpoint["state_dict"]
 
