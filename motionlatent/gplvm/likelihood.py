@@ -154,10 +154,13 @@ class _RBFGaussianNLL(torch.autograd.Function):
         sq = Z.pow(2).sum(dim=1)
         R = torch.addmm(sq[:, None], Z, Z.T, alpha=-2.0).add_(sq).clamp_min_(0.0)
         K_f = torch.mul(R, -0.5 / b2**2).add_(math.log(b1)).exp_()
-        K = K_f.clone()
-        K.diagonal().add_(b3)
-        L, _ = robust_cholesky(K)
-        del K
+        # K = K_f + b3 I, built in K_f's buffer and undone after the factorisation: a copy
+        # of an (N, N) matrix is not free at N = 2000.
+        diagonal = K_f.diagonal()
+        signal = diagonal.clone()
+        diagonal.add_(b3)
+        L, _ = robust_cholesky(K_f)
+        diagonal.copy_(signal)
         value, alpha = _nll_from_cholesky(L, Y)
         ctx.hyperparameters = (b1, b2)
         ctx.save_for_backward(Z, R, K_f, L, alpha)
