@@ -23,7 +23,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from motionlatent._paths import conf_dir
 from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
+from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
+from motionlatent.experiments import plot_punches, run_punch
 from motionlatent.export import export_latent_space
 from motionlatent.paper import comparison_table
 from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
@@ -81,10 +83,19 @@ def run(
         )
         if cfg.plots:
             plot_trajectories(result, out / "trajectories.png")
+    elif isinstance(dataset, PunchSet):
+        robot = dataset.robot  # the capture's skeleton; the robot group does not apply
+        result = run_punch(
+            dataset, policy=instantiate(cfg.policy), model=fitter.model, init=fitter.init,
+            trainer=fitter.trainer, seed=cfg.seed,
+        )
+        result.export_bvh(out)
+        if cfg.plots:
+            plot_punches(result, out)
     else:
         raise TypeError(
-            f"dataset config builds a {type(dataset).__name__}; expected a GridDataset or a "
-            "TrajectoryDataset (check dataset._target_)"
+            f"dataset config builds a {type(dataset).__name__}; expected a GridDataset, a "
+            "TrajectoryDataset or a PunchSet (check dataset._target_)"
         )
     metrics = result.metrics()
     resolved = OmegaConf.to_container(cfg, resolve=True)
@@ -93,7 +104,9 @@ def run(
     OmegaConf.save(cfg, out / "config.yaml", resolve=True)
     export_latent_space(
         result.model, out / "latent_space.pt",
-        metadata={"robot": robot.name, "dataset": dataset.name, "config": resolved},
+        metadata={"robot": robot.name, "config": resolved,
+                  # A PunchSet has no name (yet): fall back to its type.
+                  "dataset": getattr(dataset, "name", type(dataset).__name__)},
     )
     log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
     return metrics, result

@@ -1,0 +1,25 @@
+# @package _global_
+# Sec. 3.3, Fig. 5: three CMU punches (motionlatent.experiments.run_punch). The robot is the
+# capture's skeleton (PunchSet.robot; the robot group is not used) and the task space the
+# right hand's position. Every variant (plain, dynamics, back-constrained, staged, aligned)
+# shares `model`'s options; `model.prior` is the aligned variant's: the staged latents with
+# every punch replaced by one shared shape, kept shared by the shape-alignment prior. The CP
+# is fitted on the middle punch, modulated to the low and high ones, and a new punch is
+# interpolated between middle and high. `init` starts the PCA-initialised variants; `pipeline`
+# is not used (the roles are run_punch's defaults, by label).
+defaults:
+  - override /dataset: punch
+  - override /policy: discrete_unscaled
+  - override /init: pca
+fixed_orientation: false
+model:
+  # The nMSE weighs every channel by its variance; so does the fit when each channel is
+  # scaled to unit variance (unscaled, the two gimbal-locked RightArm channels dominate).
+  scale_data: true
+  prior:
+    - _target_: motionlatent.experiments.ShapeAlignmentPrior
+      weight: 1.0e5
+trainer:
+  # The NLL keeps creeping down while the noise variance shrinks towards its floor; the
+  # latents have settled long before 60 L-BFGS steps (20 iterations each).
+  max_steps: 60

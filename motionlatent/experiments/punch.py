@@ -1,0 +1,531 @@
+"""The paper's human-motion experiment (Sec. 3.3, Fig. 5): three punches at different heights.
+
+``run_punch`` takes a :class:`~motionlatent.data.PunchSet` (e.g. the CMU boxing excerpt:
+right-hand punches low / middle / high, which play the paper's very low / low / high) and
+
+1. aligns whole turns between punches (:func:`align_turns`) and maps each punch to task
+   space, the right hand's position ``punches.robot.fk(punches.to_q(Y))`` in metres;
+2. reports the linear baseline: PCA reconstruction with 2 and 10 components;
+3. fits the latent-space variants of :data:`VARIANTS` on the stacked punches and measures
+   their topology (:func:`~motionlatent.experiments.sequence_topology`);
+4. runs steps 3-7 of the method (``motionlatent.pipeline.run_latent_pipeline``) on every
+   variant: a discrete CP fitted on the representative punch, modulated (start and goal) to
+   the others, and a new punch interpolated between two of them (no ground truth);
+5. optionally checks interpolation against ground truth: the middle punch left out of the
+   latent space and interpolated from the lowest and highest (``held_out_check``).
+
+Variants (all share the ``model`` options, e.g. ``latent_dim`` and ``scale_data``):
+
+====================  ========================================================================
+``gplvm``             plain GPLVM, latents initialised by ``init`` (PCA)
+``dynamics``          GPLVM + GPDM dynamics prior (``dynamics``)
+``back_constrained``  GPLVM with a kernel back-constraint (``back_constraint``)
+``staged``            the paper's recipe (``fit_staged``): Laplacian eigenmap on the punching
+                      arm's channels, a GPLVM on those, re-ordered by hand height along latent
+                      axis 0, then a GPLVM on all channels initialised from it
+``aligned``           the staged latents with every punch replaced by one shared shape
+                      (:func:`align_shapes`), then the configured ``model`` with its priors
+                      (by default a :class:`ShapeAlignmentPrior`, the paper's future work: one
+                      class of movements shares its shape in latent space, so start/goal
+                      modulation turns one punch into another)
+====================  ========================================================================
+
+Movements are stacked in hand-height order (lowest first); indices in the pipeline result
+refer to that order. Errors are nMSE (``motionlatent.evaluation``); the latent normaliser
+is the per-dimension variance of the latents of the variant at hand.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from motionlatent.data.punches import MOCAP_DIR_ENV, PunchSet, mocap_dir
+from motionlatent.dmp import DiscreteDMP
+from motionlatent.evaluation import NMSE_UNITS, nmse, nmse_normaliser, summarise
+from motionlatent.experiments.shape_alignment import (
+    ShapeAlignmentPrior,
+    align_shapes,
+    shape_deviation,
+)
+from motionlatent.experiments.topology import sequence_topology
+from motionlatent.gplvm import GPLVM, PCA, DynamicsPrior, KernelBackConstraint, LatentPrior
+from motionlatent.pipeline import SPACES, PipelineResult, run_latent_pipeline
+from motionlatent.training import default_optimizer, fit_gplvm, fit_staged, seed_everything
+
+__all__ = [
+    "PAPER_LABELS",
+    "VARIANTS",
+    "PunchResult",
+    "align_turns",
+    "capture_noise_floor",
+    "mocap_file",
+    "run_punch",
+]
+
+log = logging.getLogger(__name__)
+
+VARIANTS = ("gplvm", "dynamics", "back_constrained", "staged", "aligned")
+
+#: The CMU excerpt's height labels and the paper's names for the same roles.
+PAPER_LABELS = {"low": "very low", "middle": "low", "high": "high"}
+
+_COLUMNS = ("reconstruction", "fitted", "modulated", "interpolated")
+
+
+def mocap_file(name: str, directory: str | os.PathLike | None = None) -> Path:
+    """Path of a motion capture ``name`` in ``directory`` (default :func:`mocap_dir`).
+
+    Raises:
+        FileNotFoundError: if the file is missing, naming the path and the environment
+            variable that points at the captures.
+    """
+    folder = mocap_dir() if directory is None else Path(directory)
+    path = folder / name
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"motion capture {path} not found: set {MOCAP_DIR_ENV} to the folder holding "
+            f"{name} (default: ../shared/data/mocap next to the repository root)"
+        )
+    return path
+
+
+def align_turns(
+    Y_list: Sequence[torch.Tensor], rotation_dims: Sequence[int] | torch.Tensor
+) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Shift each movement's rotation channels by whole turns to lie near the first movement's.
+
+    A take is unwrapped as a whole, so punches cut from different parts of it can sit whole
+    turns apart in a channel (in the CMU excerpt ``RightArm`` Z and X wrap twice near gimbal
+    lock between the high and the middle punch: -720 degrees). Forward kinematics does not
+    see a whole turn; a GPLVM and the nMSE normaliser do. Each movement is shifted so that
+    its first frame lies within half a turn of the first movement's first frame.
+
+    Args:
+        Y_list: movements ``(T_m, D)``, rotations in radians.
+        rotation_dims: indices of the rotation channels in ``D``.
+
+    Returns:
+        The shifted movements and the turns subtracted, ``(M, D)`` integers (0 for
+        non-rotation channels).
+    """
+    rotation = torch.zeros(Y_list[0].shape[-1], dtype=torch.bool)
+    rotation[torch.as_tensor(rotation_dims, dtype=torch.long)] = True
+    reference = Y_list[0][0]
+    turns = torch.stack([
+        torch.where(rotation, torch.round((Y[0] - reference) / (2 * math.pi)), 0.0)
+        for Y in Y_list
+    ])
+    return [Y - 2 * math.pi * k.to(Y) for Y, k in zip(Y_list, turns)], turns.long()
+
+
+def capture_noise_floor(Y_list: Sequence[torch.Tensor], normaliser: torch.Tensor) -> float:
+    """Upper bound of the capture's white-noise level as an nMSE (dimensionless).
+
+    White noise of variance ``s^2`` gives second differences ``y_{t+1} - 2 y_t + y_{t-1}``
+    of variance ``6 s^2``; at motion-capture rates the movement itself adds little to them,
+    so ``var(second differences) / 6`` bounds ``s^2`` from above. Returned as
+    ``mean_d(s_d^2 / normaliser_d)``: a reconstruction whose nMSE is below it reproduces
+    the noise too.
+
+    Args:
+        Y_list: movements ``(T_m, D)``, ``T_m >= 3``.
+        normaliser: ``(D,)`` per-dimension variances (``nmse_normaliser``).
+    """
+    second = torch.cat([Y[2:] - 2 * Y[1:-1] + Y[:-2] for Y in Y_list])
+    return float((second.var(dim=0, correction=0) / 6 / normaliser).mean())
+
+
+def _keep_contiguous(factory: Callable[..., torch.optim.Optimizer]) -> Callable[..., Any]:
+    """Wrap an optimizer factory to make the parameters contiguous before it sees them.
+
+    Workaround: a GPLVM keeps the memory layout of its initial latents, and the eigenmap
+    (``eigh``) and the back-constraint's initial fit (``solve``) return column-major tensors,
+    whose gradients ``torch.optim.LBFGS`` cannot ``view`` (it raises). Drop this when the
+    GPLVM copies its parameters contiguously.
+    """
+
+    @functools.wraps(factory)
+    def make(params: Iterable[torch.nn.Parameter]) -> torch.optim.Optimizer:
+        params = list(params)
+        for parameter in params:
+            parameter.data = parameter.data.contiguous()
+        return factory(params)
+
+    return make
+
+
+def _gplvm_options(model: Callable[..., GPLVM]) -> dict[str, Any]:
+    """Keyword arguments of ``model``: ``GPLVM`` itself or a ``functools.partial`` of it."""
+    if model is GPLVM:
+        return {}
+    if isinstance(model, functools.partial) and model.func is GPLVM and not model.args:
+        return dict(model.keywords)
+    raise TypeError(
+        "model must be GPLVM or a functools.partial of it with keyword arguments only (a "
+        f"Hydra `_partial_: true` config of motionlatent.gplvm.GPLVM), got {model!r}"
+    )
+
+
+@dataclass
+class _Fitters:
+    """Builds and fits the variants; sequences are stacked in the order of their heights."""
+
+    options: dict[str, Any]
+    init: Any
+    trainer: dict[str, Any]
+    arm_dims: list[int]
+    dynamics: LatentPrior
+    back_constraint: KernelBackConstraint
+    num_neighbours: int
+    separation: float
+    seed: int
+
+    def fit(self, name: str, Y: torch.Tensor, lengths: list[int],
+            staged: GPLVM | None = None) -> GPLVM:
+        """Fit variant ``name`` to ``Y (N, D)``; ``aligned`` reuses a given ``staged`` fit."""
+        shared = {k: v for k, v in self.options.items() if k not in ("prior", "back_constraint")}
+        if name == "staged":
+            latent_dim = shared.pop("latent_dim", 2)
+            return fit_staged(
+                Y, self.arm_dims, latent_dim, order=list(range(len(lengths))),
+                sequence_lengths=lengths, num_neighbours=self.num_neighbours,
+                model_options=shared, seed=self.seed, **self.trainer,
+            )
+        if name == "aligned":
+            if staged is None:
+                staged = self.fit("staged", Y, lengths)
+            Z_init = align_shapes(staged.Z.detach(), lengths, separation=self.separation)
+            kwargs = {**self.options, "Z_init": Z_init}
+        elif name == "gplvm":
+            kwargs = {**shared, "Z_init": self.init}
+        elif name == "dynamics":
+            kwargs = {**shared, "Z_init": self.init, "prior": self.dynamics}
+        elif name == "back_constrained":
+            kwargs = {**shared, "Z_init": self.init, "back_constraint": self.back_constraint}
+        else:
+            raise ValueError(f"unknown variant {name!r}; expected one of {VARIANTS}")
+        seed_everything(self.seed)
+        return fit_gplvm(GPLVM(Y, sequence_lengths=lengths, **kwargs), **self.trainer)
+
+
+@dataclass
+class PunchResult:
+    """Everything ``run_punch`` computed; ``metrics()`` is what the CLI writes.
+
+    Attributes:
+        punches: the input punch set.
+        labels: labels of the punches used, lowest first (the pipeline's movement order).
+        Y: per punch ``(T_m, D)`` the joint data after :func:`align_turns`.
+        x: per punch ``(T_m, 3)`` the right hand's path, metres.
+        turns: ``(M, D)`` whole turns removed per punch and channel.
+        main: the variant whose pipeline run is reported in the paper's schema.
+        runs: per variant, the pipeline run (model, latents, CPs, generated movements).
+        topology: per variant, :func:`sequence_topology` of its latents.
+        pca: per number of components, per-punch reconstruction nMSE ``(M,)``.
+        noise_floor: :func:`capture_noise_floor` of the joint data.
+        held_out: the held-out interpolation check (``None`` if not run).
+    """
+
+    punches: PunchSet
+    labels: list[str]
+    Y: list[torch.Tensor]
+    x: list[torch.Tensor]
+    turns: torch.Tensor
+    main: str
+    runs: dict[str, PipelineResult]
+    topology: dict[str, dict[str, float]]
+    pca: dict[int, torch.Tensor]
+    noise_floor: float
+    held_out: PipelineResult | None = None
+    heights: list[float] = field(default_factory=list)
+
+    @property
+    def pipeline(self) -> PipelineResult:
+        """The main variant's pipeline run."""
+        return self.runs[self.main]
+
+    @property
+    def model(self) -> GPLVM:
+        """The main variant's GPLVM (what the CLI exports)."""
+        return self.pipeline.model
+
+    def metrics(self) -> dict[str, Any]:
+        """The main run in the pipeline's schema (1e-3), plus baselines, variants, topology.
+
+        Extra keys: ``pca2`` / ``pca10`` / ``gplvm`` (reconstruction nMSE in joint space, mean
+        and std over punches; ``gplvm`` is the plain variant, or the main one if the plain
+        variant was not run), ``topology`` and ``variants`` (per variant), ``noise_floor``,
+        ``noise_variance_relative`` (the GPLVM's noise over the mean variance of its
+        normalised data, 1e-3), ``latent_normaliser``, ``punches``, ``turns`` and
+        ``held_out_check``.
+        """
+        out = self.pipeline.metrics()
+        out["variant"] = self.main
+        out["movements"]["labels"] = self.labels
+        for k, errors in self.pca.items():
+            out[f"pca{k}"] = summarise(errors)
+        plain = self.runs.get("gplvm", self.pipeline)
+        out["gplvm"] = {**_cell(plain, "reconstruction", "joint"),
+                        "variant": "gplvm" if "gplvm" in self.runs else self.main}
+        out["topology"] = self.topology
+        out["variants"] = {name: _summary(run) for name, run in self.runs.items()}
+        out["noise_floor"] = {
+            "joint": self.noise_floor / NMSE_UNITS,
+            "method": "upper bound of the white-noise nMSE from second differences "
+                      "(var / 6) of the captured joint data, 1e-3",
+        }
+        out["noise_variance_relative"] = _relative_noise(self.model) / NMSE_UNITS
+        latents = torch.cat([self.pipeline.Z[m] for m in self.pipeline.train])
+        out["latent_normaliser"] = {
+            "variance": nmse_normaliser(latents).tolist(),
+            "lengthscale": float(self.model.lengthscale),
+            "note": "latent nMSE divides by these per-dimension variances of the main "
+                    "variant's training latents; joint and task errors do not depend on them",
+        }
+        out["punches"] = {
+            label: {"frames": list(self.punches.punches[self.punches.labels.index(label)]
+                                   .frame_range),
+                    "hand_height": height, "paper_label": PAPER_LABELS.get(label, label)}
+            for label, height in zip(self.labels, self.heights)
+        }
+        names = self.punches.channel_names
+        out["turns"] = {
+            label: {names[d]: int(k[d]) for d in torch.nonzero(k).flatten().tolist()}
+            for label, k in zip(self.labels, self.turns)
+        }
+        out["held_out_check"] = None if self.held_out is None else {
+            "held_out": self.labels[self.held_out.held_out],
+            "representative": self.labels[self.held_out.representative],
+            "neighbours": [self.labels[m] for m in self.held_out.neighbours],
+            **{column: {space: summarise(self.held_out.errors[column][space])
+                        for space in SPACES} for column in _COLUMNS},
+        }
+        return out
+
+    def generated(self) -> dict[str, torch.Tensor]:
+        """The main run's generated punches ``(T, D)`` by name (``fitted_middle``, ...)."""
+        run = self.pipeline
+        labels = self.labels
+        out = {f"fitted_{labels[run.representative]}": run.q_fitted}
+        out.update({f"modulated_{labels[m]}": q for m, q in zip(run.modulated, run.q_modulated)})
+        first, second = (labels[m] for m in run.neighbours)
+        out[f"interpolated_{first}_{second}"] = run.q_interpolated
+        return out
+
+    def export_bvh(self, directory: str | os.PathLike) -> list[Path]:
+        """Write the generated punches (``generated_<name>.bvh``) and the captured ones
+        (``captured_<label>.bvh``) with the take's skeleton; returns the paths."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        paths = [self.punches.to_bvh(Y, directory / f"generated_{name}.bvh")
+                 for name, Y in self.generated().items()]
+        paths += [self.punches.to_bvh(Y, directory / f"captured_{label}.bvh")
+                  for label, Y in zip(self.labels, self.Y)]
+        return paths
+
+
+def _cell(run: PipelineResult, column: str, space: str) -> dict[str, float | None]:
+    """``{"mean", "std"}`` (1e-3) of one cell of a pipeline run."""
+    return summarise(run.errors[column][space])
+
+
+def _relative_noise(model: GPLVM) -> float:
+    return float(model.noise_variance / model.Y.var(dim=0, correction=0).mean())
+
+
+def _summary(run: PipelineResult) -> dict[str, Any]:
+    """Mean errors (1e-3) of one variant's run, its noise and how far its shapes differ."""
+    lengths = [len(run.Z[m]) for m in run.train]
+    return {
+        **{column: {space: _cell(run, column, space)["mean"] for space in SPACES}
+           for column in _COLUMNS},
+        "noise_variance": float(run.model.noise_variance),
+        "noise_variance_relative": _relative_noise(run.model) / NMSE_UNITS,
+        "lengthscale": float(run.model.lengthscale),
+        "shape_deviation": float(shape_deviation(run.model.Z.detach(), lengths)),
+    }
+
+
+def _pretrained(model: GPLVM) -> Callable[..., GPLVM]:
+    """A ``fit_model`` for the pipeline that hands back an already fitted model."""
+
+    def fit_model(Y: torch.Tensor, sequence_lengths: Sequence[int]) -> GPLVM:
+        if list(sequence_lengths) != model.sequence_lengths or Y.shape != model.Y.shape:
+            raise RuntimeError("the pipeline asked for a fit on other data than the model's")
+        return model
+
+    return fit_model
+
+
+def _index(labels: list[str], label: str, role: str) -> int:
+    if label not in labels:
+        raise ValueError(f"{role} {label!r} is not a punch label; the punches are {labels}")
+    return labels.index(label)
+
+
+def run_punch(
+    punches: PunchSet,
+    *,
+    policy: DiscreteDMP | None = None,
+    model: Callable[..., GPLVM] | None = None,
+    init: Any = None,
+    trainer: Mapping[str, Any] | None = None,
+    variants: Sequence[str] = VARIANTS,
+    main: str = "aligned",
+    representative: str = "middle",
+    modulate_to: Sequence[str] = ("high", "low"),
+    interpolate: tuple[str, str] = ("middle", "high"),
+    held_out_check: bool = True,
+    dynamics: LatentPrior | None = None,
+    back_constraint: KernelBackConstraint | None = None,
+    num_neighbours: int = 10,
+    separation: float = 0.5,
+    whole_turns: bool = True,
+    pca_components: Sequence[int] = (2, 10),
+    seed: int = 0,
+) -> PunchResult:
+    """Run the punch experiment (see the module docstring).
+
+    Args:
+        punches: the selected punches (``load_punches``).
+        policy: an unfitted discrete DMP; ``None``: ``DiscreteDMP(scale_forcing=False)``.
+            A punch runs from rest to rest, so its latent start and goal nearly coincide and
+            the scaled form (``s = g - z0``) would divide by that small difference.
+        model: ``GPLVM`` or a partial of it: the options every variant shares
+            (``latent_dim``, ``scale_data``, ...); its ``prior`` / ``back_constraint`` are
+            used by the ``aligned`` variant only. ``None``: ``scale_data=True`` (the nMSE
+            weighs every channel alike, so does the fit) and ``ShapeAlignmentPrior()``.
+        init: ``Z_init`` of the ``gplvm``, ``dynamics`` and ``back_constrained`` variants
+            (``None``: PCA).
+        trainer: keyword arguments of ``fit_gplvm`` for every fit; ``None``: 60 steps
+            (the NLL keeps creeping down as the noise variance shrinks towards its floor;
+            the latents have long settled).
+        variants: which variants to fit (any of :data:`VARIANTS`); ``main`` is always fit.
+        main: the variant reported in the paper's schema and exported.
+        representative: label of the punch the CP is fitted on (the paper's "low" punch is
+            the CMU "middle").
+        modulate_to: labels of the punches the CP is modulated to.
+        interpolate: labels of the two punches whose CP parameters are averaged for the
+            new punch.
+        held_out_check: also run ``main`` with the middle punch (by height) left out of the
+            latent space, the CP fitted on the lowest, modulated to the highest and a punch
+            interpolated between them, compared with the left-out one (the interpolation's
+            ground truth). Needs three punches.
+        dynamics: prior of the ``dynamics`` variant (``None``: ``DynamicsPrior()``).
+        back_constraint: of the ``back_constrained`` variant (``None``: the default
+            ``KernelBackConstraint()``).
+        num_neighbours: ``k`` of the staged eigenmap's graph and of the topology measures.
+        separation: :func:`align_shapes` ``separation`` of the ``aligned`` initialisation.
+        whole_turns: apply :func:`align_turns` first.
+        pca_components: numbers of PCA components for the linear baseline.
+        seed: seeds every fit.
+
+    Returns:
+        The :class:`PunchResult`.
+
+    Raises:
+        ValueError: on unknown labels or variants, or roles that do not fit together.
+    """
+    policy = DiscreteDMP(scale_forcing=False) if policy is None else policy
+    if model is None:
+        model = functools.partial(GPLVM, latent_dim=2, scale_data=True,
+                                  prior=ShapeAlignmentPrior())
+    options = _gplvm_options(model)
+    if main not in VARIANTS or any(v not in VARIANTS for v in variants):
+        raise ValueError(f"variants and main must be among {VARIANTS}, got {list(variants)} "
+                         f"and {main!r}")
+    labels_all = punches.labels
+    roles = [representative, *modulate_to, *interpolate]
+    used = sorted({_index(labels_all, label, "role") for label in roles},
+                  key=lambda i: punches.punches[i].hand_height)
+    if len(interpolate) != 2 or interpolate[0] == interpolate[1]:
+        raise ValueError(f"interpolate must name two different punches, got {interpolate}")
+    if representative in modulate_to or not set(interpolate) <= {representative, *modulate_to}:
+        raise ValueError(
+            "the CP is modulated to every punch used except the representative: modulate_to "
+            f"{list(modulate_to)} must exclude the representative {representative!r} and, with "
+            f"it, include both punches of interpolate {list(interpolate)}"
+        )
+    if len(used) < 2:
+        raise ValueError(f"the roles name fewer than two punches: {roles}")
+    labels = [labels_all[i] for i in used]
+    heights = [punches.punches[i].hand_height for i in used]
+    Y_list = [punches.Y_list[i] for i in used]
+    rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
+    if whole_turns:
+        Y_list, turns = align_turns(Y_list, rotation_dims)
+        log.info("whole turns removed per punch: %s",
+                 {label: int(k.abs().sum()) for label, k in zip(labels, turns)})
+    else:
+        turns = torch.zeros(len(Y_list), punches.dim, dtype=torch.long)
+
+    def to_task(Y: torch.Tensor) -> torch.Tensor:
+        return punches.robot.fk(punches.to_q(Y))
+
+    x_list = [to_task(Y) for Y in Y_list]
+    Y_train = torch.cat(Y_list)
+    lengths = [len(Y) for Y in Y_list]
+    normaliser = nmse_normaliser(Y_train)
+    pca = {}
+    for k in pca_components:
+        reconstructed = PCA(k).fit(Y_train).reconstruct().split(lengths)
+        pca[k] = torch.stack([nmse(r, Y, normaliser) for r, Y in zip(reconstructed, Y_list)])
+
+    trainer = {"max_steps": 60, **dict(trainer or {})}
+    trainer["optimizer"] = _keep_contiguous(trainer.get("optimizer") or default_optimizer)
+    fitters = _Fitters(
+        options=options, init=init, trainer=trainer, arm_dims=list(punches.arm_dims),
+        dynamics=DynamicsPrior() if dynamics is None else dynamics,
+        back_constraint=KernelBackConstraint() if back_constraint is None else back_constraint,
+        num_neighbours=num_neighbours, separation=separation, seed=seed,
+    )
+    roles_index = {
+        "representative": labels.index(representative),
+        "neighbours": (labels.index(interpolate[0]), labels.index(interpolate[1])),
+    }
+    wanted = [v for v in VARIANTS if v in variants or v == main]
+    models: dict[str, GPLVM] = {}
+    runs: dict[str, PipelineResult] = {}
+    topology: dict[str, dict[str, float]] = {}
+    for name in wanted:
+        models[name] = fitters.fit(name, Y_train, lengths, staged=models.get("staged"))
+        runs[name] = run_latent_pipeline(
+            Y_list, x_list, dt=punches.frame_time, to_task=to_task,
+            fit_model=_pretrained(models[name]), policy=policy, held_out=None,
+            name=f"punches ({name})", **roles_index,
+        )
+        topology[name] = sequence_topology(list(models[name].Z.detach().split(lengths)),
+                                           Y_list, heights, num_neighbours=num_neighbours)
+        log.info("variant %s: topology %s; modulated nMSE (1e-3) joint %.4g, task %.4g", name,
+                 topology[name], _cell(runs[name], "modulated", "joint")["mean"],
+                 _cell(runs[name], "modulated", "task")["mean"])
+
+    held_out = None
+    if held_out_check:
+        if len(labels) != 3:
+            raise ValueError(f"held_out_check needs three punches, the roles name {labels}")
+        held_out = run_latent_pipeline(
+            Y_list, x_list, dt=punches.frame_time, to_task=to_task,
+            fit_model=functools.partial(_fit_named, fitters, main), policy=policy,
+            representative=0, held_out=1, neighbours=(0, 2), name=f"punches ({main}, held out)",
+        )
+    return PunchResult(
+        punches=punches, labels=labels, Y=Y_list, x=x_list, turns=turns, main=main, runs=runs,
+        topology=topology, pca=pca, noise_floor=capture_noise_floor(Y_list, normaliser),
+        held_out=held_out, heights=heights,
+    )
+
+
+def _fit_named(fitters: _Fitters, name: str, Y: torch.Tensor,
+               sequence_lengths: Sequence[int]) -> GPLVM:
+    return fitters.fit(name, Y, list(sequence_lengths))
