@@ -27,6 +27,7 @@ import json
 import math
 import platform
 import statistics
+import sys
 import time
 
 import torch
@@ -117,6 +118,11 @@ def median_fit(Y: torch.Tensor, repeats: int, max_steps: int) -> dict:
     return out
 
 
+def progress(section: str, key: str, value: dict) -> None:
+    """One line per finished figure on stderr (the JSON on stdout comes at the end)."""
+    print(json.dumps({section: {key: value}}), file=sys.stderr, flush=True)
+
+
 def main() -> None:
     """Run the benchmark and print its JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -166,8 +172,12 @@ def main() -> None:
             "autograd_s": plain,
             "speedup": plain / fused,
         }
+        progress(
+            "evaluation", f"{num_data}x{data_dim}", result["evaluation"][f"{num_data}x{data_dim}"]
+        )
         steps = args.max_steps if num_data <= 1024 else args.max_steps_large
         result["fit"][f"{num_data}x{data_dim}"] = median_fit(Y, args.repeats, steps)
+        progress("fit", f"{num_data}x{data_dim}", result["fit"][f"{num_data}x{data_dim}"])
     for num_data in scaling_sizes:
         key = f"{num_data}x6"
         if key in result["fit"]:
@@ -175,6 +185,7 @@ def main() -> None:
             continue
         steps = args.max_steps if num_data <= 1024 else args.max_steps_large
         result["scaling"][key] = median_fit(manifold(num_data, 6), args.repeats, steps)
+        progress("scaling", key, result["scaling"][key])
     print(json.dumps(result, indent=1))
 
 
