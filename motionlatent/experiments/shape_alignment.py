@@ -140,8 +140,8 @@ def align_shapes(
     ``Z``'s sequences (or ``reference``'s), scaled down where needed so that its largest
     radius is at most ``separation`` times half the smallest distance between two sequence
     means (copies cannot touch for ``separation < 1``), and sampled at each sequence's own
-    normalised times. The sequences' means (their arrangement, e.g. ordered by height)
-    are kept.
+    normalised times. Each copy is centred on its sequence's mean, so the arrangement of the
+    sequences (e.g. ordered by height) is kept exactly.
 
     Args:
         Z: ``(N, q)`` stacked latent sequences (e.g. of the staged fit).
@@ -172,6 +172,5 @@ def align_shapes(
         raise ValueError("two sequences have the same latent mean: cannot place their copies")
     radius = shape.norm(dim=-1).max()
     shape = shape * torch.clamp(separation * closest / (2 * radius), max=1.0)
-    return torch.cat([
-        resample_sequence(shape, s.stop - s.start) + mean for s, mean in zip(slices, means)
-    ]).contiguous()
+    copies = [resample_sequence(shape, s.stop - s.start) for s in slices]
+    return torch.cat([c - c.mean(dim=0) + mean for c, mean in zip(copies, means)]).contiguous()
