@@ -14,13 +14,15 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 @pytest.fixture(autouse=True)
 def _seed_everything():
-    """Seed torch, numpy and random before each test; restore torch's RNG afterwards."""
-    state = torch.get_rng_state()
+    """Seed torch, numpy and random before each test; restore their states afterwards."""
+    torch_state, np_state, py_state = torch.get_rng_state(), np.random.get_state(), random.getstate()
     torch.manual_seed(0)
     np.random.seed(0)
     random.seed(0)
     yield
-    torch.set_rng_state(state)
+    torch.set_rng_state(torch_state)
+    np.random.set_state(np_state)
+    random.setstate(py_state)
 
 
 @pytest.fixture(autouse=True)

@@ -3,36 +3,9 @@
 from __future__ import annotations
 
 import math
-import random
 
-import numpy as np
 import pytest
 import torch
-
-
-@pytest.fixture(autouse=True)
-def _deterministic_single_thread():
-    """Seed every generator and run on one thread; restore both afterwards.
-
-    One thread: these problems are small (N <= 150), where OpenMP's second thread costs more
-    than it gains, and on a shared 2-core machine a preempted worker stalls the other for
-    whole time slices (tests ran 10x slower with 2 threads under load).
-    """
-    threads = torch.get_num_threads()
-    torch_state, np_state, py_state = (
-        torch.get_rng_state(),
-        np.random.get_state(),
-        random.getstate(),
-    )
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    np.random.seed(0)
-    random.seed(0)
-    yield
-    torch.set_num_threads(threads)
-    torch.set_rng_state(torch_state)
-    np.random.set_state(np_state)
-    random.setstate(py_state)
 
 
 def cylinder(num_side: int = 12) -> torch.Tensor:

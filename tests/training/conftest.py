@@ -1,34 +1,12 @@
-"""Fixtures for the trainer tests: small GPLVMs and a deterministic single-threaded run."""
+"""Fixtures for the trainer tests: small GPLVMs (seeding and threads: tests/conftest.py)."""
 
 from __future__ import annotations
 
-import random
 
-import numpy as np
 import pytest
 import torch
 
 from motionlatent.gplvm import GPLVM
-
-
-@pytest.fixture(autouse=True)
-def _deterministic_single_thread():
-    """Seed every generator, use one thread (small problems), restore both afterwards."""
-    threads = torch.get_num_threads()
-    torch_state, np_state, py_state = (
-        torch.get_rng_state(),
-        np.random.get_state(),
-        random.getstate(),
-    )
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    np.random.seed(0)
-    random.seed(0)
-    yield
-    torch.set_num_threads(threads)
-    torch.set_rng_state(torch_state)
-    np.random.set_state(np_state)
-    random.setstate(py_state)
 
 
 @pytest.fixture
