@@ -132,13 +132,13 @@ def main() -> None:
     parser.add_argument(
         "--max-steps",
         type=int,
-        default=300,
+        default=100,
         help="trainer steps per fit (20 L-BFGS iterations each) at N <= 1024",
     )
     parser.add_argument(
         "--max-steps-large",
         type=int,
-        default=40,
+        default=15,
         help="trainer steps per fit at N = 2000 (a cap on wall time)",
     )
     args = parser.parse_args()
