@@ -216,16 +216,7 @@ def cmu_punches():
 
 
 @pytest.fixture(scope="module")
-def single_thread():
-    """One torch thread: on a shared 2-core machine, two threads thrash during the fits."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module")
-def cmu_result(cmu_punches, single_thread):
+def cmu_result(cmu_punches):
     from motionlatent.experiments import run_punch
 
     return run_punch(cmu_punches, variants=("gplvm", "staged", "aligned"),
@@ -244,6 +235,8 @@ def test_run_punch_rejects_bad_roles(cmu_punches):
         run_punch(cmu_punches, modulate_to=("middle", "low"))  # the representative
     with pytest.raises(ValueError, match="modulate_to"):
         run_punch(cmu_punches, modulate_to=("high",), interpolate=("low", "high"))
+    with pytest.raises(ValueError, match="three punches"):
+        run_punch(cmu_punches, modulate_to=("high",))  # only middle and high are used
     with pytest.raises(TypeError, match="partial"):
         run_punch(cmu_punches, model=lambda Y, **kw: None)
 
@@ -300,7 +293,7 @@ def test_punch_task_space_and_bvh_export(cmu_result, cmu_punches, tmp_path):
 
 @pytest.mark.mocap
 @pytest.mark.slow
-def test_cli_punch_preset_writes_its_outputs(compose_app, cmu_punches, single_thread, tmp_path):
+def test_cli_punch_preset_writes_its_outputs(compose_app, cmu_punches, tmp_path):
     import json
 
     from motionlatent.cli.app import run

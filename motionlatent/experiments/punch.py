@@ -37,11 +37,12 @@ is the per-dimension variance of the latents of the variant at hand.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import math
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,7 @@ from motionlatent.evaluation import NMSE_UNITS, nmse, nmse_normaliser, summarise
 from motionlatent.experiments.shape_alignment import (
     ShapeAlignmentPrior,
     align_shapes,
+    resample_sequence,
     shape_deviation,
 )
 from motionlatent.experiments.topology import sequence_topology
@@ -164,6 +166,20 @@ def _keep_contiguous(factory: Callable[..., torch.optim.Optimizer]) -> Callable[
     return make
 
 
+@contextlib.contextmanager
+def _torch_threads(num_threads: int | None) -> Iterator[None]:
+    """Run a block with ``num_threads`` torch threads (``None``: unchanged), then restore."""
+    if num_threads is None:
+        yield
+        return
+    threads = torch.get_num_threads()
+    torch.set_num_threads(num_threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _gplvm_options(model: Callable[..., GPLVM]) -> dict[str, Any]:
     """Keyword arguments of ``model``: ``GPLVM`` itself or a ``functools.partial`` of it."""
     if model is GPLVM:
@@ -267,7 +283,8 @@ class PunchResult:
         variant was not run), ``topology`` and ``variants`` (per variant), ``noise_floor``,
         ``noise_variance_relative`` (the GPLVM's noise over the mean variance of its
         normalised data, 1e-3), ``latent_normaliser``, ``punches``, ``turns`` and
-        ``held_out_check``.
+        ``held_out_check`` (with ``blend_baseline``: the held-out punch against the average
+        of its neighbours' joint trajectories, the reference for the interpolation).
         """
         out = self.pipeline.metrics()
         out["variant"] = self.main
@@ -309,8 +326,23 @@ class PunchResult:
             "neighbours": [self.labels[m] for m in self.held_out.neighbours],
             **{column: {space: summarise(self.held_out.errors[column][space])
                         for space in SPACES} for column in _COLUMNS},
+            "blend_baseline": self._blend_baseline(),
         }
         return out
+
+    def _blend_baseline(self) -> dict[str, float]:
+        """nMSE (1e-3) of the held-out punch against the average of its two neighbours'
+        joint trajectories at common normalised times: what blending them can achieve."""
+        run = self.held_out
+        target = self.Y[run.held_out]
+        first, second = (resample_sequence(self.Y[m], len(target)) for m in run.neighbours)
+        blend = 0.5 * (first + second)
+        x_blend = self.punches.robot.fk(self.punches.to_q(blend))
+        return {
+            "joint": float(nmse(blend, target, nmse_normaliser(torch.cat(self.Y)))) / NMSE_UNITS,
+            "task": float(nmse(x_blend, self.x[run.held_out], nmse_normaliser(torch.cat(self.x))))
+            / NMSE_UNITS,
+        }
 
     def generated(self) -> dict[str, torch.Tensor]:
         """The main run's generated punches ``(T, D)`` by name (``fitted_middle``, ...)."""
@@ -393,6 +425,7 @@ def run_punch(
     whole_turns: bool = True,
     pca_components: Sequence[int] = (2, 10),
     seed: int = 0,
+    num_threads: int | None = 1,
 ) -> PunchResult:
     """Run the punch experiment (see the module docstring).
 
@@ -429,6 +462,9 @@ def run_punch(
         whole_turns: apply :func:`align_turns` first.
         pca_components: numbers of PCA components for the linear baseline.
         seed: seeds every fit.
+        num_threads: torch threads during the run (restored afterwards); ``None`` keeps
+            torch's setting. One by default: the fits factorise ~200 x 200 matrices, too
+            small to share, and on a busy 2-core machine two threads made them ~20x slower.
 
     Returns:
         The :class:`PunchResult`.
@@ -444,25 +480,14 @@ def run_punch(
     if main not in VARIANTS or any(v not in VARIANTS for v in variants):
         raise ValueError(f"variants and main must be among {VARIANTS}, got {list(variants)} "
                          f"and {main!r}")
-    labels_all = punches.labels
-    roles = [representative, *modulate_to, *interpolate]
-    used = sorted({_index(labels_all, label, "role") for label in roles},
-                  key=lambda i: punches.punches[i].hand_height)
-    if len(interpolate) != 2 or interpolate[0] == interpolate[1]:
-        raise ValueError(f"interpolate must name two different punches, got {interpolate}")
-    if representative in modulate_to or not set(interpolate) <= {representative, *modulate_to}:
-        raise ValueError(
-            "the CP is modulated to every punch used except the representative: modulate_to "
-            f"{list(modulate_to)} must exclude the representative {representative!r} and, with "
-            f"it, include both punches of interpolate {list(interpolate)}"
-        )
-    if len(used) < 2:
-        raise ValueError(f"the roles name fewer than two punches: {roles}")
-    labels = [labels_all[i] for i in used]
+    used = _used_punches(punches, representative, modulate_to, interpolate)
+    labels = [punches.labels[i] for i in used]
+    if held_out_check and len(labels) != 3:
+        raise ValueError(f"held_out_check needs three punches, the roles name {labels}")
     heights = [punches.punches[i].hand_height for i in used]
     Y_list = [punches.Y_list[i] for i in used]
-    rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
     if whole_turns:
+        rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
         Y_list, turns = align_turns(Y_list, rotation_dims)
         log.info("whole turns removed per punch: %s",
                  {label: int(k.abs().sum()) for label, k in zip(labels, turns)})
@@ -489,41 +514,54 @@ def run_punch(
         back_constraint=KernelBackConstraint() if back_constraint is None else back_constraint,
         num_neighbours=num_neighbours, separation=separation, seed=seed,
     )
-    roles_index = {
-        "representative": labels.index(representative),
-        "neighbours": (labels.index(interpolate[0]), labels.index(interpolate[1])),
-    }
-    wanted = [v for v in VARIANTS if v in variants or v == main]
+    pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
+                                 to_task=to_task, policy=policy)
     models: dict[str, GPLVM] = {}
     runs: dict[str, PipelineResult] = {}
     topology: dict[str, dict[str, float]] = {}
-    for name in wanted:
-        models[name] = fitters.fit(name, Y_train, lengths, staged=models.get("staged"))
-        runs[name] = run_latent_pipeline(
-            Y_list, x_list, dt=punches.frame_time, to_task=to_task,
-            fit_model=_pretrained(models[name]), policy=policy, held_out=None,
-            name=f"punches ({name})", **roles_index,
-        )
-        topology[name] = sequence_topology(list(models[name].Z.detach().split(lengths)),
-                                           Y_list, heights, num_neighbours=num_neighbours)
-        log.info("variant %s: topology %s; modulated nMSE (1e-3) joint %.4g, task %.4g", name,
-                 topology[name], _cell(runs[name], "modulated", "joint")["mean"],
-                 _cell(runs[name], "modulated", "task")["mean"])
-
     held_out = None
-    if held_out_check:
-        if len(labels) != 3:
-            raise ValueError(f"held_out_check needs three punches, the roles name {labels}")
-        held_out = run_latent_pipeline(
-            Y_list, x_list, dt=punches.frame_time, to_task=to_task,
-            fit_model=functools.partial(_fit_named, fitters, main), policy=policy,
-            representative=0, held_out=1, neighbours=(0, 2), name=f"punches ({main}, held out)",
-        )
+    with _torch_threads(num_threads):
+        for name in (v for v in VARIANTS if v in variants or v == main):
+            models[name] = fitters.fit(name, Y_train, lengths, staged=models.get("staged"))
+            runs[name] = pipeline(
+                fit_model=_pretrained(models[name]), held_out=None, name=f"punches ({name})",
+                representative=labels.index(representative),
+                neighbours=(labels.index(interpolate[0]), labels.index(interpolate[1])),
+            )
+            topology[name] = sequence_topology(list(models[name].Z.detach().split(lengths)),
+                                               Y_list, heights, num_neighbours=num_neighbours)
+            log.info("variant %s: topology %s; modulated nMSE (1e-3) joint %.4g, task %.4g",
+                     name, topology[name], _cell(runs[name], "modulated", "joint")["mean"],
+                     _cell(runs[name], "modulated", "task")["mean"])
+        if held_out_check:
+            held_out = pipeline(
+                fit_model=functools.partial(_fit_named, fitters, main), representative=0,
+                held_out=1, neighbours=(0, 2), name=f"punches ({main}, middle held out)",
+            )
     return PunchResult(
         punches=punches, labels=labels, Y=Y_list, x=x_list, turns=turns, main=main, runs=runs,
         topology=topology, pca=pca, noise_floor=capture_noise_floor(Y_list, normaliser),
         held_out=held_out, heights=heights,
     )
+
+
+def _used_punches(punches: PunchSet, representative: str, modulate_to: Sequence[str],
+                  interpolate: Sequence[str]) -> list[int]:
+    """Indices of the punches the roles name, lowest hand first; checks the roles."""
+    labels = punches.labels
+    used = {_index(labels, label, "role") for label in (representative, *modulate_to)}
+    if len(interpolate) != 2 or interpolate[0] == interpolate[1]:
+        raise ValueError(f"interpolate must name two different punches, got {interpolate}")
+    if representative in modulate_to or not set(interpolate) <= {representative, *modulate_to}:
+        raise ValueError(
+            "the CP is modulated to every punch used except the representative: modulate_to "
+            f"{list(modulate_to)} must exclude the representative {representative!r} and, "
+            f"with it, include both punches of interpolate {list(interpolate)}"
+        )
+    if len(used) < 2:
+        raise ValueError(f"the roles name fewer than two punches: {representative!r}, "
+                         f"{list(modulate_to)}")
+    return sorted(used, key=lambda i: punches.punches[i].hand_height)
 
 
 def _fit_named(fitters: _Fitters, name: str, Y: torch.Tensor,

@@ -39,7 +39,8 @@ def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     for m, (label, x) in enumerate(zip(result.labels, result.x)):
-        ax.plot(x[:, 0], x[:, 2], x[:, 1], ".", ms=2, color=_COLOURS[m], label=f"{label} (captured)")
+        ax.plot(x[:, 0], x[:, 2], x[:, 1], ".", ms=2, color=_COLOURS[m],
+                label=f"{label} (captured)")
     ax.plot(run.x_fitted[:, 0], run.x_fitted[:, 2], run.x_fitted[:, 1], "-", lw=2.5,
             color="k", label=f"fitted ({result.labels[run.representative]})")
     for m, x in zip(run.modulated, run.x_modulated):
