@@ -24,6 +24,7 @@ from motionlatent.data.synthetic import (
     star,
 )
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.experiments import PunchResult, run_punch
 from motionlatent.export import export_latent_space, load_latent_space
 from motionlatent.gplvm import GPLVM, PCA
 from motionlatent.kinematics import ArmBranch, IKResult, Robot
@@ -47,6 +48,7 @@ __all__ = [
     "IKResult",
     "PeriodicDMP",
     "PipelineResult",
+    "PunchResult",
     "PunchSet",
     "Robot",
     "Skeleton",
@@ -65,6 +67,7 @@ __all__ = [
     "run_grid",
     "run_latent_pipeline",
     "run_pipeline",
+    "run_punch",
     "star",
     "write_bvh",
 ]

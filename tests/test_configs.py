@@ -22,6 +22,12 @@ def _options(group: str) -> list[str]:
     "group, option", [(g, o) for g in GROUPS for o in _options(g)], ids=lambda v: str(v)
 )
 def test_every_group_option_instantiates(compose_app, group, option):
+    if (group, option) == ("dataset", "punch"):
+        from motionlatent.data import mocap_dir
+
+        if not (mocap_dir() / "cmu_14_03_excerpt.bvh").is_file():
+            pytest.skip(f"dataset=punch needs the real capture in {mocap_dir()} "
+                        "(set MOTIONLATENT_MOCAP_DIR)")
     cfg = compose_app([f"{group}={option}"])
     obj = instantiate(cfg[group])
     assert obj is not None

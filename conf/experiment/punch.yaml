@@ -17,7 +17,7 @@ model:
   # scaled to unit variance (unscaled, the two gimbal-locked RightArm channels dominate).
   scale_data: true
   prior:
-    - _target_: motionlatent.experiments.ShapeAlignmentPrior
+    - _target_: motionlatent.gplvm.ShapeAlignmentPrior
       weight: 1.0e5
 trainer:
   # The NLL keeps creeping down while the noise variance shrinks towards its floor; the

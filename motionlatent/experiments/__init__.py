@@ -12,7 +12,7 @@ shape                  a latent sequence resampled at common ``u``, mean removed
 nMSE                   ``motionlatent.evaluation``; reported in units of 1e-3
 =====================  =====================================================================
 
-Modules: ``punch`` (``run_punch``, ``PunchResult``), ``shape_alignment`` (the prior that
+Modules: ``punch`` (``run_punch``, ``PunchResult``), ``motionlatent.gplvm.shape_alignment`` (the prior that
 makes punches share one latent shape, and its initialisation), ``topology`` (continuity and
 order of latent sequences), ``punch_plots`` (figures).
 """
@@ -29,29 +29,19 @@ from motionlatent.experiments.punch import (
     run_punch,
 )
 from motionlatent.experiments.punch_plots import plot_hand_paths, plot_latent_topology, plot_punches
-from motionlatent.experiments.shape_alignment import (
-    ShapeAlignmentPrior,
-    align_shapes,
-    resample_sequence,
-    shape_deviation,
-)
 from motionlatent.experiments.topology import sequence_topology, spearman
 
 __all__ = [
     "PAPER_LABELS",
     "VARIANTS",
     "PunchResult",
-    "ShapeAlignmentPrior",
-    "align_shapes",
     "align_turns",
     "capture_noise_floor",
     "mocap_file",
     "plot_hand_paths",
     "plot_latent_topology",
     "plot_punches",
-    "resample_sequence",
     "run_punch",
     "sequence_topology",
-    "shape_deviation",
     "spearman",
 ]

@@ -53,7 +53,7 @@ import torch
 from motionlatent.data.punches import MOCAP_DIR_ENV, PunchSet, mocap_dir
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation import NMSE_UNITS, nmse, nmse_normaliser, summarise
-from motionlatent.experiments.shape_alignment import (
+from motionlatent.gplvm.shape_alignment import (
     ShapeAlignmentPrior,
     align_shapes,
     resample_sequence,

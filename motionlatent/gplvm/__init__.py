@@ -43,10 +43,17 @@ from motionlatent.gplvm.metrics import neighbour_preservation, nmse, nmse_normal
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.pca import PCA, principal_components
 from motionlatent.gplvm.priors import DynamicsPrior, GaussianPrior, LatentPrior, sequence_slices
+from motionlatent.gplvm.shape_alignment import (
+    ShapeAlignmentPrior,
+    align_shapes,
+    resample_sequence,
+    shape_deviation,
+)
 
 __all__ = [
     "GPLVM",
     "PCA",
+    "ShapeAlignmentPrior",
     "BackConstraint",
     "DynamicsPrior",
     "GaussianPrior",
@@ -55,6 +62,7 @@ __all__ = [
     "NotPositiveDefiniteError",
     "POSITIVE_FLOOR",
     "gaussian_nll",
+    "align_shapes",
     "init_from_array",
     "init_from_model",
     "init_laplacian",
@@ -68,6 +76,8 @@ __all__ = [
     "principal_components",
     "rbf_gaussian_nll",
     "rbf_kernel",
+    "resample_sequence",
+    "shape_deviation",
     "robust_cholesky",
     "sequence_slices",
     "softplus",

@@ -21,7 +21,7 @@ from typing import Any
 
 import torch
 
-from motionlatent.gplvm import LatentPrior, sequence_slices
+from motionlatent.gplvm.priors import LatentPrior, sequence_slices
 
 __all__ = ["ShapeAlignmentPrior", "align_shapes", "resample_sequence", "shape_deviation"]
 
@@ -114,11 +114,6 @@ class ShapeAlignmentPrior(LatentPrior):
         super().__init__(weight=float(weight), num_samples=num_samples)
         self.weight = float(weight)
         self.num_samples = num_samples
-
-    @property
-    def config(self) -> dict[str, Any]:
-        """``{"_target_": "motionlatent.experiments.ShapeAlignmentPrior", **arguments}``."""
-        return {"_target_": f"motionlatent.experiments.{type(self).__name__}", **self._arguments}
 
     def nll(self, Z: torch.Tensor, sequence_lengths: Sequence[int] | None = None) -> torch.Tensor:
         """Penalty on ``Z (N, q)`` (scalar, nats)."""
