@@ -38,6 +38,22 @@ def _one_thread():
     torch.set_num_threads(previous)
 
 
+@pytest.fixture(scope="session")
+def puma():
+    """The shipped PUMA-560 (``Robot.load("puma560")``)."""
+    from motionlatent.kinematics import Robot
+
+    return Robot.load("puma560")
+
+
+@pytest.fixture(scope="session")
+def planar():
+    """The shipped planar 3-link arm (``Robot.load("planar3")``)."""
+    from motionlatent.kinematics import Robot
+
+    return Robot.load("planar3")
+
+
 @pytest.fixture
 def compose_app():
     """``compose_app(overrides) -> DictConfig`` of ``conf/config.yaml`` (Hydra state cleared)."""

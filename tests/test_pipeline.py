@@ -17,11 +17,6 @@ from motionlatent.training import LatentSpaceFitter
 FAST_FIT = LatentSpaceFitter(model=GPLVM, trainer={"max_steps": 40})
 
 
-@pytest.fixture(scope="module")
-def puma() -> Robot:
-    return Robot.load("puma560")
-
-
 def test_parallel_reaches_pipeline_errors_are_small(puma):
     data = parallel_reaches(num_reaches=5, spacing=0.075, length=0.3, num_steps=40,
                             centre=(0.62, 0.0, -0.05), plane_axes=((0, 1, 0), (0, 0, 1)))

@@ -17,11 +17,6 @@ F64 = torch.float64
 BRANCHES = list(itertools.product([True, False], repeat=3))  # righty, elbow_up, flip
 
 
-@pytest.fixture(scope="module")
-def puma() -> Robot:
-    return Robot.load("puma560")
-
-
 def _random_poses(num: int, seed: int) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     return [puma_fk(q) for q in rng.uniform(-math.pi, math.pi, size=(num, 6))]

@@ -20,16 +20,6 @@ F64 = torch.float64
 W_PAPER = torch.tensor([4.0, 1.0, 1.0], dtype=F64)  # the paper's weighted variant
 
 
-@pytest.fixture(scope="module")
-def puma() -> Robot:
-    return Robot.load("puma560")
-
-
-@pytest.fixture(scope="module")
-def planar() -> Robot:
-    return Robot.load("planar3")
-
-
 def _grid(robot: Robot) -> torch.Tensor:
     """(16 * 16, 3) task grid from the robot's metadata (plane xy)."""
     meta = robot.metadata["task_grid"]

@@ -15,16 +15,6 @@ from motionlatent.kinematics import ArmBranch, Robot
 F64 = torch.float64
 
 
-@pytest.fixture(scope="module")
-def puma() -> Robot:
-    return Robot.load("puma560")
-
-
-@pytest.fixture(scope="module")
-def planar() -> Robot:
-    return Robot.load("planar3")
-
-
 def _random_q(robot: Robot, num: int, seed: int = 0) -> torch.Tensor:
     generator = torch.Generator().manual_seed(seed)
     lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
