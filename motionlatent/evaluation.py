@@ -12,6 +12,10 @@ from __future__ import annotations
 
 import torch
 
+# The measure itself lives with the models (the GPLVM tests use it too); this module adds
+# the reporting conventions.
+from motionlatent.gplvm.metrics import nmse, nmse_normaliser
+
 __all__ = ["NMSE_NORMALISER", "NMSE_UNITS", "nmse", "nmse_normaliser", "summarise"]
 
 NMSE_UNITS = 1e-3
@@ -20,30 +24,6 @@ NMSE_NORMALISER = (
     "constant dimensions use the mean variance of the space; nMSE averaged over dimensions; "
     "mean and std over the evaluated movements; values in units of 1e-3"
 )
-
-
-def nmse_normaliser(data: torch.Tensor) -> torch.Tensor:
-    """Per-dimension variances ``(D,)`` of a data set ``(..., D)`` (all leading dims pooled).
-
-    Dimensions whose variance is below ``1e-12`` of the largest get the mean variance.
-    """
-    flat = data.reshape(-1, data.shape[-1])
-    var = flat.var(dim=0, unbiased=False)
-    if not bool(var.max() > 0):
-        raise ValueError("cannot normalise errors: the data set has zero variance in every dim")
-    constant = var < 1e-12 * var.max()
-    return torch.where(constant, var[~constant].mean(), var)
-
-
-def nmse(pred: torch.Tensor, target: torch.Tensor, normaliser: torch.Tensor) -> torch.Tensor:
-    """nMSE per movement: ``pred``, ``target`` ``(..., T, D)`` -> ``(...)`` (dimensionless)."""
-    if pred.shape != target.shape:
-        raise ValueError(f"pred {tuple(pred.shape)} and target {tuple(target.shape)} differ")
-    if normaliser.shape != pred.shape[-1:]:
-        raise ValueError(
-            f"normaliser must have shape ({pred.shape[-1]},), got {tuple(normaliser.shape)}"
-        )
-    return ((pred - target) ** 2).mean(dim=-2).div(normaliser).mean(dim=-1)
 
 
 def summarise(errors: torch.Tensor | None) -> dict[str, float | None]:

@@ -381,7 +381,7 @@ def _summary(run: PipelineResult) -> dict[str, Any]:
     return {
         **{column: {space: _cell(run, column, space)["mean"] for space in SPACES}
            for column in _COLUMNS},
-        "noise_variance": float(run.model.noise_variance),
+        "noise_variance": float(run.model.noise_variance.detach()),
         "noise_variance_relative": _relative_noise(run.model) / NMSE_UNITS,
         "lengthscale": float(run.model.lengthscale),
         "shape_deviation": float(shape_deviation(run.model.Z.detach(), lengths)),
