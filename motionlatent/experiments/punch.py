@@ -372,7 +372,7 @@ def _cell(run: PipelineResult, column: str, space: str) -> dict[str, float | Non
 
 
 def _relative_noise(model: GPLVM) -> float:
-    return float(model.noise_variance / model.Y.var(dim=0, correction=0).mean())
+    return float(model.noise_variance.detach() / model.Y.var(dim=0, correction=0).mean())
 
 
 def _summary(run: PipelineResult) -> dict[str, Any]:
