@@ -23,25 +23,12 @@ import json
 import math
 import os
 import platform
-import statistics
-import time
 
 import torch
 
+from _timing import median_seconds
+
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
-
-
-def _median_seconds(fn, repeats: int):
-    times, result = [], None
-    for _ in range(repeats):
-        if torch.cuda.is_available():
-            torch.cuda.synchronize()
-        start = time.perf_counter()
-        result = fn()
-        if torch.cuda.is_available():
-            torch.cuda.synchronize()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
 
 
 def _nmse(prediction: torch.Tensor, data: torch.Tensor) -> tuple[float, float]:
@@ -74,9 +61,9 @@ def periodic_demos(batch: int, num_samples: int, dt: float, generator: torch.Gen
 
 
 def bench_form(make_policy, Y, dt, steps, repeats, fit_kwargs, extra_fit=None):
-    fit_s, policy = _median_seconds(lambda: make_policy().fit(Y, dt=dt, **fit_kwargs), repeats)
+    fit_s, policy = median_seconds(lambda: make_policy().fit(Y, dt=dt, **fit_kwargs), repeats)
     with torch.no_grad():
-        rollout_s, _ = _median_seconds(lambda: policy.rollout(num_steps=steps), repeats)
+        rollout_s, _ = median_seconds(lambda: policy.rollout(num_steps=steps), repeats)
         z, _ = policy.rollout()
     dataset, worst = _nmse(z, Y)
     entry = {
@@ -87,7 +74,7 @@ def bench_form(make_policy, Y, dt, steps, repeats, fit_kwargs, extra_fit=None):
         "reproduction_nmse_worst_trajectory": worst,
     }
     if extra_fit is not None:
-        entry[extra_fit[0]], _ = _median_seconds(
+        entry[extra_fit[0]], _ = median_seconds(
             lambda: make_policy().fit(Y, dt=dt, **extra_fit[1]), repeats
         )
     return entry

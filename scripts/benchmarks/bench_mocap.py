@@ -11,23 +11,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import statistics
-import time
 
 import torch
+
+from _timing import median_seconds
 
 from motionlatent.data import Skeleton, load_punches, mocap_dir, read_bvh
 
 CAPTURES = {"cmu": "cmu_14_03_excerpt.bvh", "bandai": "dataset-1_punch_normal_002.bvh"}
-
-
-def _median_seconds(fn, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -50,9 +41,9 @@ def main() -> None:
             "frames": bvh.num_frames,
             "channels": bvh.num_channels,
             "dof": skeleton.dof,
-            "parse_s": _median_seconds(lambda: read_bvh(path), args.runs),
-            "fk_all_frames_s": _median_seconds(lambda: skeleton.joint_positions(q), args.runs),
-            "load_punches_s": _median_seconds(lambda: load_punches(bvh), args.runs),
+            "parse_s": median_seconds(lambda: read_bvh(path), args.runs)[0],
+            "fk_all_frames_s": median_seconds(lambda: skeleton.joint_positions(q), args.runs)[0],
+            "load_punches_s": median_seconds(lambda: load_punches(bvh), args.runs)[0],
         }
     print(json.dumps(result))
 

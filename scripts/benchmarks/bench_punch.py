@@ -13,23 +13,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import statistics
-import time
 import warnings
 
 import torch
 
+from _timing import median_seconds
+
 from motionlatent.data import load_punches
 from motionlatent.experiments import VARIANTS, mocap_file, run_punch
-
-
-def _median_seconds(fn, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -46,10 +37,10 @@ def main() -> None:
         "frames": sum(len(Y) for Y in punches.Y_list), "dim": punches.dim,
     }
     for variant in VARIANTS:  # "aligned" includes its staged fit
-        result[f"{variant}_s"] = _median_seconds(
+        result[f"{variant}_s"] = median_seconds(
             lambda v=variant: run_punch(punches, variants=(v,), main=v, held_out_check=False),
-            args.runs)
-    result["run_punch_s"] = _median_seconds(lambda: run_punch(punches), args.runs)
+            args.runs)[0]
+    result["run_punch_s"] = median_seconds(lambda: run_punch(punches), args.runs)[0]
     print(json.dumps(result))
 
 
