@@ -3,8 +3,8 @@
 pytorch-kinematics' own URDF loader builds every joint origin in float32 (``0.4318`` becomes
 ``0.43180000782``), which leaves ~1e-8 m errors in float64 FK. Here yourdfpy parses and
 validates the text (its joint origins are float64 4x4 matrices), and the pytorch-kinematics
-frame tree is assembled from those matrices in float64; pytorch-kinematics then does all
-the chain work (FK, Jacobian).
+frame tree is assembled from those matrices in float64 (pytorch-kinematics computes the
+Jacobian; :mod:`motionlatent.kinematics.serial_fk` multiplies the same matrices for FK).
 """
 
 from __future__ import annotations

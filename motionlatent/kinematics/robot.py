@@ -14,14 +14,14 @@ from motionlatent._paths import urdf_dir
 from motionlatent.kinematics._urdf import URDFDescription, build_serial_chain, parse_urdf
 from motionlatent.kinematics.branch import ArmBranch
 from motionlatent.kinematics.ik import IKResult, solve_ik
+from motionlatent.kinematics.serial_fk import SerialFK
 
 __all__ = ["Robot"]
 
 logger = logging.getLogger(__name__)
 
-# Rows per pytorch-kinematics call: FK materialises (num_frames, B, 4, 4) temporaries, and
-# blocks of this size stay in cache (FK of 100k PUMA configurations: ~20 % faster than 8192
-# rows per call, ~2x faster than one call).
+# Rows per pytorch-kinematics Jacobian call: it materialises (num_frames, B, 4, 4)
+# temporaries, and blocks of this size stay in cache (~2x faster than one call at 100k).
 _CHUNK = 2048
 
 
@@ -30,8 +30,10 @@ class Robot:
 
     Joint order is the chain order from the root link to the end effector (movable joints
     only). Angles are in radians, lengths in metres, everything in the URDF's root frame.
-    pytorch-kinematics does the chain work; the frames are built in float64 from the URDF
-    text, so float64 FK is exact to rounding (``0.4318`` stays ``0.4318``).
+    pytorch-kinematics holds the chain (:meth:`chain`) and computes the Jacobian;
+    end-effector FK is a serial product of the same float64 offsets
+    (:class:`~motionlatent.kinematics.serial_fk.SerialFK`, about 7x faster than the tree
+    kernel), so float64 FK is exact to rounding (``0.4318`` stays ``0.4318``).
 
     IK defaults come from the URDF's ``<motionlatent>`` element (schema in
     :mod:`motionlatent.kinematics`): ``default_q`` (the paper's default pose q*, zeros clipped
@@ -94,7 +96,7 @@ class Robot:
         self.metadata = metadata
         chain, tail = build_serial_chain(description)
         self._chains = {(torch.float64, torch.device("cpu")): chain}
-        self._last_index = chain.frame_to_idx[self._joint_links[-1]]
+        self._serial_fk = SerialFK(description.path)
         # Fixed end-effector offset from the last movable joint's link (None: identity).
         tail = torch.from_numpy(tail)
         self._tail = None if torch.equal(tail, torch.eye(4, dtype=torch.float64)) else tail
@@ -226,13 +228,7 @@ class Robot:
             in q's dtype and device.
         """
         q = self.check_q(q)
-        chain = self.chain(q.dtype, q.device)
-        flat = q.reshape(-1, self.dof)
-        poses = torch.cat([chain.forward_kinematics_tensor(block)[self._last_index]
-                           for block in flat.split(_CHUNK)])
-        if self._tail is not None:
-            poses = poses @ self._tail.to(q.dtype).to(q.device)
-        return poses.reshape(*q.shape[:-1], 4, 4)
+        return self._serial_fk(q.reshape(-1, self.dof)).reshape(*q.shape[:-1], 4, 4)
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector positions.

@@ -178,6 +178,48 @@ def test_generated_urdf_without_metadata():
         Robot.from_urdf_string(GENERATED)
 
 
+def _random_chain_urdf(seed: int) -> str:
+    """A 7-joint chain with tilted, +-z and prismatic axes, rotated origins, fixed joints."""
+    rng = np.random.default_rng(seed)
+    axes = ["0 0 1", "0 0 -1", "1 0 0", "0 -1 0"] + [
+        " ".join(f"{v:.6f}" for v in rng.normal(size=3)) for _ in range(3)]
+    types = ["revolute", "prismatic", "revolute", "revolute", "prismatic", "revolute",
+             "continuous"]
+    links, joints, parent = ['<link name="l0"/>'], [], "l0"
+    for i, (axis, kind) in enumerate(zip(axes, types)):
+        for tag, joint_type in (("f", "fixed"), ("j", kind)) if i in (2, 5) else (("j", kind),):
+            child = f"{tag}{i}"
+            xyz = " ".join(f"{v:.4f}" for v in rng.uniform(-0.3, 0.3, 3))
+            rpy = " ".join(f"{v:.4f}" for v in rng.uniform(-3, 3, 3))
+            limit = ('<limit lower="-2" upper="2" effort="0" velocity="0"/>'
+                     if joint_type in ("revolute", "prismatic") else "")
+            links.append(f'<link name="{child}"/>')
+            joints.append(f'<joint name="{tag}{i}" type="{joint_type}"><parent link="{parent}"/>'
+                          f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/>'
+                          f'<axis xyz="{axis}"/>{limit}</joint>')
+            parent = child
+    links.append('<link name="tool"/>')
+    joints.append(f'<joint name="tool" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+                  '<origin xyz="0.1 0.2 0.3" rpy="0.4 0.5 0.6"/></joint>')
+    return f'<robot name="random">{"".join(links)}{"".join(joints)}</robot>'
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fk_matches_pytorch_kinematics_tree_kernel(seed):
+    """The serial product equals pytorch-kinematics' own FK of the same chain, any axes."""
+    robot = Robot.from_urdf_string(_random_chain_urdf(seed))
+    assert robot.dof == 7
+    q = _random_q(robot, 500, seed=seed)
+    chain = robot.chain()
+    frames = chain.forward_kinematics_tensor(q)[chain.frame_to_idx[robot._joint_links[-1]]]
+    tool = torch.tensor([[0.1, 0.2, 0.3]], dtype=F64)  # tail offset, checked through fk
+    expected = frames @ robot._tail
+    torch.testing.assert_close(robot.fk_pose(q), expected, rtol=0, atol=1e-14)
+    torch.testing.assert_close(robot.fk(q) - frames[:, :3, 3],
+                               (frames[:, :3, :3] @ tool.T).squeeze(-1), rtol=0, atol=1e-14)
+    assert robot.fk_pose(q[:0]).shape == (0, 4, 4)
+
+
 def test_zero_defaults_are_clipped_to_limits():
     text = GENERATED.replace('<axis xyz="0 0 1"/></joint>\n  <joint name="ry"',
                              '<axis xyz="0 0 1"/><limit lower="0.2" upper="1" effort="0" '
