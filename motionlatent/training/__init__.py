@@ -5,7 +5,8 @@ Vocabulary (as in Lightning):
 =========================  ===================================================================
 ``LitModule``              a model plus how to train it: ``training_step(batch, batch_idx)``
                            returns the loss to minimise, ``configure_optimizers()``
-``GPLVMLitModule``         the GPLVM's task: loss ``model.nll()``, L-BFGS (strong Wolfe)
+``GPLVMLitModule``         the GPLVM's task: loss ``model.nll()``, L-BFGS (strong Wolfe;
+                           ``CompactLBFGS``, torch's algorithm in compact form)
 ``Trainer``                ``fit(module, data=None, ckpt_path=None)``; one *step* is one
                            ``optimizer.step(closure)`` (up to ``max_iter`` L-BFGS iterations)
 ``Callback``               ``hook(trainer, pl_module, ...)``: ``EarlyStopping`` (relative
@@ -30,6 +31,7 @@ from motionlatent.training.callbacks import (
 )
 from motionlatent.training.fit import LatentSpaceFitter, fit_gplvm, fit_latent_space, fit_staged
 from motionlatent.training.gplvm_module import GPLVMLitModule, default_optimizer
+from motionlatent.training.lbfgs import CompactLBFGS
 from motionlatent.training.loggers import CSVLogger, JSONLogger, Logger
 from motionlatent.training.module import LitModule
 from motionlatent.training.seed import seed_everything
@@ -38,6 +40,7 @@ from motionlatent.training.trainer import Trainer
 __all__ = [
     "CSVLogger",
     "Callback",
+    "CompactLBFGS",
     "EarlyStopping",
     "GPLVMLitModule",
     "JSONLogger",

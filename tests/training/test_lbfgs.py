@@ -1,0 +1,115 @@
+"""``CompactLBFGS``: the compact inverse-Hessian product and torch's L-BFGS iterates."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+
+from motionlatent.training import CompactLBFGS
+
+F64 = torch.float64
+
+
+def two_loop(S: list[torch.Tensor], Y: list[torch.Tensor], g: torch.Tensor) -> torch.Tensor:
+    """H g by the textbook two-loop recursion (Nocedal & Wright, Algorithm 7.4)."""
+    q, alphas = g.clone(), []
+    for s, y in zip(reversed(S), reversed(Y)):
+        alpha = s.dot(q) / y.dot(s)
+        q -= alpha * y
+        alphas.append(alpha)
+    r = q * (S[-1].dot(Y[-1]) / Y[-1].dot(Y[-1]))
+    for s, y, alpha in zip(S, Y, reversed(alphas)):
+        r += s * (alpha - y.dot(r) / y.dot(s))
+    return r
+
+
+@pytest.mark.parametrize("history", [4, 7])
+def test_compact_product_equals_two_loop_recursion(history: int) -> None:
+    """Pairs pushed past the history (and past the buffer's room) keep the newest ones."""
+    g = torch.Generator().manual_seed(0)
+    n = 9
+    A = torch.randn(n, n, generator=g, dtype=F64)
+    hessian = A @ A.T + torch.eye(n, dtype=F64)
+    state: dict = {}
+    S, Y = [], []
+    for _ in range(3 * history + 2):
+        s = torch.randn(n, generator=g, dtype=F64)
+        y = hessian @ s  # curvature pairs of a quadratic: s^T y > 0
+        CompactLBFGS._store_pair(state, s, y, history)
+        S, Y = (S + [s])[-history:], (Y + [y])[-history:]
+        gradient = torch.randn(n, generator=g, dtype=F64)
+        gamma = float(s.dot(y) / y.dot(y))
+        compact = CompactLBFGS._inverse_hessian_times(state, gradient, gamma)
+        torch.testing.assert_close(compact, two_loop(S, Y, gradient), rtol=1e-10, atol=1e-12)
+
+
+def _problem(seed: int = 1) -> tuple[torch.Tensor, callable]:
+    """A smooth, non-quadratic, well-conditioned objective in 12 variables."""
+    g = torch.Generator().manual_seed(seed)
+    A = torch.randn(30, 12, generator=g, dtype=F64)
+    b = torch.randn(30, generator=g, dtype=F64)
+    x = torch.zeros(12, dtype=F64, requires_grad=True)
+    return x, lambda: torch.nn.functional.softplus(A @ x - b).sum() + 0.05 * x.pow(4).sum()
+
+
+@pytest.mark.parametrize("line_search_fn", ["strong_wolfe", None])
+def test_iterates_match_torch_lbfgs(line_search_fn: str | None) -> None:
+    paths, counts = [], []
+    for cls in (torch.optim.LBFGS, CompactLBFGS):
+        x, f = _problem()
+        optimizer = cls([x], lr=1.0 if line_search_fn else 0.2, max_iter=5, history_size=3,
+                        line_search_fn=line_search_fn)
+
+        def closure() -> torch.Tensor:
+            optimizer.zero_grad()
+            loss = f()
+            loss.backward()
+            return loss
+
+        path = []
+        for _ in range(6):
+            optimizer.step(closure)
+            path.append(x.detach().clone())
+        paths.append(torch.stack(path))
+        counts.append((optimizer.state[x]["n_iter"], optimizer.state[x]["func_evals"]))
+    torch.testing.assert_close(paths[1], paths[0], rtol=1e-9, atol=1e-11)
+    assert counts[1] == counts[0] and counts[0][0] > 10
+    assert not torch.equal(paths[1][0], paths[1][-1])  # it moved
+
+
+def test_resume_from_state_dict_continues_identically() -> None:
+    def run(split: bool) -> torch.Tensor:
+        x, f = _problem(seed=2)
+        optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe")
+
+        def closure() -> torch.Tensor:
+            optimizer.zero_grad()
+            loss = f()
+            loss.backward()
+            return loss
+
+        for step in range(5):
+            if split and step == 2:
+                buffer = io.BytesIO()
+                torch.save({"x": x.detach(), "opt": optimizer.state_dict()}, buffer)
+                buffer.seek(0)
+                saved = torch.load(buffer, weights_only=True)
+                x, f = _problem(seed=2)
+                with torch.no_grad():
+                    x.copy_(saved["x"])
+                optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
+                                         line_search_fn="strong_wolfe")
+                optimizer.load_state_dict(saved["opt"])
+            optimizer.step(closure)
+        return x.detach()
+
+    torch.testing.assert_close(run(True), run(False), rtol=0, atol=0)
+
+
+def test_bad_line_search_is_rejected() -> None:
+    x, f = _problem()
+    optimizer = CompactLBFGS([x], line_search_fn="backtracking")
+    with pytest.raises(ValueError, match="line_search_fn"):
+        optimizer.step(lambda: f())
