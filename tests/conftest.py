@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 import torch
 
+from motionlatent.threads import num_threads
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
@@ -32,10 +34,8 @@ def _one_thread():
     The tensors here are small; on the shared 2-core CI machines intra-op threads only add
     oversubscription stalls (small LAPACK calls slow down by 10-100x under load).
     """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+    with num_threads(1):
+        yield
 
 
 @pytest.fixture(scope="session")

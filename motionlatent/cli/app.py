@@ -30,6 +30,7 @@ from motionlatent.export import export_latent_space
 from motionlatent.paper import comparison_table
 from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
 from motionlatent.plotting import plot_grids, plot_trajectories
+from motionlatent.threads import set_num_threads
 from motionlatent.training.fit import LatentSpaceFitter
 
 __all__ = ["main", "run"]
@@ -61,7 +62,7 @@ def run(
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
-    torch.set_num_threads(cfg.threads)
+    set_num_threads(cfg.threads)
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     fitter = LatentSpaceFitter(

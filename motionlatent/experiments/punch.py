@@ -37,12 +37,11 @@ is the per-dimension variance of the latents of the variant at hand.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import logging
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +49,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from motionlatent import threads
 from motionlatent.data.punches import MOCAP_DIR_ENV, PunchSet, mocap_dir
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation import NMSE_UNITS, nmse, nmse_normaliser, summarise
@@ -164,20 +164,6 @@ def _keep_contiguous(factory: Callable[..., torch.optim.Optimizer]) -> Callable[
         return factory(params)
 
     return make
-
-
-@contextlib.contextmanager
-def _torch_threads(num_threads: int | None) -> Iterator[None]:
-    """Run a block with ``num_threads`` torch threads (``None``: unchanged), then restore."""
-    if num_threads is None:
-        yield
-        return
-    threads = torch.get_num_threads()
-    torch.set_num_threads(num_threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _gplvm_options(model: Callable[..., GPLVM]) -> dict[str, Any]:
@@ -383,7 +369,7 @@ def _summary(run: PipelineResult) -> dict[str, Any]:
            for column in _COLUMNS},
         "noise_variance": float(run.model.noise_variance.detach()),
         "noise_variance_relative": _relative_noise(run.model) / NMSE_UNITS,
-        "lengthscale": float(run.model.lengthscale),
+        "lengthscale": float(run.model.lengthscale.detach()),
         "shape_deviation": float(shape_deviation(run.model.Z.detach(), lengths)),
     }
 
@@ -520,7 +506,7 @@ def run_punch(
     runs: dict[str, PipelineResult] = {}
     topology: dict[str, dict[str, float]] = {}
     held_out = None
-    with _torch_threads(num_threads):
+    with threads.num_threads(num_threads):
         for name in (v for v in VARIANTS if v in variants or v == main):
             models[name] = fitters.fit(name, Y_train, lengths, staged=models.get("staged"))
             runs[name] = pipeline(

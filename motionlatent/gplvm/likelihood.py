@@ -8,7 +8,10 @@ For data ``Y (N, D)`` whose columns are independent draws from ``N(0, K)``:
 
 Autograd through ``cholesky`` + ``cholesky_solve`` differentiates the factorisation step by
 step and is about 5x slower than the closed form above, which costs one Cholesky (forward)
-and one inverse from it (backward). :func:`gaussian_nll` is a ``torch.autograd.Function``
+and one inverse from it (backward). On the CPU the Cholesky factor comes from scipy's
+LAPACK ``potrf`` on the column-major view of ``K``: ``torch.linalg.cholesky_ex`` spends
+most of its time (78 % at N = 1024, 3x the factorisation itself) zeroing the other triangle
+of its column-major result, which no consumer here reads. :func:`gaussian_nll` is a ``torch.autograd.Function``
 with that backward for any covariance (autograd then differentiates the kernel, as for
 the GPDM prior); :func:`rbf_gaussian_nll`, the GPLVM's data term, also fuses the chain rule
 through the RBF + noise kernel in closed form.
@@ -20,6 +23,7 @@ import logging
 import math
 
 import torch
+from scipy.linalg import lapack
 
 __all__ = [
     "NotPositiveDefiniteError",
@@ -87,23 +91,46 @@ def robust_cholesky(K: torch.Tensor) -> tuple[torch.Tensor, float]:
     )
 
 
-def _nll_from_cholesky(L: torch.Tensor, Y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(nll, alpha = K^-1 Y)`` from the Cholesky factor ``L`` of ``K``."""
+_POTRF = {torch.float64: lapack.dpotrf, torch.float32: lapack.spotrf}
+
+
+def _factorise(K: torch.Tensor) -> tuple[torch.Tensor, bool]:
+    """Cholesky factor of symmetric ``K (N, N)`` from its lower triangle: ``(factor, upper)``.
+
+    On the CPU ``factor`` is the upper ``U`` with ``K = U^T U``, column-major, its other
+    triangle left unzeroed (``cholesky_solve`` and ``cholesky_inverse`` read only the upper
+    one): ``K``'s row-major lower triangle is the upper triangle of the column-major array
+    ``K^T``, so LAPACK factorises a plain copy. Elsewhere, and whenever ``K`` is not
+    positive definite, it is :func:`robust_cholesky`'s lower factor (jitter, clear errors).
+    """
+    potrf = _POTRF.get(K.dtype) if K.device.type == "cpu" else None
+    if potrf is not None:
+        factor, info = potrf(K.detach().numpy().T, lower=0, clean=0, overwrite_a=0)
+        if info == 0:
+            return torch.from_numpy(factor), True
+    L, _ = robust_cholesky(K)
+    return L, False
+
+
+def _nll_from_cholesky(
+    factor: torch.Tensor, upper: bool, Y: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(nll, alpha = K^-1 Y)`` from the Cholesky factor of ``K`` (see :func:`_factorise`)."""
     num_data, data_dim = Y.shape
-    alpha = torch.cholesky_solve(Y, L)
+    alpha = torch.cholesky_solve(Y, factor, upper=upper)
     # Scalars are combined as Python floats: at N = 256 each 0-d tensor op costs as much as
     # an elementwise pass over K.
-    log_det = 2.0 * float(L.diagonal().log().sum())
+    log_det = 2.0 * float(factor.diagonal().log().sum())
     quadratic = float(torch.dot(Y.reshape(-1), alpha.reshape(-1)))
     value = 0.5 * (data_dim * log_det + quadratic + num_data * data_dim * math.log(2 * math.pi))
     return torch.tensor(value, dtype=Y.dtype, device=Y.device), alpha
 
 
-def _grad_covariance(L: torch.Tensor, alpha: torch.Tensor, grad: float) -> torch.Tensor:
+def _grad_covariance(
+    factor: torch.Tensor, upper: bool, alpha: torch.Tensor, grad: float
+) -> torch.Tensor:
     """``grad * dnll/dK = grad/2 (D K^-1 - alpha alpha^T)``, built in the buffer of ``K^-1``."""
-    # L comes back from LAPACK column-major, so L^T is a row-major upper factor: handing
-    # that over saves a transposing copy inside cholesky_inverse.
-    G = torch.cholesky_inverse(L.mT, upper=True)
+    G = torch.cholesky_inverse(factor, upper=upper)
     if not G.is_contiguous():  # symmetric: the transpose is the same matrix, contiguous
         G = G.mT
     return G.addmm_(alpha, alpha.T, beta=0.5 * grad * alpha.shape[1], alpha=-0.5 * grad)
@@ -114,16 +141,20 @@ class _GaussianNLL(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
-        L, _ = robust_cholesky(K)
-        value, alpha = _nll_from_cholesky(L, Y)
-        ctx.save_for_backward(L, alpha)
+        factor, ctx.upper = _factorise(K)
+        value, alpha = _nll_from_cholesky(factor, ctx.upper, Y)
+        ctx.save_for_backward(factor, alpha)
         return value
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:  # type: ignore[override]
-        L, alpha = ctx.saved_tensors
-        grad_K = _grad_covariance(L, alpha, float(grad)) if ctx.needs_input_grad[0] else None
+        factor, alpha = ctx.saved_tensors
+        grad_K = (
+            _grad_covariance(factor, ctx.upper, alpha, float(grad))
+            if ctx.needs_input_grad[0]
+            else None
+        )
         grad_Y = grad * alpha if ctx.needs_input_grad[1] else None
         return grad_K, grad_Y
 
@@ -159,19 +190,19 @@ class _RBFGaussianNLL(torch.autograd.Function):
         diagonal = K_f.diagonal()
         signal = diagonal.clone()
         diagonal.add_(b3)
-        L, _ = robust_cholesky(K_f)
+        factor, ctx.upper = _factorise(K_f)
         diagonal.copy_(signal)
-        value, alpha = _nll_from_cholesky(L, Y)
+        value, alpha = _nll_from_cholesky(factor, ctx.upper, Y)
         ctx.hyperparameters = (b1, b2)
-        ctx.save_for_backward(Z, R, K_f, L, alpha)
+        ctx.save_for_backward(Z, R, K_f, factor, alpha)
         return value
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
-        Z, R, K_f, L, alpha = ctx.saved_tensors
+        Z, R, K_f, factor, alpha = ctx.saved_tensors
         b1, b2 = ctx.hyperparameters
-        G = _grad_covariance(L, alpha, float(grad))
+        G = _grad_covariance(factor, ctx.upper, alpha, float(grad))
         grad_noise = G.diagonal().sum()
         W = G.mul_(K_f)
         grad_signal = W.sum().div_(b1)

@@ -17,7 +17,6 @@ points; ``S (M, K, q)`` the resampled sequences; ``C = S - mean_k S`` their shap
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import torch
 

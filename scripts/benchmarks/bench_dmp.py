@@ -29,6 +29,7 @@ import torch
 from _timing import median_seconds
 
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.threads import set_num_threads
 
 
 def _nmse(prediction: torch.Tensor, data: torch.Tensor) -> tuple[float, float]:
@@ -90,7 +91,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--dtypes", default="float64,float32")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    set_num_threads(args.threads)
     device = torch.device(args.device)
     generator = torch.Generator().manual_seed(0)
     demos = {

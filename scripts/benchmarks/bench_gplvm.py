@@ -34,6 +34,7 @@ import torch
 
 from motionlatent.gplvm import GPLVM, nmse
 from motionlatent.training import EarlyStopping, GPLVMLitModule, Trainer
+from motionlatent.threads import set_num_threads
 
 GRIDS = {256: (16, 16), 512: (16, 32), 1024: (32, 32), 2000: (40, 50)}
 
@@ -142,7 +143,7 @@ def main() -> None:
         help="trainer steps per fit at N = 2000 (a cap on wall time)",
     )
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    set_num_threads(args.threads)
     # torch imports torch._dynamo when the first optimizer of a process is built (~1.5 s);
     # pay it here so that every timed fit is alike, and report it apart.
     start = time.perf_counter()

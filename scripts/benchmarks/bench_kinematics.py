@@ -36,6 +36,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch starts its t
 import torch  # noqa: E402
 
 from motionlatent.kinematics import Robot  # noqa: E402
+from motionlatent.threads import set_num_threads  # noqa: E402
 
 F64 = torch.float64
 
@@ -79,7 +80,7 @@ def main() -> None:
     parser.add_argument("--num-fk", type=int, default=100_000)
     parser.add_argument("--num-ik", type=int, default=10_000)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    set_num_threads(args.threads)
     generator = torch.Generator().manual_seed(0)
     puma, planar = Robot.load("puma560"), Robot.load("planar3")
 

@@ -17,6 +17,7 @@ import torch
 from _timing import median_seconds
 
 from motionlatent.data import Skeleton, load_punches, mocap_dir, read_bvh
+from motionlatent.threads import set_num_threads
 
 CAPTURES = {"cmu": "cmu_14_03_excerpt.bvh", "bandai": "dataset-1_punch_normal_002.bvh"}
 
@@ -26,7 +27,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
     logging.disable(logging.INFO)
-    torch.set_num_threads(2)
+    set_num_threads(2)
     result: dict[str, object] = {"runs": args.runs, "threads": torch.get_num_threads()}
     for key, name in CAPTURES.items():
         path = mocap_dir() / name

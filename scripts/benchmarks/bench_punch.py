@@ -21,6 +21,7 @@ from _timing import median_seconds
 
 from motionlatent.data import load_punches
 from motionlatent.experiments import VARIANTS, mocap_file, run_punch
+from motionlatent.threads import set_num_threads
 
 
 def main() -> None:
@@ -30,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     logging.disable(logging.INFO)
     warnings.filterwarnings("ignore", category=UserWarning)
-    torch.set_num_threads(args.threads)
+    set_num_threads(args.threads)
     punches = load_punches(mocap_file("cmu_14_03_excerpt.bvh"))
     result: dict[str, object] = {
         "runs": args.runs, "threads": torch.get_num_threads(),

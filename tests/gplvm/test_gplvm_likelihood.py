@@ -129,3 +129,46 @@ def test_robust_cholesky_fails_clearly() -> None:
         robust_cholesky(torch.tensor([[1.0, float("nan")], [float("nan"), 1.0]]))
     with pytest.raises(ValueError, match=r"K \(N, N\)"):
         gaussian_nll(torch.eye(3), torch.zeros(4, 1))
+
+
+def test_nll_reads_only_the_lower_triangle_of_K() -> None:
+    """The LAPACK path factorises K's lower triangle; the upper one is never read."""
+    K = spd(12, 6)
+    Y = torch.randn(12, 2, generator=torch.Generator().manual_seed(7), dtype=torch.float64)
+    # The upper triangle of another SPD matrix: reading it would factorise that one.
+    scrambled = K.tril() + spd(12, 9).triu(1)
+    K.requires_grad_(True)
+    scrambled.requires_grad_(True)
+    expected = numpy_nll(K.detach().numpy(), Y.numpy())
+    value = gaussian_nll(scrambled, Y)
+    assert value.item() == pytest.approx(expected, rel=1e-12)
+    value.backward()
+    gaussian_nll(K, Y).backward()
+    torch.testing.assert_close(scrambled.grad, K.grad, rtol=1e-12, atol=1e-12)
+
+
+def test_float32_nll_and_gradient_follow_float64() -> None:
+    g = torch.Generator().manual_seed(8)
+    Z = torch.randn(40, 2, generator=g, dtype=torch.float64)
+    Y = torch.randn(40, 3, generator=g, dtype=torch.float64)
+    hyper = (1.0, 0.8, 0.1)
+    grads = []
+    for dtype in (torch.float64, torch.float32):
+        Zd = Z.detach().to(dtype).requires_grad_(True)
+        value = rbf_gaussian_nll(Zd, *(torch.tensor(h, dtype=dtype) for h in hyper), Y.to(dtype))
+        assert value.dtype == dtype
+        value.backward()
+        grads.append((value.item(), Zd.grad.double()))
+    assert grads[1][0] == pytest.approx(grads[0][0], rel=1e-5)
+    torch.testing.assert_close(grads[1][1], grads[0][1], rtol=1e-3, atol=1e-3)
+
+
+def test_nll_of_a_singular_K_takes_the_jitter_path(caplog: pytest.LogCaptureFixture) -> None:
+    K = torch.ones(4, 4, dtype=torch.float64)  # LAPACK fails; robust_cholesky adds jitter
+    Y = torch.ones(4, 1, dtype=torch.float64)
+    with caplog.at_level(logging.WARNING, logger="motionlatent.gplvm.likelihood"):
+        value = gaussian_nll(K, Y)
+    assert "jitter" in caplog.text
+    L, jitter = robust_cholesky(K)
+    expected = numpy_nll((L @ L.T).numpy(), Y.numpy())
+    assert value.item() == pytest.approx(expected, rel=1e-9)
