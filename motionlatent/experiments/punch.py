@@ -291,7 +291,7 @@ class PunchResult:
         latents = torch.cat([self.pipeline.Z[m] for m in self.pipeline.train])
         out["latent_normaliser"] = {
             "variance": nmse_normaliser(latents).tolist(),
-            "lengthscale": float(self.model.lengthscale),
+            "lengthscale": float(self.model.lengthscale.detach()),
             "note": "latent nMSE divides by these per-dimension variances of the main "
                     "variant's training latents; joint and task errors do not depend on them",
         }
