@@ -168,8 +168,11 @@ class _RBFGaussianNLL(torch.autograd.Function):
         dnll/db1 = sum(W) / b1,   dnll/db2 = sum(W * R) / b2^3,   dnll/db3 = tr(G),
         dnll/dz_n = -2/b2^2 * sum_m W_nm (z_n - z_m)
 
-    Each ``(N, N)`` temporary is allocated once and reused in place: at ``N = 2000`` a fresh
-    32 MB buffer costs about as much in page faults as an elementwise pass over it.
+    with ``sum(W * R) = 2 sq^T w - 2 sum(Z * (W Z))`` (``sq`` the squared norms of the
+    latents, ``w`` the row sums of ``W``), so ``R`` need not be kept. Each ``(N, N)``
+    temporary is allocated once and reused in place: three of them (``K_f``, the factor and
+    ``G``) stay in a core's L2 cache at N = 256, and at N = 2000 a fresh 32 MB buffer costs
+    about as much in page faults as an elementwise pass over it.
     """
 
     @staticmethod
@@ -184,7 +187,7 @@ class _RBFGaussianNLL(torch.autograd.Function):
         b1, b2, b3 = float(signal_variance), float(lengthscale), float(noise_variance)
         sq = Z.pow(2).sum(dim=1)
         R = torch.addmm(sq[:, None], Z, Z.T, alpha=-2.0).add_(sq).clamp_min_(0.0)
-        K_f = torch.mul(R, -0.5 / b2**2).add_(math.log(b1)).exp_()
+        K_f = R.mul_(-0.5 / b2**2).add_(math.log(b1)).exp_()  # in R's buffer
         # K = K_f + b3 I, built in K_f's buffer and undone after the factorisation: a copy
         # of an (N, N) matrix is not free at N = 2000.
         diagonal = K_f.diagonal()
@@ -194,20 +197,23 @@ class _RBFGaussianNLL(torch.autograd.Function):
         diagonal.copy_(signal)
         value, alpha = _nll_from_cholesky(factor, ctx.upper, Y)
         ctx.hyperparameters = (b1, b2)
-        ctx.save_for_backward(Z, R, K_f, factor, alpha)
+        ctx.save_for_backward(Z, sq, K_f, factor, alpha)
         return value
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
-        Z, R, K_f, factor, alpha = ctx.saved_tensors
+        Z, sq, K_f, factor, alpha = ctx.saved_tensors
         b1, b2 = ctx.hyperparameters
         G = _grad_covariance(factor, ctx.upper, alpha, float(grad))
         grad_noise = G.diagonal().sum()
         W = G.mul_(K_f)
-        grad_signal = W.sum().div_(b1)
-        grad_lengthscale = torch.dot(W.view(-1), R.view(-1)).div_(b2**3)
-        grad_Z = torch.addcmul(W @ Z, W.sum(dim=1, keepdim=True), Z, value=-1.0).mul_(2.0 / b2**2)
+        w = W.sum(dim=1)
+        WZ = W @ Z
+        grad_signal = w.sum().div_(b1)
+        weighted_distances = 2.0 * (torch.dot(sq, w) - torch.dot(Z.reshape(-1), WZ.reshape(-1)))
+        grad_lengthscale = weighted_distances.div_(b2**3)
+        grad_Z = WZ.addcmul_(w[:, None], Z, value=-1.0).mul_(2.0 / b2**2)
         return grad_Z, grad_signal, grad_lengthscale, grad_noise, None
 
 

@@ -44,6 +44,7 @@ def fit_gplvm(
     enable_progress_bar: bool = False,
     ckpt_path: str | None = None,
     seed: int | None = None,
+    hyperparameter_scale: float = 1.0,
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
 
@@ -58,6 +59,8 @@ def fit_gplvm(
         enable_progress_bar: show a tqdm bar.
         ckpt_path: resume from this checkpoint.
         seed: seed the trainer (only matters for stochastic optimizers).
+        hyperparameter_scale: preconditioning of the hyperparameters
+            (``GPLVMLitModule``; 1: none).
     """
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     trainer = Trainer(
@@ -67,7 +70,8 @@ def fit_gplvm(
         enable_progress_bar=enable_progress_bar,
         seed=seed,
     )
-    trainer.fit(GPLVMLitModule(model, optimizer=optimizer), ckpt_path=ckpt_path)
+    module = GPLVMLitModule(model, optimizer=optimizer, hyperparameter_scale=hyperparameter_scale)
+    trainer.fit(module, ckpt_path=ckpt_path)
     with torch.no_grad():
         final = float(model.nll())
     log.info(

@@ -38,6 +38,14 @@ class GPLVMLitModule(LitModule):
             ``partial(torch.optim.Adam, lr=1e-2)`` is the first-order alternative.
         scheduler: optional factory ``optimizer -> LRScheduler``, stepped once per step
             (for Adam; L-BFGS takes none).
+        hyperparameter_scale: with :class:`CompactLBFGS`, the kernel and prior
+            hyperparameters (the ``raw_*`` parameters) are optimised divided by this
+            (``CompactLBFGS.scale_parameters``), so that three hyperparameters keep pace
+            with hundreds of latent coordinates. 1 (the default) leaves the problem as it
+            is. On the benchmark's 256 x 6 manifolds 3 converged in 10-70 % fewer
+            evaluations, once to a better optimum; but on the paper's experiments it gave
+            less regular latent grids (PUMA distance rank correlation 0.86 instead of
+            0.97) and a worse punch fit, so it is an option, not the default.
     """
 
     def __init__(
@@ -45,6 +53,7 @@ class GPLVMLitModule(LitModule):
         model: GPLVM,
         optimizer: OptimizerFactory | None = None,
         scheduler: Callable[[torch.optim.Optimizer], Any] | None = None,
+        hyperparameter_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if not isinstance(model, GPLVM):
@@ -54,7 +63,9 @@ class GPLVMLitModule(LitModule):
         self.model = model
         self.optimizer_factory = default_optimizer if optimizer is None else optimizer
         self.scheduler_factory = scheduler
-        self.save_hyperparameters(optimizer=self.optimizer_factory, scheduler=scheduler)
+        self.hyperparameter_scale = float(hyperparameter_scale)
+        self.save_hyperparameters(optimizer=self.optimizer_factory, scheduler=scheduler,
+                                  hyperparameter_scale=self.hyperparameter_scale)
 
     def forward(self, Z_new: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Posterior mean and variance at ``Z_new (..., q)`` (``GPLVM.predict``)."""
@@ -67,6 +78,12 @@ class GPLVMLitModule(LitModule):
     def configure_optimizers(self) -> Any:
         """The optimizer over the model's parameters (and the scheduler, if any)."""
         optimizer = self.optimizer_factory(self.model.parameters())
+        if isinstance(optimizer, CompactLBFGS):
+            optimizer.scale_parameters({
+                parameter: self.hyperparameter_scale
+                for name, parameter in self.model.named_parameters()
+                if name.rsplit(".", 1)[-1].startswith("raw_")
+            })
         if self.scheduler_factory is None:
             return optimizer
         return {"optimizer": optimizer, "lr_scheduler": self.scheduler_factory(optimizer)}

@@ -19,6 +19,9 @@ up to rounding (checked in the tests).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
 import torch
 from torch.optim.lbfgs import _strong_wolfe
 
@@ -38,6 +41,32 @@ class CompactLBFGS(torch.optim.LBFGS):
         history_size: stored curvature pairs.
         line_search_fn: ``"strong_wolfe"`` or ``None`` (fixed step ``lr``).
     """
+
+    _scale: torch.Tensor | None = None
+
+    def scale_parameters(self, scales: Mapping[torch.Tensor, float]) -> None:
+        """Optimise ``p / scale`` instead of ``p`` for the given parameters (others: 1).
+
+        A diagonal preconditioner: in the scaled variables the gradient of ``p`` grows by
+        ``scale`` and its steps by ``scale^2`` relative to the rest. The GPLVM scales its
+        kernel hyperparameters this way (``GPLVMLitModule``), so that they keep pace with
+        the hundreds of latent coordinates.
+
+        Raises:
+            ValueError: a key is not one of the optimizer's parameters, or a scale is not a
+                positive finite number.
+        """
+        by_id = {id(p): float(v) for p, v in scales.items()}
+        known = {id(p) for p in self._params}
+        if not set(by_id) <= known:
+            raise ValueError("scale_parameters got tensors that are not this optimizer's params")
+        bad = [v for v in by_id.values() if not (math.isfinite(v) and v > 0)]
+        if bad:
+            raise ValueError(f"parameter scales must be positive and finite, got {bad}")
+        pieces = [torch.full((p.numel(),), by_id.get(id(p), 1.0), dtype=p.dtype, device=p.device)
+                  for p in self._params]
+        scale = torch.cat(pieces)
+        self._scale = None if bool((scale == 1.0).all()) else scale
 
     @staticmethod
     def _store_pair(state: dict, s: torch.Tensor, y: torch.Tensor, history: int) -> None:
@@ -105,35 +134,41 @@ class CompactLBFGS(torch.optim.LBFGS):
         if flat_grad.abs().max() <= tolerance_grad:
             return orig_loss
 
+        scale = self._scale
         d, t = state.get("d"), state.get("t")
+        d_scaled = state.get("d_scaled", d)  # the direction in the scaled variables
         gamma = state.get("gamma", 1.0)
         prev_flat_grad = state.get("prev_flat_grad")
         n_iter = 0
         while n_iter < max_iter:
             n_iter += 1
             state["n_iter"] += 1
+            g_scaled = flat_grad if scale is None else flat_grad * scale
             if state["n_iter"] == 1:
-                d = flat_grad.neg()
+                d_scaled = g_scaled.neg()
                 state.update(first=0, num_pairs=0)
                 gamma = 1.0
             else:
                 y = flat_grad.sub(prev_flat_grad)
-                s = d.mul(t)
+                if scale is not None:
+                    y.mul_(scale)
+                s = d_scaled.mul(t)
                 ys = float(y.dot(s))
                 if ys > 1e-10:  # torch's curvature condition for storing a pair
                     self._store_pair(state, s, y, history)
                     gamma = ys / float(y.dot(y))
                 if state.get("num_pairs", 0):
-                    d = self._inverse_hessian_times(state, flat_grad, gamma).neg_()
+                    d_scaled = self._inverse_hessian_times(state, g_scaled, gamma).neg_()
                 else:
-                    d = flat_grad.mul(-gamma)
+                    d_scaled = g_scaled.mul(-gamma)
+            d = d_scaled if scale is None else d_scaled * scale
             if prev_flat_grad is None:
                 prev_flat_grad = flat_grad.clone(memory_format=torch.contiguous_format)
             else:
                 prev_flat_grad.copy_(flat_grad)
             prev_loss = loss
 
-            t = min(1.0, 1.0 / float(flat_grad.abs().sum())) * lr if state["n_iter"] == 1 else lr
+            t = min(1.0, 1.0 / float(g_scaled.abs().sum())) * lr if state["n_iter"] == 1 else lr
             gtd = float(flat_grad.dot(d))
             if gtd > -tolerance_change:  # not a descent direction (any more)
                 break
@@ -164,5 +199,6 @@ class CompactLBFGS(torch.optim.LBFGS):
                     or abs(loss - prev_loss) < tolerance_change):
                 break
 
-        state.update(d=d, t=t, gamma=gamma, prev_flat_grad=prev_flat_grad, prev_loss=prev_loss)
+        state.update(d=d, d_scaled=d_scaled, t=t, gamma=gamma, prev_flat_grad=prev_flat_grad,
+                     prev_loss=prev_loss)
         return orig_loss

@@ -10,6 +10,7 @@ import torch
 
 from motionlatent.gplvm import GPLVM, DynamicsPrior, init_random, nmse
 from motionlatent.training import (
+    GPLVMLitModule,
     JSONLogger,
     LatentSpaceFitter,
     fit_gplvm,
@@ -100,3 +101,20 @@ def test_latent_space_fitter_builds_from_config_pieces(curve_data) -> None:
     assert first.priors[0] is not second.priors[0]
     with pytest.raises(TypeError, match="mapping"):
         LatentSpaceFitter(trainer=[("max_steps", 3)])
+
+
+def test_gplvm_module_scales_exactly_the_hyperparameters(curve_data) -> None:
+    """Kernel and prior ``raw_*`` parameters get the scale; latents keep 1; Adam ignores it."""
+    model = GPLVM(curve_data, 2, prior=DynamicsPrior(), sequence_lengths=[len(curve_data)])
+    optimizer = GPLVMLitModule(model, hyperparameter_scale=3.0).configure_optimizers()
+    sizes = {name: p.numel() for name, p in model.named_parameters()}
+    expected = torch.cat([
+        torch.full((size,), 3.0 if name.rsplit(".", 1)[-1].startswith("raw_") else 1.0,
+                   dtype=torch.float64)
+        for name, size in sizes.items()
+    ])
+    assert sum(name.rsplit(".", 1)[-1].startswith("raw_") for name in sizes) == 7
+    assert torch.equal(optimizer._scale, expected)
+    assert GPLVMLitModule(model).configure_optimizers()._scale is None  # default: off
+    adam = GPLVMLitModule(model, optimizer=functools.partial(torch.optim.Adam, lr=1e-2))
+    assert isinstance(adam.configure_optimizers(), torch.optim.Adam)

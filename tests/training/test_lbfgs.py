@@ -45,13 +45,17 @@ def test_compact_product_equals_two_loop_recursion(history: int) -> None:
         torch.testing.assert_close(compact, two_loop(S, Y, gradient), rtol=1e-10, atol=1e-12)
 
 
-def _problem(seed: int = 1) -> tuple[torch.Tensor, callable]:
+def _objective(x: torch.Tensor, seed: int) -> torch.Tensor:
     """A smooth, non-quadratic, well-conditioned objective in 12 variables."""
     g = torch.Generator().manual_seed(seed)
     A = torch.randn(30, 12, generator=g, dtype=F64)
     b = torch.randn(30, generator=g, dtype=F64)
+    return torch.nn.functional.softplus(A @ x - b).sum() + 0.05 * x.pow(4).sum()
+
+
+def _problem(seed: int = 1) -> tuple[torch.Tensor, callable]:
     x = torch.zeros(12, dtype=F64, requires_grad=True)
-    return x, lambda: torch.nn.functional.softplus(A @ x - b).sum() + 0.05 * x.pow(4).sum()
+    return x, lambda: _objective(x, seed)
 
 
 @pytest.mark.parametrize("line_search_fn", ["strong_wolfe", None])
@@ -113,3 +117,48 @@ def test_bad_line_search_is_rejected() -> None:
     optimizer = CompactLBFGS([x], line_search_fn="backtracking")
     with pytest.raises(ValueError, match="line_search_fn"):
         optimizer.step(lambda: f())
+
+
+
+def test_scaled_parameters_follow_the_rescaled_problem() -> None:
+    """``scale_parameters({p: c})`` gives the iterates of plain L-BFGS on ``p' = p / c``."""
+    scale = torch.tensor([4.0] * 6 + [1.0] * 6, dtype=F64)
+    x = torch.full((12,), 0.1, dtype=F64, requires_grad=True)
+    head, tail = x[:6], x[6:]  # one parameter, two scales: split it into two leaves
+    head = head.detach().clone().requires_grad_(True)
+    tail = tail.detach().clone().requires_grad_(True)
+    optimizer = CompactLBFGS([head, tail], max_iter=6, history_size=4,
+                             line_search_fn="strong_wolfe")
+    optimizer.scale_parameters({head: 4.0})
+
+    x_scaled = (torch.full((12,), 0.1, dtype=F64) / scale).requires_grad_(True)
+    reference = CompactLBFGS([x_scaled], max_iter=6, history_size=4,
+                             line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad()
+        loss = _objective(torch.cat([head, tail]), seed=3)
+        loss.backward()
+        return loss
+
+    def reference_closure() -> torch.Tensor:
+        reference.zero_grad()
+        loss = _objective(x_scaled * scale, seed=3)
+        loss.backward()
+        return loss
+
+    for _ in range(4):
+        optimizer.step(closure)
+        reference.step(reference_closure)
+    torch.testing.assert_close(torch.cat([head, tail]).detach(), x_scaled.detach() * scale,
+                               rtol=1e-9, atol=1e-11)
+    assert optimizer.state[head]["n_iter"] == reference.state[x_scaled]["n_iter"] > 6
+
+
+def test_scale_parameters_rejects_foreign_tensors_and_bad_scales() -> None:
+    x, _ = _problem()
+    optimizer = CompactLBFGS([x])
+    with pytest.raises(ValueError, match="not this optimizer's params"):
+        optimizer.scale_parameters({torch.zeros(2, requires_grad=True): 2.0})
+    with pytest.raises(ValueError, match="positive and finite"):
+        optimizer.scale_parameters({x: 0.0})
