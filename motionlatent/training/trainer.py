@@ -233,9 +233,13 @@ class Trainer:
 
     def _run(self, module: LitModule, batch: Any) -> None:
         optimizer = self.optimizers[0]
+        params = [p for group in optimizer.param_groups for p in group["params"]]
 
         def closure() -> torch.Tensor:
-            optimizer.zero_grad()
+            # optimizer.zero_grad() (set_to_none) without its dynamo guard, which costs
+            # 80 us per call: 4 % of a GPLVM evaluation at N = 256.
+            for parameter in params:
+                parameter.grad = None
             loss = module.training_step(batch, 0)
             loss.backward()
             self.num_evaluations += 1
