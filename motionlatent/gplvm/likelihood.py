@@ -8,13 +8,15 @@ For data ``Y (N, D)`` whose columns are independent draws from ``N(0, K)``:
 
 Autograd through ``cholesky`` + ``cholesky_solve`` differentiates the factorisation step by
 step and is about 5x slower than the closed form above, which costs one Cholesky (forward)
-and one inverse from it (backward). On the CPU the Cholesky factor comes from scipy's
-LAPACK ``potrf`` on the column-major view of ``K``: ``torch.linalg.cholesky_ex`` spends
-most of its time (78 % at N = 1024, 3x the factorisation itself) zeroing the other triangle
-of its column-major result, which no consumer here reads. :func:`gaussian_nll` is a ``torch.autograd.Function``
+and one inverse from it (backward). :func:`gaussian_nll` is a ``torch.autograd.Function``
 with that backward for any covariance (autograd then differentiates the kernel, as for
 the GPDM prior); :func:`rbf_gaussian_nll`, the GPLVM's data term, also fuses the chain rule
 through the RBF + noise kernel in closed form.
+
+On the CPU the Cholesky factor comes from scipy's LAPACK ``potrf`` on the column-major view
+of ``K``: ``torch.linalg.cholesky_ex`` spends most of its time (78 % at N = 1024, 3x the
+factorisation itself) zeroing the other triangle of its column-major result, which no
+consumer here reads.
 """
 
 from __future__ import annotations

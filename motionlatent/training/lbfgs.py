@@ -121,7 +121,9 @@ class CompactLBFGS(torch.optim.LBFGS):
         tolerance_grad, tolerance_change = group["tolerance_grad"], group["tolerance_change"]
         line_search_fn, history = group["line_search_fn"], group["history_size"]
         if line_search_fn not in (None, "strong_wolfe"):
-            raise ValueError(f"line_search_fn must be None or 'strong_wolfe', got {line_search_fn!r}")
+            raise ValueError(
+                f"line_search_fn must be None or 'strong_wolfe', got {line_search_fn!r}"
+            )
 
         state = self.state[self._params[0]]
         state.setdefault("func_evals", 0)

@@ -128,7 +128,12 @@ def main() -> None:
     """Run the benchmark and print its JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch and BLAS threads (1, as the app: 2 made the 256 fit 35 %% slower)",
+    )
     parser.add_argument("--quick", action="store_true", help="only N = 256")
     parser.add_argument(
         "--max-steps",
