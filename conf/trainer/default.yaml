@@ -5,5 +5,5 @@ min_rel_delta: 1.0e-9
 patience: 3
 enable_progress_bar: false
 # >1 preconditions the kernel hyperparameters (GPLVMLitModule): faster fits of plain
-# manifolds, but less regular latent grids on the paper's experiments.
+# manifolds, but a worse punch fit.
 hyperparameter_scale: 1.0

@@ -43,9 +43,10 @@ class GPLVMLitModule(LitModule):
             (``CompactLBFGS.scale_parameters``), so that three hyperparameters keep pace
             with hundreds of latent coordinates. 1 (the default) leaves the problem as it
             is. On the benchmark's 256 x 6 manifolds 3 converged in 10-70 % fewer
-            evaluations, once to a better optimum; but on the paper's experiments it gave
-            less regular latent grids (PUMA distance rank correlation 0.86 instead of
-            0.97) and a worse punch fit, so it is an option, not the default.
+            evaluations, once to a better optimum; on the paper's experiments it changed
+            little (PUMA grid distance rank correlation 0.86 instead of 0.90) but made the
+            punch fit worse (fitted joint nMSE 3.2e-3 instead of 1.7e-3), so it is an
+            option, not the default.
     """
 
     def __init__(
