@@ -172,7 +172,7 @@ def main() -> None:
         Y = manifold(num_data, data_dim)
         model = GPLVM(Y, 2)
         # Median of many closures where they are cheap: single ones vary by 2x on a shared host.
-        evaluations = max(args.repeats, 50 if num_data <= 1024 else 5)
+        evaluations = max(args.repeats, {256: 300, 1024: 50}.get(num_data, 5))
         fused = seconds_per_evaluation(model, lambda m: m.nll(), evaluations)
         plain = seconds_per_evaluation(model, autograd_nll, args.repeats)
         result["evaluation"][f"{num_data}x{data_dim}"] = {
