@@ -23,7 +23,7 @@ import math
 from collections.abc import Mapping
 
 import torch
-from torch.optim.lbfgs import _strong_wolfe
+from torch.optim.lbfgs import _strong_wolfe  # torch's line search, reused unchanged
 
 __all__ = ["CompactLBFGS"]
 
@@ -42,15 +42,15 @@ class CompactLBFGS(torch.optim.LBFGS):
         line_search_fn: ``"strong_wolfe"`` or ``None`` (fixed step ``lr``).
     """
 
-    _scale: torch.Tensor | None = None
+    _scale: torch.Tensor | None = None  # (n,) per-entry scales of the flat parameters
 
     def scale_parameters(self, scales: Mapping[torch.Tensor, float]) -> None:
         """Optimise ``p / scale`` instead of ``p`` for the given parameters (others: 1).
 
         A diagonal preconditioner: in the scaled variables the gradient of ``p`` grows by
-        ``scale`` and its steps by ``scale^2`` relative to the rest. The GPLVM scales its
-        kernel hyperparameters this way (``GPLVMLitModule``), so that they keep pace with
-        the hundreds of latent coordinates.
+        ``scale`` and its steps by ``scale^2`` relative to the rest.
+        ``GPLVMLitModule(hyperparameter_scale=...)`` scales the kernel hyperparameters this
+        way, so that three of them keep pace with hundreds of latent coordinates.
 
         Raises:
             ValueError: a key is not one of the optimizer's parameters, or a scale is not a
