@@ -149,10 +149,10 @@ def test_tau_rescales_time(reaches):
     z2, v2 = dmp.rollout(tau=2.0, dt=2 * dt)
     torch.testing.assert_close(z2, z1, rtol=0, atol=1e-14)
     torch.testing.assert_close(v2, v1, rtol=0, atol=1e-12)
-    # At the demo's dt the slow policy takes twice the samples; every other one matches.
-    z_slow, _ = dmp.modulate(tau=2.0).rollout()
-    assert z_slow.shape[1] == 2 * (Y.shape[1] - 1) + 1
-    torch.testing.assert_close(z_slow[:, ::2], z1, rtol=0, atol=1e-4)
+    # At the demo's dt the half-speed movement takes twice the samples; every other matches.
+    z_half_speed, _ = dmp.modulate(tau=2.0).rollout()
+    assert z_half_speed.shape[1] == 2 * (Y.shape[1] - 1) + 1
+    torch.testing.assert_close(z_half_speed[:, ::2], z1, rtol=0, atol=1e-4)
 
 
 @pytest.mark.parametrize(("integrator", "tolerance"), [("rk4", 1e-7), ("central", 1e-3)])
@@ -199,13 +199,13 @@ def test_callable_perturbation_holds_the_state(reaches):
     assert ((zp[:, -1] - z[:, -1]).abs() < 1e-3 * (dmp.g - dmp.z0).abs()).all()
 
 
-def test_zero_kick_schedule_equals_the_fast_path(curvy):
+def test_zero_kick_schedule_equals_the_unperturbed_rollout(curvy):
     Y, dt = curvy
     dmp = DiscreteDMP().fit(Y, dt=dt)
     for integrator in ("central", "rk4"):
-        fast = dmp.rollout(integrator=integrator, num_steps=300)
+        unperturbed = dmp.rollout(integrator=integrator, num_steps=300)
         stepped = dmp.rollout(integrator=integrator, num_steps=300, perturbation={0: (0.0, 0.0)})
-        for a, b in zip(fast, stepped):
+        for a, b in zip(unperturbed, stepped):
             torch.testing.assert_close(a, b, rtol=0, atol=1e-12)
 
 
