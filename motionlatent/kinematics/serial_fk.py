@@ -6,14 +6,14 @@ with index and ``where`` copies. For a serial chain evaluated only at the end ef
 same product needs far less: with every joint axis rotated onto z (the rotation folded into
 the constant offsets), a revolute joint only mixes two columns and a prismatic joint shifts
 one, and each constant offset is one GEMM over the whole batch. On the PUMA this is about
-5x faster than the tree kernel (``scripts/benchmarks/bench_kinematics.py``); the Jacobian
+7x faster than the tree kernel (``scripts/benchmarks/bench_kinematics.py``); the Jacobian
 and IK still use pytorch-kinematics, and the tests check both FK paths against each other
 and against an independent DH product.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
