@@ -23,7 +23,12 @@ closed-form gradient), ``priors`` (Gaussian, GPDM dynamics) and ``back_constrain
 from __future__ import annotations
 
 from motionlatent.gplvm.back_constraints import BackConstraint, KernelBackConstraint
-from motionlatent.gplvm.constraints import POSITIVE_FLOOR, inverse_softplus, softplus
+from motionlatent.gplvm.constraints import (
+    POSITIVE_FLOOR,
+    inverse_softplus,
+    softplus,
+    softplus_with_slope,
+)
 from motionlatent.gplvm.init import (
     init_from_array,
     init_from_model,
@@ -81,5 +86,6 @@ __all__ = [
     "robust_cholesky",
     "sequence_slices",
     "softplus",
+    "softplus_with_slope",
     "squared_distances",
 ]

@@ -6,10 +6,12 @@ A positive quantity ``theta`` is stored as ``raw_theta`` with ``theta = softplus
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch.nn import functional as F
 
-__all__ = ["POSITIVE_FLOOR", "inverse_softplus", "softplus"]
+__all__ = ["POSITIVE_FLOOR", "inverse_softplus", "softplus", "softplus_with_slope"]
 
 #: Smallest value :func:`softplus` returns. A line-search trial can push ``raw`` to -1e3,
 #: where the softplus underflows to 0 and ``1 / lengthscale^2`` or ``log(variance)`` would
@@ -26,6 +28,20 @@ def softplus(raw: torch.Tensor) -> torch.Tensor:
         0.6931471805599453
     """
     return F.softplus(raw).clamp_min(POSITIVE_FLOOR)
+
+
+def softplus_with_slope(raw: float) -> tuple[float, float]:
+    """:func:`softplus` of a Python float and its derivative (0 where the floor is active).
+
+    The same formula as ``F.softplus`` (``raw`` itself above 20), in plain floats: code that
+    fuses a gradient in closed form (``rbf_gaussian_nll``) applies the chain rule with it
+    instead of recording autograd nodes. The slope ``exp(raw - softplus(raw))`` cannot
+    overflow, whatever ``raw``.
+    """
+    value = raw if raw > 20.0 else math.log1p(math.exp(raw))
+    if value < POSITIVE_FLOOR:
+        return POSITIVE_FLOOR, 0.0
+    return value, math.exp(raw - value)
 
 
 def inverse_softplus(value: torch.Tensor) -> torch.Tensor:

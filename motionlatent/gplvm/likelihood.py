@@ -27,6 +27,8 @@ import math
 import torch
 from scipy.linalg import lapack
 
+from motionlatent.gplvm.constraints import softplus_with_slope
+
 __all__ = [
     "NotPositiveDefiniteError",
     "gaussian_nll",
@@ -100,7 +102,7 @@ def _factorise(K: torch.Tensor) -> tuple[torch.Tensor, bool]:
     """Cholesky factor of symmetric ``K (N, N)`` from its lower triangle: ``(factor, upper)``.
 
     On the CPU ``factor`` is the upper ``U`` with ``K = U^T U``, column-major, its other
-    triangle left unzeroed (``cholesky_solve`` and ``cholesky_inverse`` read only the upper
+    triangle left unzeroed (the triangular solves and ``cholesky_inverse`` read only the upper
     one): ``K``'s row-major lower triangle is the upper triangle of the column-major array
     ``K^T``, so LAPACK factorises a plain copy. Elsewhere, and whenever ``K`` is not
     positive definite, it is :func:`robust_cholesky`'s lower factor (jitter, clear errors).
@@ -119,11 +121,14 @@ def _nll_from_cholesky(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``(nll, alpha = K^-1 Y)`` from the Cholesky factor of ``K`` (see :func:`_factorise`)."""
     num_data, data_dim = Y.shape
-    alpha = torch.cholesky_solve(Y, factor, upper=upper)
+    # Two triangular solves with L (K = L L^T): 40 % faster than cholesky_solve at N = 256.
+    lower = factor.mT if upper else factor
+    v = torch.linalg.solve_triangular(lower, Y, upper=False)
+    alpha = torch.linalg.solve_triangular(lower.mT, v, upper=True)
     # Scalars are combined as Python floats: at N = 256 each 0-d tensor op costs as much as
     # an elementwise pass over K.
     log_det = 2.0 * float(factor.diagonal().log().sum())
-    quadratic = float(torch.dot(Y.reshape(-1), alpha.reshape(-1)))
+    quadratic = float(torch.dot(v.reshape(-1), v.reshape(-1)))  # Y^T K^-1 Y = |L^-1 Y|^2
     value = 0.5 * (data_dim * log_det + quadratic + num_data * data_dim * math.log(2 * math.pi))
     return torch.tensor(value, dtype=Y.dtype, device=Y.device), alpha
 
@@ -164,59 +169,66 @@ class _GaussianNLL(torch.autograd.Function):
 class _RBFGaussianNLL(torch.autograd.Function):
     """``nll(K(Z, b1, b2, b3), Y)`` for the GPLVM's RBF + noise kernel, kernel gradient fused.
 
-    With ``G = dnll/dK``, ``K_f = b1 exp(-R / (2 b2^2))`` (``R`` the squared distances) and
-    ``W = G * K_f`` (elementwise):
+    The hyperparameters come in the GPLVM's parametrisation, ``b = softplus(raw)`` (plus the
+    noise floor), so that the whole NLL is one autograd node: recording the three softplus
+    transforms cost 0.15 ms per evaluation at N = 256, 10 % of the evaluation.
 
-        dnll/db1 = sum(W) / b1,   dnll/db2 = sum(W * R) / b2^3,   dnll/db3 = tr(G),
-        dnll/dz_n = -2/b2^2 * sum_m W_nm (z_n - z_m)
+    With ``G = dnll/dK``, ``K_f = b1 exp(-R / (2 b2^2))`` (``R`` the squared distances),
+    ``W = G * K_f`` (elementwise) and ``w`` its row sums:
 
-    with ``sum(W * R) = 2 sq^T w - 2 sum(Z * (W Z))`` (``sq`` the squared norms of the
-    latents, ``w`` the row sums of ``W``), so ``R`` need not be kept. Each ``(N, N)``
-    temporary is allocated once and reused in place: three of them (``K_f``, the factor and
-    ``G``) stay in a core's L2 cache at N = 256, and at N = 2000 a fresh 32 MB buffer costs
-    about as much in page faults as an elementwise pass over it.
+        dnll/dz_n = 2/b2^2 ((W Z)_n - w_n z_n),     dnll/db1 = sum(w) / b1,
+        dnll/db2 = sum(W * R) / b2^3 = -sum(Z * dnll/dZ) / b2,     dnll/db3 = tr(G)
+
+    and ``W [Z | 1]`` gives ``W Z`` and ``w`` in one pass. The kernel is built as
+    ``exp(log b1 - |z_m / b2|^2 / 2 - |z_n / b2|^2 / 2 + (z_m / b2) . (z_n / b2))`` in three
+    passes over ``(N, N)``. Each ``(N, N)`` temporary is allocated once and reused in place:
+    three of them (``K_f``, the factor and ``G``) stay in a core's L2 cache at N = 256, and
+    at N = 2000 a fresh 32 MB buffer costs about as much in page faults as an elementwise
+    pass over it.
     """
 
     @staticmethod
     def forward(  # type: ignore[override]
         ctx,
         Z: torch.Tensor,
-        signal_variance: torch.Tensor,
-        lengthscale: torch.Tensor,
-        noise_variance: torch.Tensor,
+        raw_signal_variance: torch.Tensor,
+        raw_lengthscale: torch.Tensor,
+        raw_noise_variance: torch.Tensor,
         Y: torch.Tensor,
+        min_noise_variance: float,
     ) -> torch.Tensor:
-        b1, b2, b3 = float(signal_variance), float(lengthscale), float(noise_variance)
-        sq = Z.pow(2).sum(dim=1)
-        R = torch.addmm(sq[:, None], Z, Z.T, alpha=-2.0).add_(sq).clamp_min_(0.0)
-        K_f = R.mul_(-0.5 / b2**2).add_(math.log(b1)).exp_()  # in R's buffer
-        # K = K_f + b3 I, built in K_f's buffer and undone after the factorisation: a copy
-        # of an (N, N) matrix is not free at N = 2000.
-        diagonal = K_f.diagonal()
-        signal = diagonal.clone()
-        diagonal.add_(b3)
+        b1, slope1 = softplus_with_slope(float(raw_signal_variance))
+        b2, slope2 = softplus_with_slope(float(raw_lengthscale))
+        b3, slope3 = softplus_with_slope(float(raw_noise_variance))
+        b3 += min_noise_variance
+        scaled = Z / b2
+        half_sq = scaled.pow(2).sum(dim=1).mul_(-0.5)
+        K_f = torch.addmm(half_sq[:, None], scaled, scaled.T).add_(half_sq)
+        K_f = K_f.add_(math.log(b1)).exp_()
+        diagonal = K_f.diagonal()  # exactly b1 (zero distance), whatever the rounding above
+        diagonal.fill_(b1 + b3)  # K = K_f + b3 I, in K_f's buffer: no (N, N) copy
         factor, ctx.upper = _factorise(K_f)
-        diagonal.copy_(signal)
+        diagonal.fill_(b1)
         value, alpha = _nll_from_cholesky(factor, ctx.upper, Y)
-        ctx.hyperparameters = (b1, b2)
-        ctx.save_for_backward(Z, sq, K_f, factor, alpha)
+        ctx.scalars = (b1, b2, slope1, slope2, slope3)
+        ctx.save_for_backward(Z, K_f, factor, alpha)
         return value
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
-        Z, sq, K_f, factor, alpha = ctx.saved_tensors
-        b1, b2 = ctx.hyperparameters
+        Z, K_f, factor, alpha = ctx.saved_tensors
+        b1, b2, slope1, slope2, slope3 = ctx.scalars
         G = _grad_covariance(factor, ctx.upper, alpha, float(grad))
-        grad_noise = G.diagonal().sum()
+        grad_noise = G.diagonal().sum().mul_(slope3)
         W = G.mul_(K_f)
-        w = W.sum(dim=1)
-        WZ = W @ Z
-        grad_signal = w.sum().div_(b1)
-        weighted_distances = 2.0 * (torch.dot(sq, w) - torch.dot(Z.reshape(-1), WZ.reshape(-1)))
-        grad_lengthscale = weighted_distances.div_(b2**3)
-        grad_Z = WZ.addcmul_(w[:, None], Z, value=-1.0).mul_(2.0 / b2**2)
-        return grad_Z, grad_signal, grad_lengthscale, grad_noise, None
+        latent_dim = Z.shape[1]
+        WZ1 = W @ torch.nn.functional.pad(Z, (0, 1), value=1.0)  # [W Z | w]
+        w = WZ1[:, latent_dim:]
+        grad_Z = WZ1[:, :latent_dim].addcmul_(w, Z, value=-1.0).mul_(2.0 / b2**2)
+        grad_signal = w.sum().mul_(slope1 / b1)
+        grad_lengthscale = torch.dot(Z.reshape(-1), grad_Z.reshape(-1)).mul_(-slope2 / b2)
+        return grad_Z, grad_signal, grad_lengthscale, grad_noise, None, None
 
 
 def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
@@ -248,25 +260,32 @@ def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
 
 def rbf_gaussian_nll(
     Z: torch.Tensor,
-    signal_variance: torch.Tensor,
-    lengthscale: torch.Tensor,
-    noise_variance: torch.Tensor,
+    raw_signal_variance: torch.Tensor,
+    raw_lengthscale: torch.Tensor,
+    raw_noise_variance: torch.Tensor,
     Y: torch.Tensor,
+    min_noise_variance: float = 0.0,
 ) -> torch.Tensor:
-    """``gaussian_nll(rbf_kernel(Z, Z, b1, b2) + b3 I, Y)`` with a fused closed-form gradient.
+    """The GPLVM's data term ``gaussian_nll(rbf_kernel(Z, Z, b1, b2) + b3 I, Y)``, fused.
 
-    Same value as the composition; the backward is closed form for ``Z`` and the three
-    (positive) hyperparameters, no gradient for ``Y`` (training data are constants).
+    The hyperparameters are given as the GPLVM stores them: ``b1 = softplus(raw_signal_
+    variance)``, ``b2 = softplus(raw_lengthscale)``, ``b3 = softplus(raw_noise_variance) +
+    min_noise_variance`` (:func:`~motionlatent.gplvm.constraints.softplus`). Same value as
+    the composition; the backward is closed form for ``Z`` and the three ``raw_*`` (no
+    gradient for ``Y``: training data are constants).
 
     Args:
         Z: ``(N, q)`` latents.
-        signal_variance: ``b1``, a scalar tensor.
-        lengthscale: ``b2``, a scalar tensor.
-        noise_variance: ``b3``, a scalar tensor.
+        raw_signal_variance: scalar tensor, ``b1`` before the softplus.
+        raw_lengthscale: scalar tensor, ``b2`` before the softplus.
+        raw_noise_variance: scalar tensor, ``b3 - min_noise_variance`` before the softplus.
         Y: ``(N, D)`` centred data.
+        min_noise_variance: the noise floor added to the softplus (a float).
     """
     if Z.ndim != 2 or Y.ndim != 2 or Y.shape[0] != Z.shape[0]:
         raise ValueError(
             f"need Z (N, q) and Y (N, D); got Z {tuple(Z.shape)} and Y {tuple(Y.shape)}"
         )
-    return _RBFGaussianNLL.apply(Z, signal_variance, lengthscale, noise_variance, Y)
+    return _RBFGaussianNLL.apply(
+        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y, float(min_noise_variance)
+    )

@@ -278,7 +278,12 @@ class GPLVM(nn.Module):
         """
         Z = self.Z
         value = rbf_gaussian_nll(
-            Z, self.signal_variance, self.lengthscale, self.noise_variance, self.Y
+            Z,
+            self.raw_signal_variance,
+            self.raw_lengthscale,
+            self.raw_noise_variance,
+            self.Y,
+            float(self.min_noise_variance),
         )
         if include_prior:
             for prior in self.priors:

@@ -18,6 +18,7 @@ from motionlatent.gplvm import (
     rbf_kernel,
     robust_cholesky,
     softplus,
+    softplus_with_slope,
     squared_distances,
 )
 
@@ -76,12 +77,32 @@ def test_rbf_gaussian_nll_equals_composition_and_passes_gradcheck() -> None:
     g = torch.Generator().manual_seed(4)
     Z = torch.randn(9, 2, generator=g, dtype=torch.float64, requires_grad=True)
     Y = torch.randn(9, 3, generator=g, dtype=torch.float64)
-    hyper = [torch.tensor(v, dtype=torch.float64, requires_grad=True) for v in (1.3, 0.7, 0.05)]
-    K = rbf_kernel(Z, Z, hyper[0], hyper[1]) + hyper[2] * torch.eye(9, dtype=torch.float64)
-    torch.testing.assert_close(
-        rbf_gaussian_nll(Z, *hyper, Y), gaussian_nll(K, Y), rtol=1e-13, atol=1e-12
-    )
-    assert gradcheck(lambda Z, b1, b2, b3: rbf_gaussian_nll(Z, b1, b2, b3, Y), (Z, *hyper))
+    floor = 0.01
+    raw = [
+        inverse_softplus(torch.tensor(v, dtype=torch.float64)).requires_grad_(True)
+        for v in (1.3, 0.7, 0.05 - floor)
+    ]
+
+    def composition(Z, r1, r2, r3):
+        b1, b2, b3 = softplus(r1), softplus(r2), softplus(r3) + floor
+        return gaussian_nll(rbf_kernel(Z, Z, b1, b2) + b3 * torch.eye(9, dtype=Z.dtype), Y)
+
+    fused = rbf_gaussian_nll(Z, *raw, Y, floor)
+    torch.testing.assert_close(fused, composition(Z, *raw), rtol=1e-13, atol=1e-12)
+    assert gradcheck(lambda Z, r1, r2, r3: rbf_gaussian_nll(Z, r1, r2, r3, Y, floor), (Z, *raw))
+    # The chain rule through the softplus: against autograd through the composition.
+    fused_grads = torch.autograd.grad(fused, (Z, *raw))
+    composed_grads = torch.autograd.grad(composition(Z, *raw), (Z, *raw))
+    for a, b in zip(fused_grads, composed_grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+
+
+def test_softplus_with_slope_matches_torch_and_its_gradient() -> None:
+    for raw in (-1e3, -60.0, -5.0, 0.0, 3.0, 19.9, 20.5, 300.0):
+        x = torch.tensor(raw, dtype=torch.float64, requires_grad=True)
+        value = softplus(x)
+        (slope,) = torch.autograd.grad(value, x)
+        assert softplus_with_slope(raw) == pytest.approx((value.item(), slope.item()), rel=1e-14)
 
 
 def test_rbf_kernel_golden_values() -> None:
@@ -155,7 +176,8 @@ def test_float32_nll_and_gradient_follow_float64() -> None:
     grads = []
     for dtype in (torch.float64, torch.float32):
         Zd = Z.detach().to(dtype).requires_grad_(True)
-        value = rbf_gaussian_nll(Zd, *(torch.tensor(h, dtype=dtype) for h in hyper), Y.to(dtype))
+        raw = (inverse_softplus(torch.tensor(h, dtype=dtype)) for h in hyper)
+        value = rbf_gaussian_nll(Zd, *raw, Y.to(dtype))
         assert value.dtype == dtype
         value.backward()
         grads.append((value.item(), Zd.grad.double()))
