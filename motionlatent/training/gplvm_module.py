@@ -17,12 +17,15 @@ __all__ = ["GPLVMLitModule", "default_optimizer"]
 OptimizerFactory = Callable[[Iterable[torch.nn.Parameter]], torch.optim.Optimizer]
 
 #: Full-batch L-BFGS with a strong-Wolfe line search: 20 iterations per trainer step, so
-#: early stopping and logging see the loss every 20 iterations. A long history (100 pairs)
-#: matters on GPLVM latents: with 10-50 pairs the same fits took 3-10x more iterations.
-#: ``CompactLBFGS`` has ``torch.optim.LBFGS``'s iterates without its per-pair Python loop
-#: (at N = 256 a fit is ~25 % faster).
+#: early stopping and logging see the loss every 20 iterations. A long history matters on
+#: GPLVM latents, whose noise runs to its floor and leaves them badly conditioned: on the
+#: 256 x 6 benchmark manifolds (515 parameters) fits to a 1e-9 plateau took about 6000,
+#: 1900, 1100 and 890 evaluations with 50, 100, 400 and 600 pairs (two of three seeds;
+#: the third needs more than 3000 at any history). 600 pairs cover every direction of
+#: problems up to N = 300 latents; ``CompactLBFGS`` keeps a pair's cost at a few
+#: matrix-vector products (about 1 ms per iteration at 600 pairs, N = 256).
 default_optimizer: OptimizerFactory = functools.partial(
-    CompactLBFGS, lr=1.0, max_iter=20, history_size=100, line_search_fn="strong_wolfe"
+    CompactLBFGS, lr=1.0, max_iter=20, history_size=600, line_search_fn="strong_wolfe"
 )
 
 

@@ -1,20 +1,26 @@
 """``CompactLBFGS``: torch's L-BFGS with the inverse-Hessian product in compact form.
 
 ``torch.optim.LBFGS`` applies the L-BFGS inverse Hessian with the two-loop recursion: four
-small tensor operations per stored pair, run one by one from Python. With the GPLVM's long
-history (100 pairs) that is ~1.2 ms per iteration, as much as an NLL evaluation at
-N = 256. The compact representation (Byrd, Nocedal & Schnabel 1994, eq. 3.13) gives the
-same product from the stored pairs as matrices:
+small tensor operations per stored pair, run one by one from Python, about 1.2 ms per
+iteration with 100 pairs (as much as an NLL evaluation at N = 256) and proportionally more
+with the GPLVM's 600. The compact representation (Byrd, Nocedal & Schnabel 1994, eq. 3.13)
+gives the same product from the stored pairs as matrices:
 
     H g = gamma g + S^T p - gamma Y^T u,    u = R^-1 (S g),
     p = R^-T ((D + gamma Y Y^T) u - gamma (Y g))
 
 with ``S, Y (m, n)`` the last ``m`` steps and gradient changes (oldest first),
 ``R = triu(S Y^T)``, ``D = diag(S Y^T)`` and ``gamma = s^T y / y^T y`` of the newest pair:
-a dozen operations whatever ``m`` is. ``S Y^T`` and ``Y Y^T`` are updated by one row and
-column per new pair. Everything else (arguments, the strong-Wolfe line search, the stopping
-rules, which pairs are stored) is torch's, so the iterates agree with ``torch.optim.LBFGS``
-up to rounding (checked in the tests).
+a dozen operations whatever ``m`` is (``_inverse_hessian_times`` keeps ``R^-1``, ``Y Y^T``
+and ``D`` up to date one pair at a time).
+
+The iterates live in one flat vector; a closure call copies a trial point into the
+parameters first. A step whose parameters are untouched since the previous step ended
+starts from that step's last evaluation, made at exactly this point, instead of calling
+the closure again (one evaluation in 21 at 20 iterations per step). Everything else
+(arguments, the strong-Wolfe line search, the stopping rules, which pairs are stored) is
+torch's, so the iterates agree with ``torch.optim.LBFGS`` up to rounding (checked in the
+tests).
 """
 
 from __future__ import annotations
@@ -43,6 +49,9 @@ class CompactLBFGS(torch.optim.LBFGS):
     """
 
     _scale: torch.Tensor | None = None  # (n,) per-entry scales of the flat parameters
+    # (parameter versions, loss, flat gradient, flat parameters) where the last step ended;
+    # not in the state dict: a loaded optimizer evaluates its first point afresh.
+    _last_evaluation: tuple | None = None
 
     def scale_parameters(self, scales: Mapping[torch.Tensor, float]) -> None:
         """Optimise ``p / scale`` instead of ``p`` for the given parameters (others: 1).
@@ -69,51 +78,119 @@ class CompactLBFGS(torch.optim.LBFGS):
         self._scale = None if bool((scale == 1.0).all()) else scale
 
     @staticmethod
-    def _store_pair(state: dict, s: torch.Tensor, y: torch.Tensor, history: int) -> None:
-        """Append ``(s, y)`` to the history, dropping the oldest pair when it is full.
+    def _inverse_hessian_times(
+        state: dict,
+        g: torch.Tensor,
+        gamma: float,
+        history: int,
+        pair: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
+        """``H g`` in compact form (module docstring), after appending ``pair = (s, y)``.
 
-        The pairs live in buffers of twice the history, oldest first from ``first``: a full
-        history advances ``first`` and is moved back to the front only once every
-        ``history`` pairs, so storing a pair costs three matrix-vector products.
+        The pairs are the rows of one buffer, interleaved (``s_0, y_0, s_1, y_1, ...``),
+        oldest first from pair ``first``; a full history drops its oldest pair. ``R^-1`` is
+        kept instead of ``R``: appending a column to a triangular matrix appends one to its
+        inverse, and dropping the oldest pair leaves the trailing block, the inverse of
+        ``R``'s trailing block. Every product is then a matrix-vector product on slices of
+        the buffers (triangular solves would copy the slices first: 0.5 ms each at 600
+        pairs), and the work is memory-bound, so the new pair's products share their passes
+        with those of ``g``: one pass over the pairs gives ``S y``, ``Y y``, ``S g`` and
+        ``Y g``, one over ``R^-1`` its new column and ``R^-1 S g``. The buffers grow on
+        demand up to a quarter more than the history; a full history is moved back to the
+        front once every ``history // 4`` pairs.
         """
-        if "S" not in state:
-            n, capacity = s.numel(), 2 * history
-            state.update(S=s.new_zeros(capacity, n), Y=s.new_zeros(capacity, n),
-                         SY=s.new_zeros(capacity, capacity), YY=s.new_zeros(capacity, capacity),
-                         first=0, num_pairs=0)
-        S, Y, SY, YY = state["S"], state["Y"], state["SY"], state["YY"]
-        first, m = state["first"], state["num_pairs"]
-        if m == history:
-            first, m = first + 1, m - 1
-        if first + m == len(S):  # out of room: move the m newest pairs to the front
-            for buffer in (S, Y):
-                buffer[:m] = buffer[first:first + m].clone()
-            for buffer in (SY, YY):
-                buffer[:m, :m] = buffer[first:first + m, first:first + m].clone()
-            first = 0
-        end = first + m
-        S[end], Y[end] = s, y
-        SY[end, first:end + 1] = Y[first:end + 1] @ s  # s_new . y_j
-        SY[first:end, end] = S[first:end] @ y  # s_i . y_new
-        YY[end, first:end + 1] = YY[first:end + 1, end] = Y[first:end + 1] @ y
-        state["first"], state["num_pairs"] = first, m + 1
+        if pair is None:
+            live = slice(state["first"], state["first"] + state["num_pairs"])
+            pairs = state["pairs"][2 * live.start:2 * live.stop]
+            R_inv = state["R_inv"][live, live]
+            Pg = pairs @ g  # s_i . g and y_i . g, interleaved
+            Sg, Yg = Pg[0::2], Pg[1::2]
+            u = R_inv @ Sg
+        else:
+            s, y = pair
+            if "pairs" not in state:
+                state.update(pairs=s.new_empty(0, s.numel()), R_inv=s.new_empty(0, 0),
+                             YY=s.new_empty(0, 0), D=s.new_empty(0), first=0, num_pairs=0)
+            first, m = state["first"], state["num_pairs"]
+            if m == history:
+                first, m = first + 1, m - 1
+            if first + m == len(state["D"]):  # no room after the newest pair
+                CompactLBFGS._move_to_front(state, first, m, history + max(history // 4, 1))
+                first = 0
+            end = first + m
+            live = slice(first, end + 1)
+            pairs, R_inv, YY = state["pairs"], state["R_inv"], state["YY"]
+            pairs[2 * end], pairs[2 * end + 1] = s, y
+            pairs = pairs[2 * first:2 * end + 2]
+            products = pairs @ torch.stack((y, g), dim=1)  # (s_i, y_i) . (y, g)
+            YY[end, live] = YY[live, end] = products[1::2, 0]
+            sy = float(products[-2, 0])
+            state["D"][end] = sy
+            Sg, Yg = products[0::2, 1], products[1::2, 1]
+            # [[R, c], [0, sy]]^-1 = [[R^-1, w], [0, 1 / sy]],  w = -R^-1 c / sy
+            old = R_inv[first:end, first:end] @ torch.stack((products[0:-2:2, 0], Sg[:-1]), 1)
+            w = old[:, 0].div_(-sy)
+            R_inv[first:end, end] = w
+            R_inv[end, first:end] = 0.0
+            R_inv[end, end] = 1.0 / sy
+            R_inv = R_inv[live, live]
+            u = torch.cat((old[:, 1].add_(w, alpha=float(Sg[-1])), Sg[-1:] / sy))
+            state["first"], state["num_pairs"] = first, m + 1
+        YY, D = state["YY"][live, live], state["D"][live]
+        rhs = (D * u).addmv_(YY, u, alpha=gamma).sub_(Yg, alpha=gamma)
+        p = R_inv.T @ rhs
+        coefficients = torch.stack((p, u.mul_(-gamma)), dim=1).reshape(-1)  # p_i, -gamma u_i
+        return torch.addmv(g, pairs.T, coefficients, beta=gamma)
 
     @staticmethod
-    def _inverse_hessian_times(state: dict, g: torch.Tensor, gamma: float) -> torch.Tensor:
-        """``H g`` in compact form (module docstring)."""
-        pairs = slice(state["first"], state["first"] + state["num_pairs"])
-        S, Y = state["S"][pairs], state["Y"][pairs]
-        SY, YY = state["SY"][pairs, pairs], state["YY"][pairs, pairs]
-        R = SY.triu()
-        u = torch.linalg.solve_triangular(R, (S @ g)[:, None], upper=True)
-        rhs = (SY.diagonal()[:, None] * u).addmm_(YY, u, alpha=gamma)
-        rhs.sub_((Y @ g)[:, None], alpha=gamma)
-        p = torch.linalg.solve_triangular(R.T, rhs, upper=False)
-        return (g * gamma).addmv_(S.T, p[:, 0]).addmv_(Y.T, u[:, 0], alpha=-gamma)
+    def _move_to_front(state: dict, first: int, m: int, max_capacity: int) -> None:
+        """Move the ``m`` live pairs to the front, growing the buffers while below full size."""
+        old = {key: state[key] for key in ("pairs", "R_inv", "YY", "D")}
+        capacity = len(old["D"])
+        if capacity < max_capacity:  # grow (doubling); at full size, only move
+            capacity = min(max(2 * capacity, 8), max_capacity)
+            state["pairs"] = old["pairs"].new_empty(2 * capacity, old["pairs"].shape[1])
+            state["R_inv"] = old["R_inv"].new_empty(capacity, capacity)
+            state["YY"] = old["YY"].new_empty(capacity, capacity)
+            state["D"] = old["D"].new_empty(capacity)
+        live = slice(first, first + m)
+        state["pairs"][:2 * m] = old["pairs"][2 * first:2 * (first + m)].clone()
+        state["R_inv"][:m, :m] = old["R_inv"][live, live].clone()
+        state["YY"][:m, :m] = old["YY"][live, live].clone()
+        state["D"][:m] = old["D"][live].clone()
+
+    def state_dict(self) -> dict:
+        """torch's state dict, with only the live curvature pairs (no spare buffer rows)."""
+        state_dict = super().state_dict()
+        for key, param_state in state_dict["state"].items():
+            if "pairs" in param_state:
+                first, m = param_state["first"], param_state["num_pairs"]
+                live = slice(first, first + m)
+                state_dict["state"][key] = {
+                    **param_state,  # a new dict: the optimizer's own state is left alone
+                    "pairs": param_state["pairs"][2 * first:2 * (first + m)].clone(),
+                    "R_inv": param_state["R_inv"][live, live].clone(),
+                    "YY": param_state["YY"][live, live].clone(),
+                    "D": param_state["D"][live].clone(),
+                    "first": 0,
+                }
+        return state_dict
+
+    def _versions(self) -> tuple[tuple[int, int], ...]:
+        """Identity and in-place version of every parameter: equal means untouched."""
+        return tuple((p.data_ptr(), p._version) for p in self._params)
 
     @torch.no_grad()
     def step(self, closure):  # type: ignore[override]
-        """Up to ``max_iter`` L-BFGS iterations; returns the loss at the starting point."""
+        """Up to ``max_iter`` L-BFGS iterations; returns the loss at the starting point.
+
+        The iterates live in one flat vector ``x``; a closure call first copies a trial point
+        into the parameters (one ``_foreach_copy_``). When the parameters are untouched since
+        the previous step ended, its last evaluation (made at exactly this point) starts the
+        step instead of a fresh closure call, so a step of ``k`` iterations usually costs
+        ``k`` evaluations, not ``k + 1``. Like ``torch.optim.LBFGS``, the closure must compute
+        the same function at every step.
+        """
         closure = torch.enable_grad()(closure)
         group = self.param_groups[0]
         lr = float(group["lr"])
@@ -124,16 +201,33 @@ class CompactLBFGS(torch.optim.LBFGS):
             raise ValueError(
                 f"line_search_fn must be None or 'strong_wolfe', got {line_search_fn!r}"
             )
+        params = self._params
+        if any(p.is_complex() for p in params):
+            raise ValueError("CompactLBFGS optimises real parameters only")
+        numels = [p.numel() for p in params]
 
-        state = self.state[self._params[0]]
+        def evaluate(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            """Loss and flat gradient at ``x``, leaving the parameters at ``x``."""
+            torch._foreach_copy_(params, [v.view_as(p) for v, p in zip(x.split(numels), params)])
+            loss = closure()
+            state["func_evals"] += 1
+            return loss, self._gather_flat_grad()
+
+        state = self.state[params[0]]
         state.setdefault("func_evals", 0)
         state.setdefault("n_iter", 0)
-        orig_loss = closure()
+        last, self._last_evaluation = self._last_evaluation, None
+        if last is not None and last[0] == self._versions():
+            _, orig_loss, flat_grad, x = last
+        else:
+            orig_loss = closure()
+            state["func_evals"] += 1
+            flat_grad = self._gather_flat_grad()
+            x = torch.cat([p.detach().reshape(-1) for p in params])
         loss = float(orig_loss)
-        current_evals = 1
-        state["func_evals"] += 1
-        flat_grad = self._gather_flat_grad()
+        current_evals = 1  # as torch: the starting point counts against max_eval
         if flat_grad.abs().max() <= tolerance_grad:
+            self._last_evaluation = (self._versions(), orig_loss.detach(), flat_grad, x)
             return orig_loss
 
         scale = self._scale
@@ -141,6 +235,17 @@ class CompactLBFGS(torch.optim.LBFGS):
         d_scaled = state.get("d_scaled", d)  # the direction in the scaled variables
         gamma = state.get("gamma", 1.0)
         prev_flat_grad = state.get("prev_flat_grad")
+        prev_loss = state.get("prev_loss")
+        at_x = True  # loss and flat_grad are those of x
+        last_loss: torch.Tensor | None = orig_loss  # the loss tensor at x, if there is one
+        trial: dict = {}  # the last point the line search evaluated
+
+        def obj_func(x: torch.Tensor, step: float, direction: torch.Tensor):
+            trial.update(step=step, x=x.add(direction, alpha=step))
+            trial_loss, trial_grad = evaluate(trial["x"])
+            trial["loss"] = trial_loss
+            return float(trial_loss), trial_grad
+
         n_iter = 0
         while n_iter < max_iter:
             n_iter += 1
@@ -156,11 +261,14 @@ class CompactLBFGS(torch.optim.LBFGS):
                     y.mul_(scale)
                 s = d_scaled.mul(t)
                 ys = float(y.dot(s))
+                pair = None
                 if ys > 1e-10:  # torch's curvature condition for storing a pair
-                    self._store_pair(state, s, y, history)
+                    pair = (s, y)
                     gamma = ys / float(y.dot(y))
-                if state.get("num_pairs", 0):
-                    d_scaled = self._inverse_hessian_times(state, g_scaled, gamma).neg_()
+                if pair is not None or state.get("num_pairs", 0):
+                    d_scaled = self._inverse_hessian_times(
+                        state, g_scaled, gamma, history, pair
+                    ).neg_()
                 else:
                     d_scaled = g_scaled.mul(-gamma)
             d = d_scaled if scale is None else d_scaled * scale
@@ -175,25 +283,29 @@ class CompactLBFGS(torch.optim.LBFGS):
             if gtd > -tolerance_change:  # not a descent direction (any more)
                 break
             if line_search_fn == "strong_wolfe":
-                x_init = self._clone_param()
-
-                def obj_func(x, step, direction):
-                    return self._directional_evaluate(closure, x, step, direction)
-
                 loss, flat_grad, t, ls_func_evals = _strong_wolfe(
-                    obj_func, x_init, t, d, loss, flat_grad, gtd, max_ls=max_eval - current_evals
+                    obj_func, x, t, d, loss, flat_grad, gtd, max_ls=max_eval - current_evals
                 )
-                self._add_grad(t, d)
+                if trial["step"] == t:  # the parameters are already there
+                    x, last_loss = trial["x"], trial["loss"]
+                else:
+                    x, last_loss = x.add(d, alpha=t), None
+                    torch._foreach_copy_(
+                        params, [v.view_as(p) for v, p in zip(x.split(numels), params)]
+                    )
             else:
-                self._add_grad(t, d)
+                x = x.add(d, alpha=t)
                 ls_func_evals = 0
                 if n_iter != max_iter:
-                    with torch.enable_grad():
-                        loss = float(closure().detach())
-                    flat_grad = self._gather_flat_grad()
+                    last_loss, flat_grad = evaluate(x)
+                    loss = float(last_loss)
                     ls_func_evals = 1
+                else:
+                    torch._foreach_copy_(
+                        params, [v.view_as(p) for v, p in zip(x.split(numels), params)]
+                    )
+                    at_x = False  # loss and flat_grad are still those of the previous x
             current_evals += ls_func_evals
-            state["func_evals"] += ls_func_evals
 
             if (n_iter == max_iter or current_evals >= max_eval
                     or flat_grad.abs().max() <= tolerance_grad
@@ -203,4 +315,8 @@ class CompactLBFGS(torch.optim.LBFGS):
 
         state.update(d=d, d_scaled=d_scaled, t=t, gamma=gamma, prev_flat_grad=prev_flat_grad,
                      prev_loss=prev_loss)
+        if at_x:
+            if last_loss is None:
+                last_loss = torch.tensor(loss, dtype=flat_grad.dtype, device=flat_grad.device)
+            self._last_evaluation = (self._versions(), last_loss.detach(), flat_grad, x)
         return orig_loss

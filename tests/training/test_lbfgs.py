@@ -27,21 +27,24 @@ def two_loop(S: list[torch.Tensor], Y: list[torch.Tensor], g: torch.Tensor) -> t
 
 @pytest.mark.parametrize("history", [4, 7])
 def test_compact_product_equals_two_loop_recursion(history: int) -> None:
-    """Pairs pushed past the history (and past the buffer's room) keep the newest ones."""
+    """Pairs pushed past the history (and past the buffer's room) keep the newest ones;
+    a step that stores no pair multiplies with the pairs already there."""
     g = torch.Generator().manual_seed(0)
     n = 9
     A = torch.randn(n, n, generator=g, dtype=F64)
     hessian = A @ A.T + torch.eye(n, dtype=F64)
     state: dict = {}
     S, Y = [], []
-    for _ in range(3 * history + 2):
-        s = torch.randn(n, generator=g, dtype=F64)
-        y = hessian @ s  # curvature pairs of a quadratic: s^T y > 0
-        CompactLBFGS._store_pair(state, s, y, history)
-        S, Y = (S + [s])[-history:], (Y + [y])[-history:]
+    for step in range(3 * history + 2):
         gradient = torch.randn(n, generator=g, dtype=F64)
-        gamma = float(s.dot(y) / y.dot(y))
-        compact = CompactLBFGS._inverse_hessian_times(state, gradient, gamma)
+        if step % 3 == 2:  # no new pair (torch's curvature test rejected it)
+            pair = None
+        else:
+            s = torch.randn(n, generator=g, dtype=F64)
+            pair = (s, hessian @ s)  # curvature pairs of a quadratic: s^T y > 0
+            S, Y = (S + [s])[-history:], (Y + [pair[1]])[-history:]
+        gamma = float(S[-1].dot(Y[-1]) / Y[-1].dot(Y[-1]))
+        compact = CompactLBFGS._inverse_hessian_times(state, gradient, gamma, history, pair)
         torch.testing.assert_close(compact, two_loop(S, Y, gradient), rtol=1e-10, atol=1e-12)
 
 
@@ -58,29 +61,54 @@ def _problem(seed: int = 1) -> tuple[torch.Tensor, callable]:
     return x, lambda: _objective(x, seed)
 
 
-@pytest.mark.parametrize("line_search_fn", ["strong_wolfe", None])
-def test_iterates_match_torch_lbfgs(line_search_fn: str | None) -> None:
-    paths, counts = [], []
+@pytest.mark.parametrize(("line_search_fn", "reused"), [("strong_wolfe", 5), (None, 0)])
+def test_iterates_match_torch_lbfgs(line_search_fn: str | None, reused: int) -> None:
+    """Same iterates; a step starts from the previous step's last evaluation when it was
+    made at the final point (line search: 5 of 6 steps; fixed steps end unevaluated)."""
+    paths, iterations, calls = [], [], []
     for cls in (torch.optim.LBFGS, CompactLBFGS):
         x, f = _problem()
         optimizer = cls([x], lr=1.0 if line_search_fn else 0.2, max_iter=5, history_size=3,
                         line_search_fn=line_search_fn)
+        count = [0]
 
         def closure() -> torch.Tensor:
+            count[0] += 1
             optimizer.zero_grad()
             loss = f()
             loss.backward()
             return loss
 
-        path = []
+        path, losses = [], []
         for _ in range(6):
-            optimizer.step(closure)
+            losses.append(float(optimizer.step(closure).detach()))
             path.append(x.detach().clone())
         paths.append(torch.stack(path))
-        counts.append((optimizer.state[x]["n_iter"], optimizer.state[x]["func_evals"]))
+        iterations.append(optimizer.state[x]["n_iter"])
+        calls.append((count[0], optimizer.state[x]["func_evals"], losses))
     torch.testing.assert_close(paths[1], paths[0], rtol=1e-9, atol=1e-11)
-    assert counts[1] == counts[0] and counts[0][0] > 10
+    assert iterations[1] == iterations[0] > 10
+    assert calls[1][0] == calls[1][1] == calls[0][0] - reused
+    assert calls[1][2] == pytest.approx(calls[0][2], rel=1e-12)  # losses at each step start
     assert not torch.equal(paths[1][0], paths[1][-1])  # it moved
+
+
+def test_a_step_re_evaluates_when_the_parameters_were_changed() -> None:
+    x, f = _problem()
+    optimizer = CompactLBFGS([x], max_iter=3, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad()
+        loss = f()
+        loss.backward()
+        return loss
+
+    optimizer.step(closure)
+    end_loss = float(f().detach())
+    with torch.no_grad():
+        x.add_(0.5)  # moved by hand between steps: the cached evaluation is stale
+        moved_loss = float(f())
+    assert float(optimizer.step(closure).detach()) == moved_loss != end_loss
 
 
 def test_resume_from_state_dict_continues_identically() -> None:
@@ -100,6 +128,11 @@ def test_resume_from_state_dict_continues_identically() -> None:
                 torch.save({"x": x.detach(), "opt": optimizer.state_dict()}, buffer)
                 buffer.seek(0)
                 saved = torch.load(buffer, weights_only=True)
+                # Only the live pairs are saved (a full history of 5, no spare rows).
+                saved_state = saved["opt"]["state"][0]
+                assert saved_state["pairs"].shape == (2 * 5, 12)
+                assert saved_state["R_inv"].shape == saved_state["YY"].shape == (5, 5)
+                assert saved_state["first"] == 0
                 x, f = _problem(seed=2)
                 with torch.no_grad():
                     x.copy_(saved["x"])
