@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import NamedTuple
 
 import torch
 from scipy.linalg import lapack
@@ -33,6 +34,7 @@ __all__ = [
     "NotPositiveDefiniteError",
     "gaussian_nll",
     "rbf_gaussian_nll",
+    "rbf_gaussian_nll_and_gradient",
     "robust_cholesky",
 ]
 
@@ -166,6 +168,61 @@ class _GaussianNLL(torch.autograd.Function):
         return grad_K, grad_Y
 
 
+class _RBFSaved(NamedTuple):
+    """What the RBF NLL's backward needs from its forward."""
+
+    Z: torch.Tensor
+    K_f: torch.Tensor  # (N, N) noise-free kernel matrix
+    factor: torch.Tensor  # Cholesky factor of K (see _factorise)
+    upper: bool
+    alpha: torch.Tensor  # K^-1 Y
+    scalars: tuple[float, float, float, float, float]  # b1, b2 and the three softplus slopes
+
+
+def _rbf_nll_forward(
+    Z: torch.Tensor,
+    raw_signal_variance: torch.Tensor,
+    raw_lengthscale: torch.Tensor,
+    raw_noise_variance: torch.Tensor,
+    Y: torch.Tensor,
+    min_noise_variance: float,
+) -> tuple[torch.Tensor, _RBFSaved]:
+    """The value of :func:`rbf_gaussian_nll` and what its gradient needs (no autograd)."""
+    b1, slope1 = softplus_with_slope(float(raw_signal_variance))
+    b2, slope2 = softplus_with_slope(float(raw_lengthscale))
+    b3, slope3 = softplus_with_slope(float(raw_noise_variance))
+    b3 += min_noise_variance
+    scaled = Z / b2
+    half_sq = scaled.pow(2).sum(dim=1).mul_(-0.5)
+    K_f = torch.addmm(half_sq[:, None], scaled, scaled.T).add_(half_sq)
+    K_f = K_f.add_(math.log(b1)).exp_()
+    diagonal = K_f.diagonal()  # exactly b1 (zero distance), whatever the rounding above
+    diagonal.fill_(b1 + b3)  # K = K_f + b3 I, in K_f's buffer: no (N, N) copy
+    factor, upper = _factorise(K_f)
+    diagonal.fill_(b1)
+    value, alpha = _nll_from_cholesky(factor, upper, Y)
+    return value, _RBFSaved(Z, K_f, factor, upper, alpha, (b1, b2, slope1, slope2, slope3))
+
+
+def _rbf_nll_backward(saved: _RBFSaved, grad: float) -> tuple[torch.Tensor, ...]:
+    """``grad`` times the gradient of :func:`rbf_gaussian_nll` w.r.t. ``Z`` and the ``raw_*``.
+
+    Consumes ``saved`` (its factor's buffer becomes ``W``).
+    """
+    Z, K_f, factor, upper, alpha, (b1, b2, slope1, slope2, slope3) = saved
+    G = _grad_covariance(factor, upper, alpha, grad)
+    grad_noise = G.diagonal().sum().mul_(slope3)
+    W = G.mul_(K_f)
+    latent_dim = Z.shape[1]
+    WZ1 = W @ torch.nn.functional.pad(Z, (0, 1), value=1.0)  # [W Z | w]
+    w = WZ1[:, latent_dim:]
+    # Out of place: a fresh contiguous (N, q) tensor, laid out like Z (optimizers view it).
+    grad_Z = torch.addcmul(WZ1[:, :latent_dim], w, Z, value=-1.0).mul_(2.0 / b2**2)
+    grad_signal = w.sum().mul_(slope1 / b1)
+    grad_lengthscale = torch.dot(Z.reshape(-1), grad_Z.reshape(-1)).mul_(-slope2 / b2)
+    return grad_Z, grad_signal, grad_lengthscale, grad_noise
+
+
 class _RBFGaussianNLL(torch.autograd.Function):
     """``nll(K(Z, b1, b2, b3), Y)`` for the GPLVM's RBF + noise kernel, kernel gradient fused.
 
@@ -188,47 +245,16 @@ class _RBFGaussianNLL(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(  # type: ignore[override]
-        ctx,
-        Z: torch.Tensor,
-        raw_signal_variance: torch.Tensor,
-        raw_lengthscale: torch.Tensor,
-        raw_noise_variance: torch.Tensor,
-        Y: torch.Tensor,
-        min_noise_variance: float,
-    ) -> torch.Tensor:
-        b1, slope1 = softplus_with_slope(float(raw_signal_variance))
-        b2, slope2 = softplus_with_slope(float(raw_lengthscale))
-        b3, slope3 = softplus_with_slope(float(raw_noise_variance))
-        b3 += min_noise_variance
-        scaled = Z / b2
-        half_sq = scaled.pow(2).sum(dim=1).mul_(-0.5)
-        K_f = torch.addmm(half_sq[:, None], scaled, scaled.T).add_(half_sq)
-        K_f = K_f.add_(math.log(b1)).exp_()
-        diagonal = K_f.diagonal()  # exactly b1 (zero distance), whatever the rounding above
-        diagonal.fill_(b1 + b3)  # K = K_f + b3 I, in K_f's buffer: no (N, N) copy
-        factor, ctx.upper = _factorise(K_f)
-        diagonal.fill_(b1)
-        value, alpha = _nll_from_cholesky(factor, ctx.upper, Y)
-        ctx.scalars = (b1, b2, slope1, slope2, slope3)
-        ctx.save_for_backward(Z, K_f, factor, alpha)
+    def forward(ctx, *inputs: torch.Tensor | float) -> torch.Tensor:  # type: ignore[override]
+        value, ctx.saved = _rbf_nll_forward(*inputs)
+        ctx.save_for_backward(inputs[0])  # the input Z, so that in-place changes are caught
         return value
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
-        Z, K_f, factor, alpha = ctx.saved_tensors
-        b1, b2, slope1, slope2, slope3 = ctx.scalars
-        G = _grad_covariance(factor, ctx.upper, alpha, float(grad))
-        grad_noise = G.diagonal().sum().mul_(slope3)
-        W = G.mul_(K_f)
-        latent_dim = Z.shape[1]
-        WZ1 = W @ torch.nn.functional.pad(Z, (0, 1), value=1.0)  # [W Z | w]
-        w = WZ1[:, latent_dim:]
-        grad_Z = WZ1[:, :latent_dim].addcmul_(w, Z, value=-1.0).mul_(2.0 / b2**2)
-        grad_signal = w.sum().mul_(slope1 / b1)
-        grad_lengthscale = torch.dot(Z.reshape(-1), grad_Z.reshape(-1)).mul_(-slope2 / b2)
-        return grad_Z, grad_signal, grad_lengthscale, grad_noise, None, None
+        (Z,) = ctx.saved_tensors
+        return (*_rbf_nll_backward(ctx.saved._replace(Z=Z), float(grad)), None, None)
 
 
 def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
@@ -258,6 +284,13 @@ def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
     return _GaussianNLL.apply(K, Y)
 
 
+def _check_latents_and_data(Z: torch.Tensor, Y: torch.Tensor) -> None:
+    if Z.ndim != 2 or Y.ndim != 2 or Y.shape[0] != Z.shape[0]:
+        raise ValueError(
+            f"need Z (N, q) and Y (N, D); got Z {tuple(Z.shape)} and Y {tuple(Y.shape)}"
+        )
+
+
 def rbf_gaussian_nll(
     Z: torch.Tensor,
     raw_signal_variance: torch.Tensor,
@@ -282,10 +315,33 @@ def rbf_gaussian_nll(
         Y: ``(N, D)`` centred data.
         min_noise_variance: the noise floor added to the softplus (a float).
     """
-    if Z.ndim != 2 or Y.ndim != 2 or Y.shape[0] != Z.shape[0]:
-        raise ValueError(
-            f"need Z (N, q) and Y (N, D); got Z {tuple(Z.shape)} and Y {tuple(Y.shape)}"
-        )
+    _check_latents_and_data(Z, Y)
     return _RBFGaussianNLL.apply(
         Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y, float(min_noise_variance)
     )
+
+
+@torch.no_grad()
+def rbf_gaussian_nll_and_gradient(
+    Z: torch.Tensor,
+    raw_signal_variance: torch.Tensor,
+    raw_lengthscale: torch.Tensor,
+    raw_noise_variance: torch.Tensor,
+    Y: torch.Tensor,
+    min_noise_variance: float = 0.0,
+) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """:func:`rbf_gaussian_nll` and its gradient w.r.t. ``Z`` and the three ``raw_*``.
+
+    The same numbers as ``rbf_gaussian_nll(...).backward()``, without autograd: no graph is
+    recorded or walked (0.15 ms of an evaluation at N = 256). For optimizers that take the
+    gradient directly (``GPLVMLitModule``'s closure).
+
+    Returns:
+        ``(value, (grad_Z, grad_raw_signal_variance, grad_raw_lengthscale,
+        grad_raw_noise_variance))``, all detached.
+    """
+    _check_latents_and_data(Z, Y)
+    value, saved = _rbf_nll_forward(
+        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y, float(min_noise_variance)
+    )
+    return value, _rbf_nll_backward(saved, 1.0)

@@ -16,7 +16,11 @@ from motionlatent.gplvm.back_constraints import BackConstraint
 from motionlatent.gplvm.constraints import inverse_softplus, softplus
 from motionlatent.gplvm.init import init_pca
 from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
-from motionlatent.gplvm.likelihood import rbf_gaussian_nll, robust_cholesky
+from motionlatent.gplvm.likelihood import (
+    rbf_gaussian_nll,
+    rbf_gaussian_nll_and_gradient,
+    robust_cholesky,
+)
 from motionlatent.gplvm.priors import LatentPrior, sequence_slices
 
 __all__ = ["GPLVM"]
@@ -289,6 +293,38 @@ class GPLVM(nn.Module):
             for prior in self.priors:
                 value = value + prior.nll(Z, self.sequence_lengths)
         return value
+
+    @property
+    def has_closed_form_gradient(self) -> bool:
+        """Whether :meth:`nll_and_gradient` applies: no priors and no back-constraint."""
+        return self.back_constraint is None and len(self.priors) == 0
+
+    def nll_and_gradient(self) -> tuple[torch.Tensor, dict[nn.Parameter, torch.Tensor]]:
+        """``nll()`` and its gradient w.r.t. the latents and ``raw_*``, without autograd.
+
+        The same numbers as ``nll().backward()`` (``rbf_gaussian_nll_and_gradient``), for
+        optimizers that take the gradient directly: ``GPLVMLitModule`` uses it whenever
+        :attr:`has_closed_form_gradient`.
+
+        Returns:
+            ``(value, {parameter: gradient})``, detached.
+
+        Raises:
+            ValueError: if the model has priors or a back-constraint (their gradients come
+                from autograd: use ``nll().backward()``).
+        """
+        if not self.has_closed_form_gradient:
+            raise ValueError(
+                "nll_and_gradient covers the data term only; this model has priors or a "
+                "back-constraint: use nll().backward()"
+            )
+        parameters = (
+            self.latents, self.raw_signal_variance, self.raw_lengthscale, self.raw_noise_variance
+        )
+        value, gradients = rbf_gaussian_nll_and_gradient(
+            *parameters, self.Y, float(self.min_noise_variance)
+        )
+        return value, dict(zip(parameters, gradients, strict=True))
 
     # -- prediction ------------------------------------------------------------------------
 

@@ -75,9 +75,36 @@ class GPLVMLitModule(LitModule):
         """Posterior mean and variance at ``Z_new (..., q)`` (``GPLVM.predict``)."""
         return self.model.predict(Z_new)
 
+    #: Manual optimization: the closure sets closed-form gradients without autograd.
+    automatic_optimization = False
+
     def training_step(self, batch: Any, batch_idx: int) -> torch.Tensor:
-        """``model.nll()``; ``batch`` is unused (the model holds its data)."""
-        return self.model.nll()
+        """One optimizer step on ``model.nll()``; returns the loss at the step's start.
+
+        ``batch`` is unused (the model holds its data). The closure takes the gradient from
+        ``model.nll_and_gradient()`` when the model has neither priors nor a
+        back-constraint, and from ``nll().backward()`` otherwise: the same numbers, but
+        recording and walking the graph cost about 0.15 ms of a 1.5 ms evaluation at
+        N = 256.
+        """
+        optimizer = self.optimizers()
+        model = self.model
+        parameters = [p for p in model.parameters() if p.requires_grad]
+
+        def closure() -> torch.Tensor:
+            self.trainer.num_evaluations += 1
+            if model.has_closed_form_gradient:
+                loss, gradients = model.nll_and_gradient()
+                for parameter in parameters:
+                    parameter.grad = gradients.get(parameter)
+                return loss
+            for parameter in parameters:  # zero_grad(set_to_none) without its dynamo guard
+                parameter.grad = None
+            loss = model.nll()
+            self.manual_backward(loss)
+            return loss
+
+        return optimizer.step(closure)
 
     def configure_optimizers(self) -> Any:
         """The optimizer over the model's parameters (and the scheduler, if any)."""

@@ -46,7 +46,15 @@ class LitModule(nn.Module):
     *minimise*) and ``configure_optimizers()``; hooks are optional. Log from hooks with
     ``self.log(name, value)``, never from ``training_step`` (L-BFGS calls it several times
     per step).
+
+    With ``automatic_optimization = False`` (Lightning's manual optimization) the trainer
+    calls ``training_step`` once per step, and the step runs the optimizer itself:
+    ``self.optimizers().step(closure)``, counting each closure call in
+    ``self.trainer.num_evaluations``, and returns the loss at the step's start.
     """
+
+    #: Lightning's switch: ``False`` when ``training_step`` steps the optimizer itself.
+    automatic_optimization: bool = True
 
     def __init__(self) -> None:
         super().__init__()
@@ -76,6 +84,14 @@ class LitModule(nn.Module):
     def log(self, name: str, value: torch.Tensor | float) -> None:
         """Record a scalar metric for the current step (``callback_metrics`` and loggers)."""
         self.trainer.record_metric(name, value)
+
+    def optimizers(self) -> torch.optim.Optimizer:
+        """The optimizer the trainer configured (for manual optimization)."""
+        return self.trainer.optimizers[0]
+
+    def manual_backward(self, loss: torch.Tensor) -> None:
+        """``loss.backward()`` (Lightning's name, for manual optimization)."""
+        loss.backward()
 
     def training_step(self, batch: Any, batch_idx: int) -> torch.Tensor:
         """Loss to minimise on ``batch`` (a scalar tensor with a graph)."""

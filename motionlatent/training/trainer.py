@@ -4,7 +4,8 @@ One *step* is one ``optimizer.step(closure)``. The closure zeroes the gradients,
 ``training_step`` and ``backward`` and returns the loss; L-BFGS calls it several times per
 step (its line search), Adam once. Metrics are therefore recorded once per step, from the
 loss ``step`` returns (the loss at the start of the step, as in Lightning), never inside
-the closure.
+the closure. A module with ``automatic_optimization = False`` runs the step itself in
+``training_step`` (Lightning's manual optimization).
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ class Trainer:
 
     Attributes:
         global_step: steps taken (restored on resume).
-        num_evaluations: closure calls in this ``fit`` (loss + gradient evaluations).
+        num_evaluations: closure calls in this ``fit`` (loss + gradient evaluations); a
+            module with manual optimization counts its own.
         should_stop: set by callbacks to end ``fit`` after the current step.
         callback_metrics: the latest value of every recorded metric (floats).
     """
@@ -249,7 +251,10 @@ class Trainer:
             self._step_metrics = {}
             module.on_train_batch_start(batch, 0)
             self._call("on_train_batch_start", batch, 0)
-            loss = optimizer.step(closure)
+            if module.automatic_optimization:
+                loss = optimizer.step(closure)
+            else:
+                loss = module.training_step(batch, 0)
             for scheduler in self.lr_schedulers:
                 scheduler.step()
             self.global_step += 1

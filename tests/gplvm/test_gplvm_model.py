@@ -114,6 +114,25 @@ def test_gradcheck_with_priors_and_back_constraint(small_data: torch.Tensor) -> 
     assert gradcheck_parameters(constrained)
 
 
+def test_nll_and_gradient_match_autograd(small_data: torch.Tensor) -> None:
+    model = GPLVM(small_data, 2, lengthscale=0.9, noise_variance=0.05)
+    assert model.has_closed_form_gradient
+    value, gradients = model.nll_and_gradient()
+    loss = model.nll()
+    loss.backward()
+    assert value.item() == loss.item()
+    assert set(gradients) == set(model.parameters())
+    for parameter in model.parameters():
+        torch.testing.assert_close(gradients[parameter], parameter.grad, rtol=1e-12, atol=0.0)
+        assert gradients[parameter].shape == parameter.shape
+        assert not gradients[parameter].requires_grad
+    for other in (GPLVM(small_data, 2, prior=GaussianPrior(1.0)),
+                  GPLVM(small_data, 2, back_constraint=KernelBackConstraint(lengthscale=1.0))):
+        assert not other.has_closed_form_gradient
+        with pytest.raises(ValueError, match="nll\\(\\).backward"):
+            other.nll_and_gradient()
+
+
 def test_nll_without_prior_is_the_likelihood_term(small_data: torch.Tensor) -> None:
     plain = GPLVM(small_data, 2)
     with_prior = GPLVM(small_data, 2, prior=GaussianPrior(0.5))

@@ -8,6 +8,7 @@ import pytest
 import torch
 from torch import nn
 
+from motionlatent.gplvm import GaussianPrior
 from motionlatent.training import (
     EarlyStopping,
     GPLVMLitModule,
@@ -36,6 +37,32 @@ def test_lbfgs_fit_lowers_the_nll_and_counts_evaluations(make_model) -> None:
     assert trainer.callback_metrics["train/noise_variance"] == pytest.approx(
         model.noise_variance.item()
     )
+
+
+class _AutogradGPLVMModule(GPLVMLitModule):
+    """GPLVMLitModule in automatic optimization: the trainer's closure and ``backward``."""
+
+    automatic_optimization = True
+
+    def training_step(self, batch, batch_idx):
+        return self.model.nll()
+
+
+@pytest.mark.parametrize("prior", [None, GaussianPrior(1.0)], ids=["closed_form", "prior"])
+def test_manual_optimization_follows_the_automatic_path(make_model, prior) -> None:
+    """GPLVMLitModule steps the optimizer itself (closed-form gradients without priors,
+    autograd with them); the fit equals the trainer's own autograd closure."""
+    models, evaluations, losses = [], [], []
+    for module_class in (GPLVMLitModule, _AutogradGPLVMModule):
+        model = make_model(prior=prior)
+        trainer = Trainer(max_steps=4, enable_progress_bar=False)
+        trainer.fit(module_class(model))
+        models.append(model)
+        evaluations.append(trainer.num_evaluations)
+        losses.append(trainer.callback_metrics["train/nll"])
+    torch.testing.assert_close(models[0].Z, models[1].Z, rtol=1e-8, atol=1e-10)
+    assert evaluations[0] == evaluations[1] > 4
+    assert losses[0] == pytest.approx(losses[1], rel=1e-12)
 
 
 def test_adam_option_and_trainer_optimizer_override(make_model) -> None:
