@@ -45,11 +45,12 @@ class GPLVMLitModule(LitModule):
             hyperparameters (the ``raw_*`` parameters) are optimised divided by this
             (``CompactLBFGS.scale_parameters``), so that three hyperparameters keep pace
             with hundreds of latent coordinates. 1 (the default) leaves the problem as it
-            is. On the benchmark's 256 x 6 manifolds 3 converged in 10-70 % fewer
-            evaluations, once to a better optimum; on the paper's experiments it changed
-            little (PUMA grid distance rank correlation 0.86 instead of 0.90) but made the
-            punch fit worse (fitted joint nMSE 3.2e-3 instead of 1.7e-3), so it is an
-            option, not the default.
+            is. On the benchmark's 256 x 6 manifolds 3 took 736 / 722 / 4353 evaluations
+            against 885 / 878 / 3977 (three seeds), reaching a better optimum on two; with
+            torch's 100-pair history it changed little on the paper's experiments (PUMA grid
+            distance rank correlation 0.86 instead of 0.90) but made the punch fit worse
+            (fitted joint nMSE 3.2e-3 instead of 1.7e-3), so it is an option, not the
+            default.
     """
 
     def __init__(

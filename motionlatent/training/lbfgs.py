@@ -206,9 +206,13 @@ class CompactLBFGS(torch.optim.LBFGS):
             raise ValueError("CompactLBFGS optimises real parameters only")
         numels = [p.numel() for p in params]
 
+        def move_to(x: torch.Tensor) -> None:
+            """Copy the flat ``x`` into the parameters."""
+            torch._foreach_copy_(params, [v.view_as(p) for v, p in zip(x.split(numels), params)])
+
         def evaluate(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             """Loss and flat gradient at ``x``, leaving the parameters at ``x``."""
-            torch._foreach_copy_(params, [v.view_as(p) for v, p in zip(x.split(numels), params)])
+            move_to(x)
             loss = closure()
             state["func_evals"] += 1
             return loss, self._gather_flat_grad()
@@ -290,9 +294,7 @@ class CompactLBFGS(torch.optim.LBFGS):
                     x, last_loss = trial["x"], trial["loss"]
                 else:
                     x, last_loss = x.add(d, alpha=t), None
-                    torch._foreach_copy_(
-                        params, [v.view_as(p) for v, p in zip(x.split(numels), params)]
-                    )
+                    move_to(x)
             else:
                 x = x.add(d, alpha=t)
                 ls_func_evals = 0
@@ -301,9 +303,7 @@ class CompactLBFGS(torch.optim.LBFGS):
                     loss = float(last_loss)
                     ls_func_evals = 1
                 else:
-                    torch._foreach_copy_(
-                        params, [v.view_as(p) for v, p in zip(x.split(numels), params)]
-                    )
+                    move_to(x)
                     at_x = False  # loss and flat_grad are still those of the previous x
             current_evals += ls_func_evals
 

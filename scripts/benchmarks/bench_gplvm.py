@@ -3,8 +3,10 @@
 Prints one JSON object:
 
 - ``evaluation``: seconds per NLL + gradient evaluation (the L-BFGS closure) at
-  ``(N, D) = (256, 6), (1024, 6), (2000, 63)``, for the library's closed-form gradient and,
-  as the reference, plain autograd through ``cholesky`` + ``cholesky_solve``;
+  ``(N, D) = (256, 6), (1024, 6), (2000, 63)``: the library's closed-form gradient as the
+  trainer calls it (``GPLVM.nll_and_gradient``, no autograd), the same through autograd
+  (``nll().backward()``, as with priors) and, as the reference, plain autograd through
+  ``cholesky`` + ``cholesky_solve``;
 - ``fit``: full fits on those sizes (wall time, L-BFGS iterations and evaluations, time per
   iteration, final NLL, reconstruction nMSE, whether the relative NLL change per trainer
   step fell below 1e-9 three times in a row);
@@ -31,6 +33,8 @@ import sys
 import time
 
 import torch
+
+from _timing import median_seconds
 
 from motionlatent.gplvm import GPLVM, nmse
 from motionlatent.training import EarlyStopping, GPLVMLitModule, Trainer
@@ -70,19 +74,30 @@ def autograd_nll(model: GPLVM) -> torch.Tensor:
 
 
 def seconds_per_evaluation(model: GPLVM, nll, repeats: int) -> float:
-    """Median wall time of one closure: zero_grad, NLL, backward."""
+    """Median wall time of one autograd closure: zero_grad, NLL, backward."""
 
     def closure() -> None:
         model.zero_grad()
         nll(model).backward()
 
-    closure()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        closure()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_closure_seconds(closure, repeats)
+
+
+def seconds_per_closed_form_evaluation(model: GPLVM, repeats: int) -> float:
+    """Median wall time of the trainer's GPLVM closure: ``nll_and_gradient``, no autograd."""
+
+    def closure() -> None:
+        _, gradients = model.nll_and_gradient()
+        for parameter, gradient in gradients.items():
+            parameter.grad = gradient
+
+    return median_closure_seconds(closure, repeats)
+
+
+def median_closure_seconds(closure, repeats: int) -> float:
+    """Median wall time of ``closure()`` over ``repeats`` calls, after one warm-up call."""
+    closure()
+    return median_seconds(closure, repeats)[0]
 
 
 def fit_once(Y: torch.Tensor, max_steps: int) -> dict:
@@ -173,12 +188,14 @@ def main() -> None:
         model = GPLVM(Y, 2)
         # Median of many closures where they are cheap: single ones vary by 2x on a shared host.
         evaluations = max(args.repeats, {256: 300, 1024: 50}.get(num_data, 5))
+        closed_form = seconds_per_closed_form_evaluation(model, evaluations)
         fused = seconds_per_evaluation(model, lambda m: m.nll(), evaluations)
         plain = seconds_per_evaluation(model, autograd_nll, args.repeats)
         result["evaluation"][f"{num_data}x{data_dim}"] = {
-            "closed_form_s": fused,
+            "closed_form_s": closed_form,
+            "closed_form_through_autograd_s": fused,
             "autograd_s": plain,
-            "speedup": plain / fused,
+            "speedup": plain / closed_form,
         }
         progress(
             "evaluation", f"{num_data}x{data_dim}", result["evaluation"][f"{num_data}x{data_dim}"]
