@@ -186,6 +186,36 @@ class _Quadratic(LitModule):
         return torch.optim.SGD(self.parameters(), lr=0.1)
 
 
+class _ManualQuadratic(_Quadratic):
+    """``(w - 3)^2`` with manual optimization: two optimizer steps per trainer step."""
+
+    automatic_optimization = False
+
+    def training_step(self, batch, batch_idx):
+        optimizer = self.optimizers()
+
+        def closure():
+            self.trainer.num_evaluations += 1
+            optimizer.zero_grad()
+            loss = super(_ManualQuadratic, self).training_step(batch, batch_idx)
+            self.manual_backward(loss)
+            return loss
+
+        first = optimizer.step(closure)
+        optimizer.step(closure)
+        return first
+
+
+def test_manual_optimization_runs_the_module_s_own_steps() -> None:
+    module = _ManualQuadratic()
+    trainer = Trainer(max_steps=50, enable_progress_bar=False)
+    trainer.fit(module)
+    assert module.calls == trainer.num_evaluations == 100  # the trainer called no closure
+    assert module.w.item() == pytest.approx(3.0, abs=1e-6)
+    # The logged loss is the one training_step returned: that of the step's first update.
+    assert trainer.callback_metrics["train/nll"] == pytest.approx((3.0 * 0.8**98) ** 2)
+
+
 def test_generic_module_and_batch_handling() -> None:
     module = _Quadratic()
     Trainer(max_steps=100, enable_progress_bar=False).fit(module, data=[torch.zeros(1)])
