@@ -91,10 +91,11 @@ class GPLVMLitModule(LitModule):
         optimizer = self.optimizers()
         model = self.model
         parameters = [p for p in model.parameters() if p.requires_grad]
+        closed_form = model.has_closed_form_gradient
 
         def closure() -> torch.Tensor:
             self.trainer.num_evaluations += 1
-            if model.has_closed_form_gradient:
+            if closed_form:
                 loss, gradients = model.nll_and_gradient()
                 for parameter in parameters:
                     parameter.grad = gradients.get(parameter)

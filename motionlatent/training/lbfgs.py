@@ -143,37 +143,41 @@ class CompactLBFGS(torch.optim.LBFGS):
         return torch.addmv(g, pairs.T, coefficients, beta=gamma)
 
     @staticmethod
+    def _live_copies(state: dict, first: int, m: int) -> dict[str, torch.Tensor]:
+        """Copies of the buffers' entries for the ``m`` pairs from ``first`` on."""
+        live = slice(first, first + m)
+        return {
+            "pairs": state["pairs"][2 * first:2 * (first + m)].clone(),
+            "R_inv": state["R_inv"][live, live].clone(),
+            "YY": state["YY"][live, live].clone(),
+            "D": state["D"][live].clone(),
+        }
+
+    @staticmethod
     def _move_to_front(state: dict, first: int, m: int, max_capacity: int) -> None:
         """Move the ``m`` live pairs to the front, growing the buffers while below full size."""
-        old = {key: state[key] for key in ("pairs", "R_inv", "YY", "D")}
-        capacity = len(old["D"])
+        live = CompactLBFGS._live_copies(state, first, m)
+        capacity = len(state["D"])
         if capacity < max_capacity:  # grow (doubling); at full size, only move
             capacity = min(max(2 * capacity, 8), max_capacity)
-            state["pairs"] = old["pairs"].new_empty(2 * capacity, old["pairs"].shape[1])
-            state["R_inv"] = old["R_inv"].new_empty(capacity, capacity)
-            state["YY"] = old["YY"].new_empty(capacity, capacity)
-            state["D"] = old["D"].new_empty(capacity)
-        live = slice(first, first + m)
-        state["pairs"][:2 * m] = old["pairs"][2 * first:2 * (first + m)].clone()
-        state["R_inv"][:m, :m] = old["R_inv"][live, live].clone()
-        state["YY"][:m, :m] = old["YY"][live, live].clone()
-        state["D"][:m] = old["D"][live].clone()
+            state["pairs"] = state["pairs"].new_empty(2 * capacity, state["pairs"].shape[1])
+            state["R_inv"] = state["R_inv"].new_empty(capacity, capacity)
+            state["YY"] = state["YY"].new_empty(capacity, capacity)
+            state["D"] = state["D"].new_empty(capacity)
+        state["pairs"][:2 * m] = live["pairs"]
+        state["R_inv"][:m, :m] = live["R_inv"]
+        state["YY"][:m, :m] = live["YY"]
+        state["D"][:m] = live["D"]
 
     def state_dict(self) -> dict:
         """torch's state dict, with only the live curvature pairs (no spare buffer rows)."""
         state_dict = super().state_dict()
         for key, param_state in state_dict["state"].items():
             if "pairs" in param_state:
-                first, m = param_state["first"], param_state["num_pairs"]
-                live = slice(first, first + m)
-                state_dict["state"][key] = {
-                    **param_state,  # a new dict: the optimizer's own state is left alone
-                    "pairs": param_state["pairs"][2 * first:2 * (first + m)].clone(),
-                    "R_inv": param_state["R_inv"][live, live].clone(),
-                    "YY": param_state["YY"][live, live].clone(),
-                    "D": param_state["D"][live].clone(),
-                    "first": 0,
-                }
+                live = self._live_copies(param_state, param_state["first"],
+                                         param_state["num_pairs"])
+                # A new dict: the optimizer's own state is left alone.
+                state_dict["state"][key] = {**param_state, **live, "first": 0}
         return state_dict
 
     def _versions(self) -> tuple[tuple[int, int], ...]:
