@@ -141,18 +141,18 @@ def test_estimate_modulation_matches_another_movement(min_jerk, reaches, nmse):
     assert nmse(z, other) < 1e-6
 
 
-def test_tau_rescales_time(reaches):
+def test_tau_stretches_the_movement(reaches):
     Y, dt = reaches
     dmp = DiscreteDMP().fit(Y, dt=dt)
     z1, v1 = dmp.rollout()
-    # Same normalised step: identical samples, twice as far apart in time.
+    # Same normalised step: identical samples at twice the sample spacing.
     z2, v2 = dmp.rollout(tau=2.0, dt=2 * dt)
     torch.testing.assert_close(z2, z1, rtol=0, atol=1e-14)
     torch.testing.assert_close(v2, v1, rtol=0, atol=1e-12)
-    # At the demo's dt the half-speed movement takes twice the samples; every other matches.
-    z_half_speed, _ = dmp.modulate(tau=2.0).rollout()
-    assert z_half_speed.shape[1] == 2 * (Y.shape[1] - 1) + 1
-    torch.testing.assert_close(z_half_speed[:, ::2], z1, rtol=0, atol=1e-4)
+    # At the demo's dt the stretched movement has twice the samples; every other matches.
+    z_stretched, _ = dmp.modulate(tau=2.0).rollout()
+    assert z_stretched.shape[1] == 2 * (Y.shape[1] - 1) + 1
+    torch.testing.assert_close(z_stretched[:, ::2], z1, rtol=0, atol=1e-4)
 
 
 @pytest.mark.parametrize(("integrator", "tolerance"), [("rk4", 1e-7), ("central", 1e-3)])
