@@ -12,7 +12,7 @@ models), ``training`` (Lightning-style trainer), ``dmp`` (control policies), ``d
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from motionlatent._version import __version__
 
 from motionlatent.data import BVH, PunchSet, Skeleton, load_punches, read_bvh, write_bvh
 from motionlatent.data.synthetic import (

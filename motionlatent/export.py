@@ -23,14 +23,16 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from motionlatent import gplvm
+from motionlatent._io import load_versioned
+from motionlatent._version import __version__
+from motionlatent._io import save_torch as save_atomic
+from motionlatent.training.trainer import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 from motionlatent.gplvm.back_constraints import BackConstraint
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import LatentPrior
@@ -49,7 +51,6 @@ log = logging.getLogger(__name__)
 
 FORMAT = "motionlatent.latent_space"
 FORMAT_VERSION = 1
-_CHECKPOINT_FORMAT = "motionlatent.checkpoint"
 _DTYPES = {
     "float16": torch.float16,
     "bfloat16": torch.bfloat16,
@@ -57,66 +58,6 @@ _DTYPES = {
     "float64": torch.float64,
 }
 _PLAIN = (str, int, float, bool, type(None))
-
-
-def save_atomic(obj: Any, path: str | Path) -> None:
-    """``torch.save(obj)`` to ``path`` via a temporary file in the same directory + rename.
-
-    The parent directory is created if needed. If writing fails, the temporary file is
-    removed and an existing ``path`` is left untouched.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            torch.save(obj, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def load_versioned(
-    path: str | Path, file_format: str, version: int, what: str, map_location: Any = None
-) -> dict[str, Any]:
-    """Read a plain-dict file written by ``save_atomic`` and check its format and version.
-
-    Args:
-        path: the file.
-        file_format: expected ``"format"`` entry.
-        version: the ``"format_version"`` this library reads.
-        what: name of the kind of file, for messages (``"latent space"``).
-        map_location: passed to ``torch.load``.
-
-    Raises:
-        FileNotFoundError: if ``path`` does not exist.
-        ValueError: if the file is truncated, corrupt, not a motionlatent file of this
-            kind, or of another format version.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} file not found: {path}")
-    try:
-        data = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as err:  # zip, pickle and EOF errors all mean the same to the caller
-        raise ValueError(
-            f"{path} is not a readable motionlatent {what} file (truncated or corrupt?): "
-            f"{type(err).__name__}: {err}"
-        ) from err
-    if not isinstance(data, dict) or "format" not in data:
-        raise ValueError(f"{path} is not a motionlatent {what} file (no 'format' entry)")
-    if data["format"] != file_format:
-        raise ValueError(f"{path} holds a {data['format']!r}, expected a {file_format!r}")
-    if data.get("format_version") != version:
-        raise ValueError(
-            f"{path} has {what} format version {data.get('format_version')!r}; this "
-            f"motionlatent reads version {version} (written by motionlatent "
-            f"{data.get('motionlatent_version')!r})"
-        )
-    return data
 
 
 def _checksum(settings: dict[str, Any], state_dict: dict[str, torch.Tensor]) -> str:
@@ -154,7 +95,6 @@ def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -
     Raises:
         TypeError: if ``model`` is not a GPLVM or ``metadata`` is not plain data.
     """
-    from motionlatent import __version__  # lazy: motionlatent/__init__ may import this module
 
     if not isinstance(model, GPLVM):
         raise TypeError(f"model must be a GPLVM, got {type(model).__name__}")
@@ -248,7 +188,7 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
     except ValueError as err:
         data = None
         try:
-            checkpoint = load_versioned(path, _CHECKPOINT_FORMAT, 1, "checkpoint", map_location)
+            checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint", map_location)
         except ValueError:
             raise err from None
         data = checkpoint.get("latent_space")

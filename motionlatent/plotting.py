@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
+from motionlatent._io import save_figure  # noqa: E402
 from motionlatent.gplvm import GPLVM  # noqa: E402
 from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
 
@@ -68,7 +69,7 @@ def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str |
         ax.set_title(f"{title}\nfold-free {topo['fold_free']:.2f}, distance rank corr. "
                      f"{topo['distance_rank_correlation']:.3f}", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
@@ -105,14 +106,4 @@ def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
     ax_x.set_aspect("equal")
     ax_x.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
-
-
-def _save(fig: plt.Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, dpi=110)

@@ -8,10 +8,7 @@ exported latent space ``latent_space.pt`` and the resolved ``config.yaml``.
 
 from __future__ import annotations
 
-import json
 import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from motionlatent._io import write_json, write_text
 from motionlatent._paths import conf_dir
 from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
 from motionlatent.data.punches import PunchSet
@@ -36,14 +34,6 @@ from motionlatent.training.fit import LatentSpaceFitter
 __all__ = ["main", "run"]
 
 log = logging.getLogger(__name__)
-
-
-def write_json_atomic(data: Any, path: Path) -> None:
-    """Write ``data`` as JSON via a temporary file and a rename (never a half-written file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        json.dump(data, handle, indent=2)
-    os.replace(tmp, path)
 
 
 def run(
@@ -101,9 +91,9 @@ def run(
         )
     metrics = result.metrics()
     resolved = OmegaConf.to_container(cfg, resolve=True)
-    write_json_atomic(metrics, out / "metrics.json")
-    (out / "table.md").write_text(comparison_table(metrics, _paper_key(experiment)) + "\n")
-    OmegaConf.save(cfg, out / "config.yaml", resolve=True)
+    write_json(out / "metrics.json", metrics)
+    write_text(out / "table.md", comparison_table(metrics, _paper_key(experiment)) + "\n")
+    write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     export_latent_space(
         result.model, out / "latent_space.pt",
         metadata={"robot": robot.name, "config": resolved,

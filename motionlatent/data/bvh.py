@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from motionlatent._io import write_text
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["BVH", "BVHJoint", "read_bvh", "write_bvh", "parse_bvh", "format_bvh"]
@@ -473,8 +475,6 @@ def write_bvh(bvh: BVH, path: str | os.PathLike) -> Path:
     positions in the hierarchy's units. Unwrapped angles may exceed +-180 degrees; viewers
     accept any angle, and keeping them makes ``read -> write -> read`` lossless.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(format_bvh(bvh))
+    path = write_text(path, format_bvh(bvh))  # atomic: a failed write keeps the old file
     logger.info("wrote %d frames of %d channels to %s", bvh.num_frames, bvh.num_channels, path)
     return path

@@ -16,20 +16,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from motionlatent._io import save_figure  # noqa: E402
 from motionlatent.experiments.punch import PunchResult  # noqa: E402
 from motionlatent.plotting import plot_trajectories  # noqa: E402
 
 __all__ = ["plot_hand_paths", "plot_latent_topology", "plot_punches"]
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
-
-
-def _save(fig: plt.Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
@@ -56,7 +49,7 @@ def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
     ax.set_title(f"right hand, {result.main} latent space")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
@@ -76,7 +69,7 @@ def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
         ax.set_aspect("equal", adjustable="datalim")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_punches(result: PunchResult, directory: str | Path) -> list[Path]:

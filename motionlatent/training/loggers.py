@@ -11,24 +11,12 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from motionlatent._io import write_text
+
 __all__ = ["CSVLogger", "JSONLogger", "Logger"]
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class Logger:
@@ -93,10 +81,10 @@ class CSVLogger(Logger):
         writer = csv.DictWriter(buffer, fieldnames=list(columns), restval="")
         writer.writeheader()
         writer.writerows(self.rows)
-        _write_text_atomic(self.path, buffer.getvalue())
+        write_text(self.path, buffer.getvalue())
         if self.hyperparameters or self.status is not None:
             meta = {"hyperparameters": self.hyperparameters, "status": self.status}
-            _write_text_atomic(self.save_dir / "hparams.json", json.dumps(meta, indent=2))
+            write_text(self.save_dir / "hparams.json", json.dumps(meta, indent=2))
 
 
 class JSONLogger(Logger):
@@ -115,4 +103,4 @@ class JSONLogger(Logger):
             for row in self.rows
         ]
         payload = {"hyperparameters": self.hyperparameters, "status": self.status, "metrics": rows}
-        _write_text_atomic(self.path, json.dumps(payload, indent=1))
+        write_text(self.path, json.dumps(payload, indent=1))

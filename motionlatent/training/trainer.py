@@ -19,6 +19,8 @@ from typing import Any
 
 import torch
 
+from motionlatent._io import load_versioned, save_torch
+from motionlatent._version import __version__
 from motionlatent.training.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
 from motionlatent.training.loggers import Logger
 from motionlatent.training.module import LitModule
@@ -284,9 +286,6 @@ class Trainer:
         plus whatever ``on_save_checkpoint`` hooks add. Plain data only: it loads with
         ``torch.load(weights_only=True)``.
         """
-        from motionlatent import __version__
-        from motionlatent.export import save_atomic
-
         module = self.lightning_module
         if module is None:
             raise RuntimeError("save_checkpoint needs a module: call it during fit")
@@ -305,11 +304,9 @@ class Trainer:
         }
         module.on_save_checkpoint(checkpoint)
         self._call("on_save_checkpoint", checkpoint)
-        save_atomic(checkpoint, Path(path))
+        save_torch(checkpoint, path)
 
     def _restore(self, module: LitModule, ckpt_path: str | Path) -> None:
-        from motionlatent.export import load_versioned
-
         path = Path(ckpt_path)
         checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
         try:
