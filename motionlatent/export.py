@@ -188,7 +188,8 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
     except ValueError as err:
         data = None
         try:
-            checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint", map_location)
+            checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION,
+                                        "checkpoint", map_location)
         except ValueError:
             raise err from None
         data = checkpoint.get("latent_space")
