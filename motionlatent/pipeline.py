@@ -25,7 +25,15 @@ import torch
 
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
-from motionlatent.evaluation import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser, summarise
+from motionlatent.evaluation import (
+    NMSE_NORMALISER,
+    grid_topology,
+    nmse,
+    nmse_normaliser,
+    per_movement,
+    summarise,
+    summarise_cells,
+)
 from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
 
@@ -41,10 +49,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-COLUMNS = ("reconstruction", "fitted", "modulated", "interpolated")
-SPACES = ("latent", "joint", "task")
-
 
 def solve_ik(
     robot: Robot, x: torch.Tensor, *, trajectory: bool, **ik_options: Any
@@ -111,17 +115,10 @@ class PipelineResult:
 
     def metrics(self) -> dict[str, Any]:
         """``{column: {space: {"mean", "std"}}}`` in units of 1e-3, plus units and normaliser."""
-        out: dict[str, Any] = {
-            column: {space: summarise(self.errors[column][space]) for space in SPACES}
-            for column in COLUMNS
-        }
+        out: dict[str, Any] = summarise_cells(self.errors)
         out["units"] = "1e-3 (nMSE)"
         out["nmse_normaliser"] = NMSE_NORMALISER
-        out["per_movement"] = {
-            column: {space: None if e is None else (e / NMSE_UNITS).tolist()
-                     for space, e in spaces.items()}
-            for column, spaces in self.errors.items()
-        }
+        out["per_movement"] = per_movement(self.errors)
         out["movements"] = {"representative": self.representative, "held_out": self.held_out,
                             "neighbours": list(self.neighbours), "modulated": self.modulated}
         out["policy"] = type(self.policy).__name__ + (
@@ -341,48 +338,6 @@ class GridResult:
             "nmse_normaliser": NMSE_NORMALISER,
             "noise_variance": float(self.model.noise_variance.detach()),
         }
-
-
-def _ranks(values: torch.Tensor) -> torch.Tensor:
-    return values.argsort().argsort().to(torch.float64)
-
-
-def grid_topology(Z: torch.Tensor, shape: tuple[int, int]) -> dict[str, float]:
-    """How well latents ``Z (rows * cols, 2)`` keep a grid's topology.
-
-    Returns:
-        ``fold_free``: fraction of grid cells whose latent quadrilateral is simple
-        (non-self-intersecting) with the orientation of the majority: 1.0 means no folds
-        and no flipped cells, i.e. neighbours stay neighbours in the same arrangement;
-        ``distance_rank_correlation``: Spearman correlation between grid distances and
-        latent distances over all pairs of points (1.0 for any monotone distortion; smooth
-        anisotropic stretching, as in the paper's Fig. 2, keeps it high, tearing lowers it).
-    """
-    rows, cols = shape
-    if Z.shape != (rows * cols, 2):
-        raise ValueError(f"Z must have shape ({rows * cols}, 2), got {tuple(Z.shape)}")
-    index = torch.arange(rows * cols).reshape(rows, cols)
-    corners = torch.stack([Z[index[:-1, :-1]], Z[index[:-1, 1:]], Z[index[1:, 1:]],
-                           Z[index[1:, :-1]]], dim=0)  # (4, rows-1, cols-1, 2), cyclic order
-    edges = corners.roll(-1, dims=0) - corners
-    # Cross products of consecutive edges: all of one sign <=> a convex cell with that
-    # orientation; the shoelace area gives the cell's orientation otherwise.
-    turns = edges[..., 0] * edges.roll(-1, dims=0)[..., 1] - edges[..., 1] * edges.roll(
-        -1, dims=0)[..., 0]
-    nxt = corners.roll(-1, dims=0)
-    area = 0.5 * (corners[..., 0] * nxt[..., 1] - nxt[..., 0] * corners[..., 1]).sum(dim=0)
-    majority = torch.sign(area.sum())
-    oriented = (torch.sign(area) == majority) & ((torch.sign(turns) == majority).sum(0) >= 3)
-    grid_points = torch.stack(torch.meshgrid(torch.arange(rows), torch.arange(cols),
-                                             indexing="ij"), dim=-1).reshape(-1, 2)
-    upper = torch.triu_indices(rows * cols, rows * cols, offset=1)
-    grid_dist = torch.cdist(grid_points.double(), grid_points.double())[upper[0], upper[1]]
-    latent_dist = torch.cdist(Z, Z)[upper[0], upper[1]]
-    rank_corr = torch.corrcoef(torch.stack([_ranks(grid_dist), _ranks(latent_dist)]))[0, 1]
-    return {
-        "fold_free": float(oriented.double().mean()),
-        "distance_rank_correlation": float(rank_corr),
-    }
 
 
 def run_grid(

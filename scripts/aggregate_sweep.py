@@ -18,8 +18,8 @@ from pathlib import Path
 
 import yaml
 
-CELLS = [(c, s) for c in ("reconstruction", "fitted", "modulated", "interpolated")
-         for s in ("latent", "joint", "task")]
+from motionlatent._io import write_text
+from motionlatent.evaluation import CELLS, sweep_table
 
 
 def load_runs(sweep_dir: Path) -> list[tuple[list[str], dict]]:
@@ -55,13 +55,7 @@ def aggregate(runs: list[tuple[list[str], dict]]) -> dict[str, dict]:
 
 def to_markdown(table: dict[str, dict]) -> str:
     """One row per group, one column per (column, space) cell present anywhere."""
-    cells = [f"{c}/{s}" for c, s in CELLS if any(f"{c}/{s}" in row for row in table.values())]
-    lines = ["| runs | seeds | " + " | ".join(cells) + " |", "| --- | --- |" + " --- |" * len(cells)]
-    for key, row in table.items():
-        values = [f"{row[c]['mean']:.4g} +- {row[c]['std']:.2g}" if c in row else "-"
-                  for c in cells]
-        lines.append(f"| {key} | {row['num_seeds']} | " + " | ".join(values) + " |")
-    return "\n".join(lines)
+    return sweep_table(table)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     table = aggregate(runs)
     markdown = to_markdown(table)
     if args.out:
-        args.out.write_text(markdown + "\n")
+        write_text(args.out, markdown + "\n")
     print(json.dumps(table, indent=2))
     return 0
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -22,8 +21,9 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 
 from motionlatent._paths import conf_dir
-from motionlatent.cli.app import run, write_json_atomic
-from motionlatent.paper import TABLES, at_or_below_paper, comparison_table
+from motionlatent._io import write_json, write_text
+from motionlatent.cli.app import run
+from motionlatent.evaluation import TABLES, comparison_table, misses, pool_seeds
 from motionlatent.plotting import plot_grids, plot_trajectories
 
 # Report key -> experiment preset.
@@ -35,51 +35,8 @@ EXPERIMENTS = {
     "star": "puma_star",
     "figure8": "puma_figure8",
 }
-COLUMNS = ("reconstruction", "fitted", "modulated", "interpolated")
-SPACES = ("latent", "joint", "task")
 
 log = logging.getLogger("reproduce_paper")
-
-
-def pool(per_seed: list[dict]) -> dict:
-    """Pool several seeds' metrics into the metrics.json schema.
-
-    Uses the per-movement errors where a run reports them, else the runs' own means.
-    """
-    pooled: dict = {}
-    for column in (c for c in COLUMNS if c in per_seed[0]):
-        pooled[column] = {}
-        for space in SPACES:
-            values = [v for m in per_seed
-                      for v in (m.get("per_movement", {}).get(column, {}).get(space) or [])]
-            if not values:
-                values = [m[column][space]["mean"] for m in per_seed
-                          if m[column][space]["mean"] is not None]
-            pooled[column][space] = (
-                {"mean": statistics.fmean(values), "std": statistics.pstdev(values)}
-                if values else {"mean": None, "std": None}
-            )
-    for key in ("units", "nmse_normaliser", "policy"):
-        if key in per_seed[0]:
-            pooled[key] = per_seed[0][key]
-    if "topology" in per_seed[0]:
-        pooled["topology"] = {
-            name: statistics.fmean(m["topology"][name] for m in per_seed)
-            for name in per_seed[0]["topology"]
-        }
-    pooled["seeds"] = len(per_seed)
-    return pooled
-
-
-def misses(key: str, metrics: dict) -> list[str]:
-    """Cells whose mean is above the paper's mean (at the paper's printed precision)."""
-    out = []
-    for column, spaces in TABLES.get(key, {}).items():
-        for space, ref in spaces.items():
-            ours = metrics.get(column, {}).get(space, {}).get("mean")
-            if ref is not None and ours is not None and not at_or_below_paper(ours, ref[0], column):
-                out.append(f"{column}/{space}: {ours:.4g} > paper {ref[0]:g}")
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -115,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
                         grid_titles.append(key)
                     else:
                         plot_trajectories(result, args.out / f"{key}_trajectories.png")
-            pooled = pool(per_seed)
+            pooled = pool_seeds(per_seed)
             everything[key] = pooled
             report += [f"## {key} (`experiment={preset}`)", "",
                        comparison_table(pooled, key), ""]
@@ -124,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"{k} = {v:.3f}" for k, v in pooled["topology"].items()) + "\n")
             if "policy" in pooled:
                 report.append(f"Policy: {pooled['policy']}.\n")
-            missed = misses(key, pooled)
+            missed = misses(pooled, key)
             if missed:
                 report.append("Misses (above the paper's mean): " + "; ".join(missed) + "\n")
             elif key in TABLES:
@@ -141,8 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             report.append(f"![{key}]({key}_trajectories.png)\n")
     elapsed = time.perf_counter() - start
     report.append(f"Total time: {elapsed:.0f} s.")
-    (args.out / "report.md").write_text("\n".join(report) + "\n")
-    write_json_atomic(everything, args.out / "results.json")
+    write_text(args.out / "report.md", "\n".join(report) + "\n")
+    write_json(args.out / "results.json", everything)
     print(json.dumps(everything, indent=2))
     return 0
 

@@ -24,8 +24,8 @@ from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_sch
 from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.experiments import plot_punches, run_punch
+from motionlatent.evaluation import comparison_table
 from motionlatent.export import export_latent_space
-from motionlatent.paper import comparison_table
 from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
 from motionlatent.plotting import plot_grids, plot_trajectories
 from motionlatent.threads import set_num_threads

@@ -5,16 +5,13 @@ nMSE of a prediction ``(..., T, D)`` against a target of the same shape is
 the variance ``var_d`` of that dimension over the *whole data set* in that space (latent,
 joint or task), then averaged over dimensions. A dimension that is constant over the data
 set (e.g. z of movements in the plane z = 0) would divide by zero; it is normalised by the
-mean variance of the space instead, so its errors still count. Reported in units of 1e-3.
+mean variance of the space instead, so its errors still count. Reported in units of 1e-3
+(``NMSE_UNITS``), as mean and std over the evaluated movements (``summarise``).
 """
 
 from __future__ import annotations
 
 import torch
-
-# The measure itself lives with the models (the GPLVM tests use it too); this module adds
-# the reporting conventions.
-from motionlatent.gplvm.metrics import nmse, nmse_normaliser
 
 __all__ = ["NMSE_NORMALISER", "NMSE_UNITS", "nmse", "nmse_normaliser", "summarise"]
 
@@ -24,6 +21,60 @@ NMSE_NORMALISER = (
     "constant dimensions use the mean variance of the space; nMSE averaged over dimensions; "
     "mean and std over the evaluated movements; values in units of 1e-3"
 )
+
+
+def nmse_normaliser(data: torch.Tensor) -> torch.Tensor:
+    """Per-dimension variances ``(D,)`` of a data set ``(..., D)``, all leading dims pooled.
+
+    Dimensions whose variance is below ``1e-12`` of the largest get the mean variance of
+    the others.
+
+    Raises:
+        ValueError: if the data are constant in every dimension.
+    """
+    flat = data.reshape(-1, data.shape[-1])
+    variance = flat.var(dim=0, correction=0)
+    if not bool(variance.max() > 0):
+        raise ValueError("cannot normalise errors: the data set has zero variance in every dim")
+    constant = variance < 1e-12 * variance.max()
+    return torch.where(constant, variance[~constant].mean(), variance)
+
+
+def nmse(
+    pred: torch.Tensor, target: torch.Tensor, normaliser: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Normalised mean squared error ``(...)`` of ``pred`` vs ``target``, both ``(..., T, D)``.
+
+    Args:
+        pred: predictions.
+        target: ground truth, same shape.
+        normaliser: ``(D,)`` per-dimension variances of the whole data set; ``None`` takes
+            ``nmse_normaliser(target)`` (right when ``target`` is the whole data set).
+
+    Returns:
+        Dimensionless nMSE per leading index (a scalar for ``(T, D)`` inputs).
+
+    Raises:
+        ValueError: if shapes differ or ``normaliser`` is not ``(D,)`` and positive.
+
+    Example:
+        >>> y = torch.tensor([[0.0], [2.0]])
+        >>> float(nmse(torch.zeros(2, 1), y))  # MSE 2 / variance 1
+        2.0
+    """
+    if pred.shape != target.shape or pred.ndim < 2:
+        raise ValueError(
+            f"pred and target must have one shape (..., T, D); got {tuple(pred.shape)} and "
+            f"{tuple(target.shape)}"
+        )
+    if normaliser is None:
+        normaliser = nmse_normaliser(target)
+    if normaliser.shape != pred.shape[-1:] or not bool((normaliser > 0).all()):
+        raise ValueError(
+            f"normaliser must be ({pred.shape[-1]},) positive variances, got "
+            f"{tuple(normaliser.shape)}"
+        )
+    return ((pred - target) ** 2).mean(dim=-2).div(normaliser).mean(dim=-1)
 
 
 def summarise(errors: torch.Tensor | None) -> dict[str, float | None]:

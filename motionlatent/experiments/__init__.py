@@ -13,8 +13,9 @@ nMSE                   ``motionlatent.evaluation``; reported in units of 1e-3
 =====================  =====================================================================
 
 Modules: ``punch`` (``run_punch``, ``PunchResult``), ``motionlatent.gplvm.shape_alignment`` (the prior that
-makes punches share one latent shape, and its initialisation), ``topology`` (continuity and
-order of latent sequences), ``punch_plots`` (figures).
+makes punches share one latent shape, and its initialisation), ``punch_plots`` (figures); the
+topology measures (``sequence_topology``, re-exported here) live in
+``motionlatent.evaluation.topology``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from motionlatent.experiments.punch import (
     run_punch,
 )
 from motionlatent.experiments.punch_plots import plot_hand_paths, plot_latent_topology, plot_punches
-from motionlatent.experiments.topology import sequence_topology, spearman
+from motionlatent.evaluation.topology import sequence_topology, spearman
 
 __all__ = [
     "PAPER_LABELS",

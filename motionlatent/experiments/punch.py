@@ -7,7 +7,7 @@ right-hand punches low / middle / high, which play the paper's very low / low / 
    space, the right hand's position ``punches.robot.fk(punches.to_q(Y))`` in metres;
 2. reports the linear baseline: PCA reconstruction with 2 and 10 components;
 3. fits the latent-space variants of :data:`VARIANTS` on the stacked punches and measures
-   their topology (:func:`~motionlatent.experiments.sequence_topology`);
+   their topology (:func:`~motionlatent.evaluation.sequence_topology`);
 4. runs steps 3-7 of the method (``motionlatent.pipeline.run_latent_pipeline``) on every
    variant: a discrete CP fitted on the representative punch, modulated (start and goal) to
    the others, and a new punch interpolated between two of them (no ground truth);
@@ -52,16 +52,23 @@ import torch
 from motionlatent import threads
 from motionlatent.data.punches import MOCAP_DIR_ENV, PunchSet, mocap_dir
 from motionlatent.dmp import DiscreteDMP
-from motionlatent.evaluation import NMSE_UNITS, nmse, nmse_normaliser, summarise
+from motionlatent.evaluation import (
+    COLUMNS,
+    NMSE_UNITS,
+    SPACES,
+    nmse,
+    nmse_normaliser,
+    sequence_topology,
+    summarise,
+)
 from motionlatent.gplvm.shape_alignment import (
     ShapeAlignmentPrior,
     align_shapes,
     resample_sequence,
     shape_deviation,
 )
-from motionlatent.experiments.topology import sequence_topology
 from motionlatent.gplvm import GPLVM, PCA, DynamicsPrior, KernelBackConstraint, LatentPrior
-from motionlatent.pipeline import SPACES, PipelineResult, run_latent_pipeline
+from motionlatent.pipeline import PipelineResult, run_latent_pipeline
 from motionlatent.training import default_optimizer, fit_gplvm, fit_staged, seed_everything
 
 __all__ = [
@@ -80,8 +87,6 @@ VARIANTS = ("gplvm", "dynamics", "back_constrained", "staged", "aligned")
 
 #: The CMU excerpt's height labels and the paper's names for the same roles.
 PAPER_LABELS = {"low": "very low", "middle": "low", "high": "high"}
-
-_COLUMNS = ("reconstruction", "fitted", "modulated", "interpolated")
 
 
 def mocap_file(name: str, directory: str | os.PathLike | None = None) -> Path:
@@ -311,7 +316,7 @@ class PunchResult:
             "representative": self.labels[self.held_out.representative],
             "neighbours": [self.labels[m] for m in self.held_out.neighbours],
             **{column: {space: summarise(self.held_out.errors[column][space])
-                        for space in SPACES} for column in _COLUMNS},
+                        for space in SPACES} for column in COLUMNS},
             "blend_baseline": self._blend_baseline(),
         }
         return out
@@ -366,7 +371,7 @@ def _summary(run: PipelineResult) -> dict[str, Any]:
     lengths = [len(run.Z[m]) for m in run.train]
     return {
         **{column: {space: _cell(run, column, space)["mean"] for space in SPACES}
-           for column in _COLUMNS},
+           for column in COLUMNS},
         "noise_variance": float(run.model.noise_variance.detach()),
         "noise_variance_relative": _relative_noise(run.model) / NMSE_UNITS,
         "lengthscale": float(run.model.lengthscale.detach()),

@@ -17,10 +17,14 @@ Notation (METHOD.md, Lawrence 2005):
 Roles: ``model`` (GPLVM), ``kernels`` and ``likelihood`` (the math of ``nll`` and its
 closed-form gradient), ``priors`` (Gaussian, GPDM dynamics) and ``back_constraints``
 (``Z = g(Y)``), ``init`` (PCA, Laplacian eigenmaps, random, from an array or a model),
-``pca`` (the linear baseline), ``metrics`` (nMSE, neighbourhood preservation).
+``pca`` (the linear baseline). The measures (nMSE, neighbourhood preservation) live in
+``motionlatent.evaluation``; ``nmse``, ``nmse_normaliser`` and ``neighbour_preservation``
+stay importable from here (``metrics``).
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from motionlatent.gplvm.back_constraints import BackConstraint, KernelBackConstraint
 from motionlatent.gplvm.constraints import (
@@ -44,7 +48,7 @@ from motionlatent.gplvm.likelihood import (
     rbf_gaussian_nll,
     robust_cholesky,
 )
-from motionlatent.gplvm.metrics import neighbour_preservation, nmse, nmse_normaliser
+from motionlatent.gplvm import metrics as _metrics
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.pca import PCA, principal_components
 from motionlatent.gplvm.priors import DynamicsPrior, GaussianPrior, LatentPrior, sequence_slices
@@ -89,3 +93,10 @@ __all__ = [
     "softplus_with_slope",
     "squared_distances",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The measures' old names (``motionlatent.gplvm.metrics``), resolved on first use."""
+    if name in _metrics.ALIASES:
+        return getattr(_metrics, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
