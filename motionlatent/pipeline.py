@@ -1,6 +1,6 @@
 """The seven steps of the method (METHOD.md, Fig. 1) as stage functions and one runner.
 
-1. ``solve_ik``: task-space demonstrations ``x (M, T, 3)`` -> joint trajectories ``q (M, T, J)``.
+1. ``require_ik``: task-space demonstrations ``x (M, T, 3)`` -> joint trajectories ``q (M, T, J)``.
 2. ``fit_latent_space``: a GPLVM on the joint data of the training movements -> latents.
 3. ``fit_policy``: one DMP per latent dimension fitted to a representative latent trajectory.
 4. ``modulation_targets`` / ``interpolation_target``: CP parameters for the other movements
@@ -44,16 +44,18 @@ __all__ = [
     "grid_topology",
     "run_grid",
     "run_latent_pipeline",
+    "require_ik",
     "run_pipeline",
     "solve_ik",
 ]
 
 log = logging.getLogger(__name__)
 
-def solve_ik(
+def require_ik(
     robot: Robot, x: torch.Tensor, *, trajectory: bool, **ik_options: Any
 ) -> torch.Tensor:
-    """Joint positions for task-space positions ``x (..., 3)`` (trajectories ``(M, T, 3)``).
+    """Joint positions ``(..., J)`` for task-space positions ``x (..., 3)`` (trajectories
+    ``(M, T, 3)``) that must all be reached: ``robot.ik(x, trajectory=..., **ik_options).q``.
 
     Raises:
         RuntimeError: if any target is not reached (with the count and the worst residual):
@@ -70,6 +72,11 @@ def solve_ik(
     log.info("IK: %d targets, max residual %.2e m", result.converged.numel(),
              float(result.residual.max()))
     return result.q
+
+
+#: The old name of :func:`require_ik` (not ``motionlatent.kinematics.solve_ik``, which
+#: returns an ``IKResult`` and never raises for unreached targets).
+solve_ik = require_ik
 
 
 def decode(model: GPLVM, Z: torch.Tensor) -> torch.Tensor:
@@ -168,13 +175,13 @@ def run_pipeline(
             f"neighbours): need 0 < held_out < {dataset.x.shape[0] - 1}, got {held_out}"
         )
     ik_options = dict(ik_options or {})
-    q = solve_ik(robot, dataset.x, trajectory=True, **ik_options)
+    q = require_ik(robot, dataset.x, trajectory=True, **ik_options)
     neighbours = (held_out - 1, held_out + 1)
     interpolation_ends = None
     if interpolate_in_task_space and not dataset.periodic:
         ends = dataset.x[list(neighbours)][:, [0, -1]].mean(dim=0)  # (2, 3): start, goal
         q_guess = q[list(neighbours)][:, [0, -1]].mean(dim=0)
-        interpolation_ends = solve_ik(robot, ends, trajectory=False, q0=q_guess, **ik_options)
+        interpolation_ends = require_ik(robot, ends, trajectory=False, q0=q_guess, **ik_options)
     return run_latent_pipeline(
         list(q), list(dataset.x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
         policy=policy, representative=representative, held_out=held_out,
@@ -348,7 +355,7 @@ def run_grid(
     ik_options: dict[str, Any] | None = None,
 ) -> GridResult:
     """IK of a task-space grid, a GPLVM on the joint data, and its reconstruction/topology."""
-    q = solve_ik(robot, dataset.x, trajectory=False, **dict(ik_options or {}))
+    q = require_ik(robot, dataset.x, trajectory=False, **dict(ik_options or {}))
     model = fit_model(q)
     Z = model.Z.detach()
     with torch.no_grad():

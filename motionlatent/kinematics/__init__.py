@@ -42,7 +42,7 @@ Shipped robots (``Robot.load``): ``planar3`` (3 revolute joints in the plane z =
 from __future__ import annotations
 
 from motionlatent.kinematics.branch import ArmBranch
-from motionlatent.kinematics.ik import IKResult
+from motionlatent.kinematics.ik import IKResult, InverseKinematics, solve_ik
 from motionlatent.kinematics.robot import Robot
 
-__all__ = ["ArmBranch", "IKResult", "Robot"]
+__all__ = ["ArmBranch", "IKResult", "InverseKinematics", "Robot", "solve_ik"]

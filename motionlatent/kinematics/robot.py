@@ -6,6 +6,7 @@ import copy
 import logging
 import math
 from pathlib import Path
+from typing import Any
 
 import pytorch_kinematics as pk
 import torch
@@ -13,7 +14,7 @@ import torch
 from motionlatent._paths import urdf_dir
 from motionlatent.kinematics._urdf import URDFDescription, build_serial_chain, parse_urdf
 from motionlatent.kinematics.branch import ArmBranch
-from motionlatent.kinematics.ik import IKResult, solve_ik
+from motionlatent.kinematics.ik import IKResult, InverseKinematics, solve_ik
 from motionlatent.kinematics.serial_fk import SerialFK
 
 __all__ = ["Robot"]
@@ -45,6 +46,7 @@ class Robot:
         end_effector: link whose origin is the task point.
         dof: number of movable joints.
         joint_names: their names, in chain order.
+        joint_links: the link each joint moves (child link names, chain order).
         joint_is_revolute: (dof,) bool tensor; False for prismatic joints.
         joint_limits: (dof, 2) float64 [lower, upper] in rad or m; +-inf where unlimited.
         default_q: (dof,) float64 default pose q*.
@@ -69,7 +71,7 @@ class Robot:
         self.urdf_text = urdf_text
         self.dof = len(joints)
         self.joint_names = [j.name for j in joints]
-        self._joint_links = [j.child for j in joints]  # the link each joint moves
+        self.joint_links = [j.child for j in joints]
         self.joint_is_revolute = torch.tensor([j.joint_type == "revolute" for j in joints])
         self.joint_limits = torch.tensor([[j.lower, j.upper] for j in joints],
                                          dtype=torch.float64)
@@ -100,7 +102,7 @@ class Robot:
         # Fixed end-effector offset from the last movable joint's link (None: identity).
         tail = torch.from_numpy(tail)
         self._tail = None if torch.equal(tail, torch.eye(4, dtype=torch.float64)) else tail
-        self._ik_cache: dict[object, object] = {}
+        self._ik: InverseKinematics | None = None  # built on first use (ik_solver)
         self.default_rotation = self.fk_pose(self.default_q)[:3, :3]
         self.branch = None if branch is None else ArmBranch.from_metadata(branch)
         if self.branch is not None:
@@ -252,11 +254,15 @@ class Robot:
             the angular velocity, both in root-frame coordinates, per unit joint velocity.
         """
         q = self.check_q(q)
-        jac, _ = self._jacobian_and_pose(q.reshape(-1, self.dof))
+        jac, _ = self.jacobian_and_pose(q.reshape(-1, self.dof))
         return jac.reshape(*q.shape[:-1], 6, self.dof)
 
-    def _jacobian_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, 6, dof) Jacobians and (B, 4, 4) poses of validated (B, dof) q, one FK each."""
+    def jacobian_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, 6, dof) Jacobians and (B, 4, 4) end-effector poses of (B, dof) q, one FK each.
+
+        Not validated (the IK's inner loop calls it on its own iterates): ``q`` must be a
+        finite floating tensor of shape (B, dof); :meth:`jacobian` and :meth:`fk_pose` check.
+        """
         chain = self.chain(q.dtype, q.device)
         out = [chain.jacobian_tensor(block, ret_eef_pose=True) for block in q.split(_CHUNK)]
         jac, pose = torch.cat([j for j, _ in out]), torch.cat([p for _, p in out])
@@ -270,49 +276,18 @@ class Robot:
             pose = tool
         return jac, pose
 
-    def ik(self, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
-           default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
-           orientation: torch.Tensor | None = None, trajectory: bool = False,
-           branch: ArmBranch | None = None, tol: float = 1e-9, max_iters: int = 100,
-           num_seeds: int = 8) -> IKResult:
-        """Batched inverse kinematics with the paper's redundancy resolution.
+    def ik_solver(self, **options: Any) -> InverseKinematics:
+        """An :class:`~motionlatent.kinematics.ik.InverseKinematics` over this robot with
+        ``options`` (its constructor's keyword arguments), sharing one cache per robot."""
+        if self._ik is None:
+            self._ik = InverseKinematics(self)
+        return self._ik.with_options(**options) if options else self._ik
 
-        Among the joint configurations that reach each target (within the joint limits) this
-        returns the minimiser of (q - q*)^T W (q - q*), on the requested arm branch; the
-        algorithm (damped least squares + Newton steps on the self-motion manifold) is
-        described in :mod:`motionlatent.kinematics.ik`. Computation is in float64. The
-        result is the local constrained minimiser reached from the seed (q* by default);
-        on the shipped task grids it is the global one (checked by brute force in the tests).
+    def ik(self, targets: torch.Tensor, **kwargs: Any) -> IKResult:
+        """Batched IK with the paper's redundancy resolution: :func:`solve_ik` of this robot.
 
-        Args:
-            targets: (..., 3) end-effector positions or (..., 4, 4) poses in the root frame;
-                with ``trajectory=True`` (..., T, 3) or (..., T, 4, 4).
-            q0: (..., dof) initial guesses (trajectory mode: for the first point). Default:
-                the default pose, and for branch-constrained arms a table of on-branch seeds.
-            default_q: the default pose q*, broadcastable to (..., dof) over the targets'
-                batch (trajectory mode: (..., T, dof)). Default :attr:`default_q`.
-            weights: (dof,) positive diagonal of W. Default :attr:`ik_weights`.
-            orientation: (3, 3) end-effector rotation imposed on every position target (or
-                broadcastable (..., 3, 3)), e.g. :attr:`default_rotation`; not with poses.
-            trajectory: solve point t from the solution of point t - 1 (no reseeding), so
-                the joint path is continuous: no branch jumps, no 2*pi wraps.
-            branch: :class:`ArmBranch` to enforce (6R arms). Default :attr:`branch`;
-                ``ArmBranch()`` accepts every branch.
-            tol: convergence tolerance on the position error (m), the rotation error (rad)
-                and the projected gradient of the criterion (rad).
-            max_iters: iterations per attempt.
-            num_seeds: attempts per target (trajectory mode: for the first point).
-
-        Returns:
-            :class:`IKResult` (``q``, ``converged``, ``residual`` in metres = position error,
-            ``orientation_residual`` in rad, ``on_branch``) in the targets' dtype/device.
-            Unreachable or off-branch targets come back with ``converged=False``.
-
-        Raises:
-            TypeError: non-floating inputs, or ``branch`` not an ArmBranch.
-            ValueError: wrong shapes, NaN/inf, invalid rotations, weights or tolerances, or
-                a branch for a robot that is not a 6R arm.
+        ``kwargs`` are those of :class:`~motionlatent.kinematics.ik.InverseKinematics`
+        (``default_q``, ``weights``, ``branch``, ``tol``, ``max_iters``, ``num_seeds``) and
+        of its ``solve`` (``q0``, ``orientation``, ``trajectory``), which documents them.
         """
-        return solve_ik(self, targets, q0=q0, default_q=default_q, weights=weights,
-                        orientation=orientation, trajectory=trajectory, branch=branch, tol=tol,
-                        max_iters=max_iters, num_seeds=num_seeds)
+        return solve_ik(self, targets, **kwargs)

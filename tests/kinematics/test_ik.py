@@ -306,7 +306,7 @@ def test_long_skeleton_chain_reaches_kkt_points(monkeypatch):
     projected = gradient - (torch.linalg.pinv(jac) @ (jac @ gradient.unsqueeze(-1))).squeeze(-1)
     assert projected.abs().max() < 1e-7
     # Solving in memory-bounded blocks gives the same solutions.
-    monkeypatch.setattr("motionlatent.kinematics.ik._BLOCK_ELEMENTS", 3 * 27 ** 2 * 7)
+    monkeypatch.setattr("motionlatent.kinematics.ik.solver._BLOCK_ELEMENTS", 3 * 27 ** 2 * 7)
     blocked = robot.ik(robot.fk(q), weights=weights)
     torch.testing.assert_close(blocked.q, result.q, rtol=0, atol=1e-12)
 

@@ -211,7 +211,7 @@ def test_fk_matches_pytorch_kinematics_tree_kernel(seed):
     assert robot.dof == 7
     q = _random_q(robot, 500, seed=seed)
     chain = robot.chain()
-    frames = chain.forward_kinematics_tensor(q)[chain.frame_to_idx[robot._joint_links[-1]]]
+    frames = chain.forward_kinematics_tensor(q)[chain.frame_to_idx[robot.joint_links[-1]]]
     tool = torch.tensor([[0.1, 0.2, 0.3]], dtype=F64)  # tail offset, checked through fk
     expected = frames @ robot._tail
     torch.testing.assert_close(robot.fk_pose(q), expected, rtol=0, atol=1e-14)

@@ -5,9 +5,9 @@ joints 1-3 only, and the end-effector rotation relative to link 3 on joints 4-6 
 seeds are decoupled: joints 1-3 from the on-branch configuration whose wrist centre is nearest
 to the target position, joints 4-6 from the on-branch wrist configuration whose relative
 rotation is nearest (Frobenius norm) to the target's rotation seen from link 3 at those
-joints 1-3. Both tables are drawn once per robot, branch and device from a fixed seed and keep
-a margin from the branch singularities, from which a seed could not move without leaving the
-branch.
+joints 1-3. Both tables are drawn from a fixed seed (the solver caches them per branch and
+device) and keep a margin from the branch singularities, from which a seed could not move
+without leaving the branch.
 """
 
 from __future__ import annotations
@@ -29,8 +29,13 @@ _MARGIN = 0.1  # |indicator| >= 0.1: about 6 deg from the branch singularities
 _BLOCK = 2048  # targets per distance matrix
 
 
+__all__ = ["SeedTables", "nearest_seeds", "seed_tables", "spin_wrist"]
+
+
 @dataclass(frozen=True)
-class _Tables:
+class SeedTables:
+    """On-branch configurations of the arm (joints 1-3) and the wrist (joints 4-6)."""
+
     arm_q: torch.Tensor  # (Na, 3) joints 1-3
     arm_pos: torch.Tensor  # (Na, 3) wrist-centre positions
     wrist_q: torch.Tensor  # (Nw, 3) joints 4-6
@@ -50,28 +55,26 @@ def _link3_rotation(robot: Robot, q: torch.Tensor) -> torch.Tensor:
     """(B, 3, 3) world rotation of the link moved by joint 3."""
     chain = robot.chain(q.dtype, q.device)
     frames = chain.forward_kinematics_tensor(q)
-    return frames[chain.frame_to_idx[robot._joint_links[2]], :, :3, :3]
+    return frames[chain.frame_to_idx[robot.joint_links[2]], :, :3, :3]
 
 
-def _tables(robot: Robot, branch: ArmBranch, device: torch.device) -> _Tables:
-    key = ("seed_tables", branch, device)
-    if key not in robot._ik_cache:
-        generator = torch.Generator().manual_seed(0)
-        arm = _uniform(robot, _ARM_SAMPLES, generator)
-        arm[:, 3:] = robot.default_q[3:]
-        arm_branch = ArmBranch(righty=branch.righty, elbow_up=branch.elbow_up)
-        arm = arm[arm_branch.contains(robot.jacobian(arm), margin=_MARGIN)]
-        wrist = _uniform(robot, _WRIST_SAMPLES, generator)
-        wrist[:, :3] = robot.default_q[:3]
-        # Relative rotations repeat every 2*pi in q6; the final wrap picks q6's representative.
-        wrist[:, 5] = wrist[:, 5].remainder(2 * math.pi) - math.pi
-        wrist_branch = ArmBranch(wrist_flip=branch.wrist_flip)
-        wrist = wrist[wrist_branch.contains(robot.jacobian(wrist), margin=_MARGIN)]
-        relative = (_link3_rotation(robot, wrist).transpose(-1, -2)
-                    @ robot.fk_pose(wrist)[:, :3, :3])
-        robot._ik_cache[key] = _Tables(arm[:, :3].to(device), robot.fk(arm).to(device),
-                                       wrist[:, 3:].to(device), relative.to(device))
-    return robot._ik_cache[key]
+def seed_tables(robot: Robot, branch: ArmBranch, device: torch.device) -> SeedTables:
+    """Draw the seed tables of ``branch`` (a fixed seed: the same tables on every call)."""
+    generator = torch.Generator().manual_seed(0)
+    arm = _uniform(robot, _ARM_SAMPLES, generator)
+    arm[:, 3:] = robot.default_q[3:]
+    arm_branch = ArmBranch(righty=branch.righty, elbow_up=branch.elbow_up)
+    arm = arm[arm_branch.contains(robot.jacobian(arm), margin=_MARGIN)]
+    wrist = _uniform(robot, _WRIST_SAMPLES, generator)
+    wrist[:, :3] = robot.default_q[:3]
+    # Relative rotations repeat every 2*pi in q6; the final wrap picks q6's representative.
+    wrist[:, 5] = wrist[:, 5].remainder(2 * math.pi) - math.pi
+    wrist_branch = ArmBranch(wrist_flip=branch.wrist_flip)
+    wrist = wrist[wrist_branch.contains(robot.jacobian(wrist), margin=_MARGIN)]
+    relative = (_link3_rotation(robot, wrist).transpose(-1, -2)
+                @ robot.fk_pose(wrist)[:, :3, :3])
+    return SeedTables(arm[:, :3].to(device), robot.fk(arm).to(device),
+                      wrist[:, 3:].to(device), relative.to(device))
 
 
 def _nearest(queries: torch.Tensor, table: torch.Tensor, num: int) -> torch.Tensor:
@@ -82,14 +85,14 @@ def _nearest(queries: torch.Tensor, table: torch.Tensor, num: int) -> torch.Tens
                       for block in queries.split(_BLOCK)])
 
 
-def nearest_seeds(robot: Robot, branch: ArmBranch, x: torch.Tensor,
+def nearest_seeds(robot: Robot, tables: SeedTables, x: torch.Tensor,
                   rotation: torch.Tensor | None, q_star: torch.Tensor,
                   num: int) -> torch.Tensor:
     """The ``num`` nearest on-branch seeds of each target.
 
     Args:
         robot: a robot that passed :meth:`ArmBranch.check_robot`.
-        branch: the requested branch.
+        tables: :func:`seed_tables` of the requested branch on ``x``'s device.
         x: (B, 3) target positions (float64).
         rotation: (B, 3, 3) target rotations, or None for position-only targets (the wrist
             joints are then seeded from ``q_star``).
@@ -99,7 +102,6 @@ def nearest_seeds(robot: Robot, branch: ArmBranch, x: torch.Tensor,
     Returns:
         (num, B, 6) joint seeds, nearest first.
     """
-    tables = _tables(robot, branch, x.device)
     arm = tables.arm_q[_nearest(x, tables.arm_pos, num).T]  # (num, B, 3)
     seeds = torch.cat([arm, q_star[:, 3:].expand(num, -1, -1)], dim=-1)
     if rotation is not None:

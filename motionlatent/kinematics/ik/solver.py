@@ -55,7 +55,8 @@ requested wrist branch.
 
 Seeding: from ``q0`` (default: the default pose q*). For a branch-constrained arm the first
 seed comes from tables of on-branch configurations (joints 1-3 nearest in wrist-centre
-position, joints 4-6 nearest in relative rotation, see ``_seeds``), and targets that fail are
+position, joints 4-6 nearest in relative rotation, see ``_seeds``; drawn once per solver
+family, branch and device), and targets that fail are
 retried from the next-nearest entries and finally from q* (``num_seeds`` attempts in all). In
 trajectory mode point t starts from the extrapolation 2 q(t-1) - q(t-2) of the previous
 solutions and is not reseeded, so the joint path stays on one branch and never jumps by 2*pi.
@@ -77,19 +78,20 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytorch_kinematics as pk
 import torch
 
-from motionlatent.kinematics._seeds import nearest_seeds, spin_wrist
 from motionlatent.kinematics.branch import ArmBranch
+from motionlatent.kinematics.ik._seeds import SeedTables, nearest_seeds, seed_tables, spin_wrist
 
 if TYPE_CHECKING:
     from motionlatent.kinematics.robot import Robot
 
-__all__ = ["IKResult", "position_hessian"]
+__all__ = ["IKResult", "InverseKinematics", "position_hessian", "solve_ik"]
 
 logger = logging.getLogger(__name__)
 
@@ -104,7 +106,7 @@ _BLOCK_ELEMENTS = 1 << 23  # redundant solves: targets per block * 3 * dof^2 at 
 
 @dataclass
 class IKResult:
-    """Result of :meth:`Robot.ik <motionlatent.kinematics.robot.Robot.ik>`.
+    """Result of :meth:`InverseKinematics.solve` (and so of ``Robot.ik`` and ``solve_ik``).
 
     Attributes:
         q: (..., dof) joint solutions in the targets' dtype and device (for targets that did
@@ -169,17 +171,18 @@ class _Problem:
     branch: ArmBranch | None
     tol: float
     max_iters: int
+    tables: Callable[[], SeedTables]  # the solver's cached on-branch seed tables
 
     def subset(self, index: torch.Tensor) -> _Problem:
         return _Problem(self.robot, self.x[index],
                         None if self.rotation is None else self.rotation[index],
                         self.q_star[index], self.scale, self.lower, self.upper, self.redundant,
-                        self.branch, self.tol, self.max_iters)
+                        self.branch, self.tol, self.max_iters, self.tables)
 
 
 def _evaluate(problem: _Problem, q: torch.Tensor) -> dict[str, torch.Tensor]:
     """Task error, scaled Jacobian, null-space quantities and merits at q (B, n)."""
-    jac, pose = problem.robot._jacobian_and_pose(q)
+    jac, pose = problem.robot.jacobian_and_pose(q)
     pos_err = problem.x - pose[:, :3, 3]
     if problem.rotation is None:
         err, task_jac = pos_err, jac[:, :3]
@@ -390,7 +393,7 @@ def _candidate_seeds(problem: _Problem, q0: torch.Tensor | None, ok: torch.Tenso
                                          problem.rotation[index])
                 yield full
             count = 1 if used == 0 else num_table
-            near = nearest_seeds(problem.robot, problem.branch, problem.x[index],
+            near = nearest_seeds(problem.robot, problem.tables(), problem.x[index],
                                  None if problem.rotation is None else problem.rotation[index],
                                  problem.q_star[index], count)
             for seed in near[used:]:
@@ -454,110 +457,239 @@ def _broadcast_q(robot: Robot, value: object, name: str, shape: tuple[int, ...],
                          f"batch shape {(*shape, robot.dof)}") from err
 
 
-def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
-             default_q: torch.Tensor | None = None, weights: torch.Tensor | None = None,
-             orientation: torch.Tensor | None = None, trajectory: bool = False,
-             branch: ArmBranch | None = None, tol: float = 1e-9, max_iters: int = 100,
-             num_seeds: int = 8) -> IKResult:
-    """Implementation of :meth:`Robot.ik <motionlatent.kinematics.robot.Robot.ik>`."""
-    targets = _as_tensor(targets, "targets")
-    device = targets.device
-    if targets.ndim >= 2 and targets.shape[-2:] == (4, 4):
-        if orientation is not None:
-            raise ValueError("orientation= applies to position targets (..., 3); the targets "
-                             "are poses (..., 4, 4) that already fix the rotation")
-        bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=targets.dtype, device=device)
-        if not ((targets[..., 3, :] - bottom).abs() <= 1e-9).all():
-            raise ValueError("pose targets must have the bottom row [0, 0, 0, 1]")
-        _check_rotation(targets[..., :3, :3], "targets[..., :3, :3]")
-        batch_shape = targets.shape[:-2]
-        x, rotation = targets[..., :3, 3], targets[..., :3, :3]
-    elif targets.ndim >= 1 and targets.shape[-1] == 3:
-        batch_shape = targets.shape[:-1]
-        x, rotation = targets, None
-        if orientation is not None:
-            orientation = _as_tensor(orientation, "orientation")
-            if orientation.shape[-2:] != (3, 3):
-                raise ValueError(f"orientation must have shape (3, 3), got "
-                                 f"{tuple(orientation.shape)}")
-            _check_rotation(orientation, "orientation")
-            try:
-                rotation = torch.broadcast_to(orientation.to(device), (*batch_shape, 3, 3))
-            except RuntimeError as err:
-                raise ValueError(f"orientation of shape {tuple(orientation.shape)} does not "
-                                 f"broadcast to {(*batch_shape, 3, 3)}") from err
-    else:
-        raise ValueError(f"targets must have shape (..., 3) (positions) or (..., 4, 4) "
-                         f"(poses), got {tuple(targets.shape)}")
-    if trajectory and len(batch_shape) == 0:
-        raise ValueError("trajectory=True needs targets of shape (..., T, 3) or (..., T, 4, 4)")
-    if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
-        raise ValueError(f"tol must be a positive finite number, got {tol!r}")
-    if not (isinstance(max_iters, int) and max_iters >= 1):
-        raise ValueError(f"max_iters must be a positive int, got {max_iters!r}")
-    if not (isinstance(num_seeds, int) and num_seeds >= 1):
-        raise ValueError(f"num_seeds must be a positive int, got {num_seeds!r}")
-    if branch is None:
-        branch = robot.branch
-    elif not isinstance(branch, ArmBranch):
-        raise TypeError(f"branch must be an ArmBranch, got {type(branch).__name__}")
-    if branch is not None and not branch.is_constrained:
-        branch = None
-    if branch is not None:
-        branch.check_robot(robot)
-    weights = robot.ik_weights if weights is None else _as_tensor(weights, "weights")
-    if weights.shape != (robot.dof,) or not (weights > 0).all():
-        raise ValueError(f"weights must be {robot.dof} positive numbers (the diagonal of W), "
-                         f"got {weights.tolist()}")
-    q_star = _broadcast_q(robot, robot.default_q if default_q is None else default_q,
-                          "default_q", tuple(batch_shape), device)
-    lead_shape = tuple(batch_shape[:-1]) if trajectory else tuple(batch_shape)
-    if q0 is not None:
-        q0 = _broadcast_q(robot, q0, "q0", lead_shape, device)
+class InverseKinematics:
+    """Batched IK of one robot with the paper's redundancy resolution (module docstring).
 
-    task_rows = 3 if rotation is None else 6
-    problem = _Problem(
-        robot=robot,
-        x=x.to(_DTYPE).reshape(-1, 3),
-        rotation=None if rotation is None else rotation.to(_DTYPE).reshape(-1, 3, 3),
-        q_star=q_star.reshape(-1, robot.dof), scale=weights.to(_DTYPE).to(device).sqrt(),
-        lower=robot.joint_limits[:, 0].to(device), upper=robot.joint_limits[:, 1].to(device),
-        redundant=_task_rank(robot, task_rows) < robot.dof, branch=branch, tol=float(tol),
-        max_iters=max_iters)
-    steps = batch_shape[-1] if trajectory else 1
-    num_items = problem.x.shape[0] // steps  # points, or trajectories
-    rows = torch.arange(problem.x.shape[0], device=device).reshape(num_items, steps)
-    q0 = None if q0 is None else q0.reshape(num_items, robot.dof)
-    # Redundant solves hold (B, n, n) matrices and (B, 3, n, n) Hessians: bound the memory of
-    # long chains by solving blocks of targets (whole trajectories) one after the other.
-    per_block = num_items
-    if problem.redundant:
-        per_block = max(1, _BLOCK_ELEMENTS // (3 * robot.dof ** 2 * steps))
-    blocks = [_solve_block(problem.subset(rows[i:i + per_block].flatten()),
-                           None if q0 is None else q0[i:i + per_block], steps, num_seeds)
-              for i in range(0, num_items, per_block)]
-    final = {key: torch.cat([b[key] for b in blocks]) for key in blocks[0]}
-    # Targets that failed may have left the limits: return the clipped configuration and the
-    # errors it actually has.
-    outside = ((final["q"] < problem.lower) | (final["q"] > problem.upper)).any(-1)
-    if outside.any():
-        final["q"][outside] = torch.minimum(torch.maximum(final["q"][outside], problem.lower),
-                                            problem.upper)
-        clipped = _evaluate(problem.subset(outside.nonzero().squeeze(-1)), final["q"][outside])
-        for key in ("pos_err", "rot_err", "jac"):
-            final[key][outside] = clipped[key]
-    dtype = targets.dtype
-    on_branch = None if branch is None else branch.contains(final["jac"]).reshape(batch_shape)
-    unsolved = int((~final["ok"]).sum())
-    if unsolved:
-        logger.info("IK: %d of %d targets did not converge", unsolved, final["ok"].numel())
-    return IKResult(
-        q=final["q"].to(dtype).reshape(*batch_shape, robot.dof),
-        converged=final["ok"].reshape(batch_shape),
-        residual=final["pos_err"].to(dtype).reshape(batch_shape),
-        orientation_residual=None if rotation is None
-        else final["rot_err"].to(dtype).reshape(batch_shape),
-        on_branch=on_branch)
+    Among the joint configurations that reach each target (within the joint limits) a solve
+    returns the minimiser of (q - q*)^T W (q - q*), on the requested arm branch, computed in
+    float64. It is the local constrained minimiser reached from the seed (q* by default);
+    on the shipped task grids it is the global one (checked by brute force in the tests).
+
+    The solver holds the chain (``robot``), its options and what it derives from the chain
+    once (the generic rank of the task Jacobian, the tables of on-branch seeds);
+    :meth:`with_options` makes a solver with other options that shares those caches.
+    ``Robot.ik(targets, **kwargs)`` and ``solve_ik(robot, targets, **kwargs)`` are this
+    solver's :meth:`solve` with the robot's shared caches (``Robot.ik_solver``); they take
+    the keyword arguments of the constructor and of :meth:`solve`.
+
+    Args:
+        robot: the :class:`~motionlatent.kinematics.robot.Robot`.
+        default_q: the default pose q*, broadcastable to (..., dof) over the targets' batch
+            (trajectory mode: (..., T, dof)). Default ``robot.default_q``.
+        weights: (dof,) positive diagonal of W. Default ``robot.ik_weights``.
+        branch: :class:`ArmBranch` to enforce (6R arms). Default ``robot.branch``;
+            ``ArmBranch()`` accepts every branch.
+        tol: convergence tolerance on the position error (m), the rotation error (rad) and
+            the projected gradient of the criterion (rad).
+        max_iters: iterations per attempt.
+        num_seeds: attempts per target (trajectory mode: for the first point).
+
+    Raises:
+        TypeError: non-floating ``weights`` / ``default_q``, or ``branch`` not an ArmBranch.
+        ValueError: wrong shapes, NaN/inf, non-positive weights or tolerances, or a branch
+            for a robot that is not a 6R arm.
+
+    Example:
+        >>> from motionlatent import Robot
+        >>> planar = Robot.load("planar3")
+        >>> solver = InverseKinematics(planar, weights=torch.tensor([4.0, 1.0, 1.0]))
+        >>> bool(solver.solve(torch.tensor([1.5, 1.0, 0.0])).converged)
+        True
+    """
+
+    def __init__(self, robot: Robot, *, default_q: torch.Tensor | None = None,
+                 weights: torch.Tensor | None = None, branch: ArmBranch | None = None,
+                 tol: float = 1e-9, max_iters: int = 100, num_seeds: int = 8) -> None:
+        if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
+            raise ValueError(f"tol must be a positive finite number, got {tol!r}")
+        if not (isinstance(max_iters, int) and max_iters >= 1):
+            raise ValueError(f"max_iters must be a positive int, got {max_iters!r}")
+        if not (isinstance(num_seeds, int) and num_seeds >= 1):
+            raise ValueError(f"num_seeds must be a positive int, got {num_seeds!r}")
+        if branch is None:
+            branch = robot.branch
+        elif not isinstance(branch, ArmBranch):
+            raise TypeError(f"branch must be an ArmBranch, got {type(branch).__name__}")
+        if branch is not None and not branch.is_constrained:
+            branch = None
+        if branch is not None:
+            branch.check_robot(robot)
+        weights = robot.ik_weights if weights is None else _as_tensor(weights, "weights")
+        if weights.shape != (robot.dof,) or not (weights > 0).all():
+            raise ValueError(f"weights must be {robot.dof} positive numbers (the diagonal of "
+                             f"W), got {weights.tolist()}")
+        self.robot = robot
+        self.default_q = robot.check_q(robot.default_q if default_q is None else default_q,
+                                       "default_q")
+        self.weights = weights
+        self.branch = branch
+        self.tol = float(tol)
+        self.max_iters = max_iters
+        self.num_seeds = num_seeds
+        self._options = {"default_q": default_q, "weights": weights, "branch": branch,
+                         "tol": tol, "max_iters": max_iters, "num_seeds": num_seeds}
+        # Derived from the chain alone (deterministic), shared with with_options' solvers.
+        self._cache: dict[object, Any] = {}
+
+    def with_options(self, **options: Any) -> InverseKinematics:
+        """A solver over the same robot with ``options`` changed, sharing this one's caches.
+
+        An explicit ``branch=None`` means the robot's default branch, as in the constructor.
+        """
+        solver = InverseKinematics(self.robot, **{**self._options, **options})
+        solver._cache = self._cache
+        return solver
+
+    def __repr__(self) -> str:
+        return (f"InverseKinematics({self.robot.name!r}, weights={self.weights.tolist()}, "
+                f"branch={self.branch}, tol={self.tol:g}, max_iters={self.max_iters}, "
+                f"num_seeds={self.num_seeds})")
+
+    def solve(self, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
+              orientation: torch.Tensor | None = None, trajectory: bool = False) -> IKResult:
+        """Joint configurations reaching ``targets``.
+
+        Args:
+            targets: (..., 3) end-effector positions or (..., 4, 4) poses in the root frame;
+                with ``trajectory=True`` (..., T, 3) or (..., T, 4, 4).
+            q0: (..., dof) initial guesses (trajectory mode: for the first point). Default:
+                the default pose, and for branch-constrained arms a table of on-branch seeds.
+            orientation: (3, 3) end-effector rotation imposed on every position target (or
+                broadcastable (..., 3, 3)), e.g. ``robot.default_rotation``; not with poses.
+            trajectory: solve point t from the solution of point t - 1 (no reseeding), so
+                the joint path is continuous: no branch jumps, no 2*pi wraps.
+
+        Returns:
+            :class:`IKResult` (``q``, ``converged``, ``residual`` in metres = position error,
+            ``orientation_residual`` in rad, ``on_branch``) in the targets' dtype/device.
+            Unreachable or off-branch targets come back with ``converged=False``.
+
+        Raises:
+            TypeError: non-floating inputs.
+            ValueError: wrong shapes, NaN/inf, invalid rotations, or a ``q0`` / ``default_q``
+                that does not broadcast over the targets.
+        """
+        robot = self.robot
+        targets = _as_tensor(targets, "targets")
+        device = targets.device
+        if targets.ndim >= 2 and targets.shape[-2:] == (4, 4):
+            if orientation is not None:
+                raise ValueError("orientation= applies to position targets (..., 3); the "
+                                 "targets are poses (..., 4, 4) that already fix the rotation")
+            bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=targets.dtype, device=device)
+            if not ((targets[..., 3, :] - bottom).abs() <= 1e-9).all():
+                raise ValueError("pose targets must have the bottom row [0, 0, 0, 1]")
+            _check_rotation(targets[..., :3, :3], "targets[..., :3, :3]")
+            batch_shape = targets.shape[:-2]
+            x, rotation = targets[..., :3, 3], targets[..., :3, :3]
+        elif targets.ndim >= 1 and targets.shape[-1] == 3:
+            batch_shape = targets.shape[:-1]
+            x, rotation = targets, None
+            if orientation is not None:
+                orientation = _as_tensor(orientation, "orientation")
+                if orientation.shape[-2:] != (3, 3):
+                    raise ValueError(f"orientation must have shape (3, 3), got "
+                                     f"{tuple(orientation.shape)}")
+                _check_rotation(orientation, "orientation")
+                try:
+                    rotation = torch.broadcast_to(orientation.to(device), (*batch_shape, 3, 3))
+                except RuntimeError as err:
+                    raise ValueError(f"orientation of shape {tuple(orientation.shape)} does "
+                                     f"not broadcast to {(*batch_shape, 3, 3)}") from err
+        else:
+            raise ValueError(f"targets must have shape (..., 3) (positions) or (..., 4, 4) "
+                             f"(poses), got {tuple(targets.shape)}")
+        if trajectory and len(batch_shape) == 0:
+            raise ValueError("trajectory=True needs targets of shape (..., T, 3) or "
+                             "(..., T, 4, 4)")
+        branch = self.branch
+        q_star = _broadcast_q(robot, self.default_q, "default_q", tuple(batch_shape), device)
+        lead_shape = tuple(batch_shape[:-1]) if trajectory else tuple(batch_shape)
+        if q0 is not None:
+            q0 = _broadcast_q(robot, q0, "q0", lead_shape, device)
+
+        task_rows = 3 if rotation is None else 6
+        problem = _Problem(
+            robot=robot,
+            x=x.to(_DTYPE).reshape(-1, 3),
+            rotation=None if rotation is None else rotation.to(_DTYPE).reshape(-1, 3, 3),
+            q_star=q_star.reshape(-1, robot.dof),
+            scale=self.weights.to(_DTYPE).to(device).sqrt(),
+            lower=robot.joint_limits[:, 0].to(device), upper=robot.joint_limits[:, 1].to(device),
+            redundant=self._task_rank(task_rows) < robot.dof, branch=branch, tol=self.tol,
+            max_iters=self.max_iters,
+            tables=lambda: self._seed_tables(branch, device))
+        steps = batch_shape[-1] if trajectory else 1
+        num_items = problem.x.shape[0] // steps  # points, or trajectories
+        rows = torch.arange(problem.x.shape[0], device=device).reshape(num_items, steps)
+        q0 = None if q0 is None else q0.reshape(num_items, robot.dof)
+        # Redundant solves hold (B, n, n) matrices and (B, 3, n, n) Hessians: bound the memory
+        # of long chains by solving blocks of targets (whole trajectories) one after the other.
+        per_block = num_items
+        if problem.redundant:
+            per_block = max(1, _BLOCK_ELEMENTS // (3 * robot.dof ** 2 * steps))
+        blocks = [_solve_block(problem.subset(rows[i:i + per_block].flatten()),
+                               None if q0 is None else q0[i:i + per_block], steps,
+                               self.num_seeds)
+                  for i in range(0, num_items, per_block)]
+        final = {key: torch.cat([b[key] for b in blocks]) for key in blocks[0]}
+        # Targets that failed may have left the limits: return the clipped configuration and
+        # the errors it actually has.
+        outside = ((final["q"] < problem.lower) | (final["q"] > problem.upper)).any(-1)
+        if outside.any():
+            final["q"][outside] = torch.minimum(torch.maximum(final["q"][outside],
+                                                              problem.lower), problem.upper)
+            clipped = _evaluate(problem.subset(outside.nonzero().squeeze(-1)),
+                                final["q"][outside])
+            for key in ("pos_err", "rot_err", "jac"):
+                final[key][outside] = clipped[key]
+        dtype = targets.dtype
+        on_branch = None if branch is None else branch.contains(final["jac"]).reshape(
+            batch_shape)
+        unsolved = int((~final["ok"]).sum())
+        if unsolved:
+            logger.info("IK: %d of %d targets did not converge", unsolved, final["ok"].numel())
+        return IKResult(
+            q=final["q"].to(dtype).reshape(*batch_shape, robot.dof),
+            converged=final["ok"].reshape(batch_shape),
+            residual=final["pos_err"].to(dtype).reshape(batch_shape),
+            orientation_residual=None if rotation is None
+            else final["rot_err"].to(dtype).reshape(batch_shape),
+            on_branch=on_branch)
+
+    def _task_rank(self, task_rows: int) -> int:
+        """Generic rank of the task Jacobian (3 or 6 rows), from random configurations."""
+        key = ("rank", task_rows)
+        if key not in self._cache:
+            robot = self.robot
+            generator = torch.Generator().manual_seed(0)
+            lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
+            q = lower + torch.rand(16, robot.dof, generator=generator,
+                                   dtype=_DTYPE) * (upper - lower)
+            sv = torch.linalg.svdvals(robot.jacobian(q)[:, :task_rows])
+            self._cache[key] = int((sv > 1e-9 * sv[:, :1]).sum(-1).max())
+        return self._cache[key]
+
+    def _seed_tables(self, branch: ArmBranch, device: torch.device) -> SeedTables:
+        """The on-branch seed tables of ``branch`` on ``device``, drawn once."""
+        key = ("seed_tables", branch, device)
+        if key not in self._cache:
+            self._cache[key] = seed_tables(self.robot, branch, device)
+        return self._cache[key]
+
+
+def solve_ik(robot: Robot, targets: torch.Tensor, *, q0: torch.Tensor | None = None,
+             orientation: torch.Tensor | None = None, trajectory: bool = False,
+             **options: Any) -> IKResult:
+    """``robot.ik_solver(**options).solve(targets, q0=q0, orientation=orientation,
+    trajectory=trajectory)``: :class:`InverseKinematics` with the robot's shared caches.
+
+    ``options`` are the :class:`InverseKinematics` arguments (``default_q``, ``weights``,
+    ``branch``, ``tol``, ``max_iters``, ``num_seeds``); :meth:`InverseKinematics.solve`
+    describes the others and the result. ``Robot.ik(targets, ...)`` is the same call.
+    """
+    return robot.ik_solver(**options).solve(targets, q0=q0, orientation=orientation,
+                                            trajectory=trajectory)
 
 
 def _solve_block(problem: _Problem, q0: torch.Tensor | None, steps: int, num_seeds: int
@@ -587,15 +719,3 @@ def _solve_block(problem: _Problem, q0: torch.Tensor | None, steps: int, num_see
                                                    problem.upper)
         results.append(ev)
     return {key: torch.stack([r[key] for r in results], dim=1).flatten(0, 1) for key in keys}
-
-
-def _task_rank(robot: Robot, task_rows: int) -> int:
-    """Generic rank of the task Jacobian (3 or 6 rows), from random configurations."""
-    key = ("rank", task_rows)
-    if key not in robot._ik_cache:
-        generator = torch.Generator().manual_seed(0)
-        lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
-        q = lower + torch.rand(16, robot.dof, generator=generator, dtype=_DTYPE) * (upper - lower)
-        sv = torch.linalg.svdvals(robot.jacobian(q)[:, :task_rows])
-        robot._ik_cache[key] = int((sv > 1e-9 * sv[:, :1]).sum(-1).max())
-    return robot._ik_cache[key]
