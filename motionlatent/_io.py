@@ -26,6 +26,10 @@ from pathlib import Path
 from typing import IO, Any
 
 __all__ = [
+    "CHECKPOINT_FORMAT",
+    "CHECKPOINT_VERSION",
+    "LATENT_SPACE_FORMAT",
+    "LATENT_SPACE_VERSION",
     "atomic_write",
     "load_versioned",
     "path_within",
@@ -36,6 +40,12 @@ __all__ = [
     "write_json",
     "write_text",
 ]
+
+#: The versioned files motionlatent writes, as ``load_versioned`` checks them: training
+#: checkpoints (``motionlatent.training.Trainer``) and latent-space files
+#: (``motionlatent.export``; a checkpoint of a GPLVM fit embeds one).
+CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "motionlatent.checkpoint", 1
+LATENT_SPACE_FORMAT, LATENT_SPACE_VERSION = "motionlatent.latent_space", 1
 
 #: Characters kept by :func:`safe_filename`; every other run of characters becomes ``_``.
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")

@@ -20,8 +20,6 @@ interrupted export never destroys an existing file.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 from pathlib import Path
 from typing import Any
@@ -29,13 +27,18 @@ from typing import Any
 import torch
 
 from motionlatent import gplvm
-from motionlatent._io import load_versioned
-from motionlatent._version import __version__
+from motionlatent._io import (
+    CHECKPOINT_FORMAT,
+    CHECKPOINT_VERSION,
+    LATENT_SPACE_FORMAT,
+    LATENT_SPACE_VERSION,
+    load_versioned,
+)
 from motionlatent._io import save_torch as save_atomic
-from motionlatent.training.trainer import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 from motionlatent.gplvm.back_constraints import BackConstraint
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import LatentPrior
+from motionlatent.gplvm.serialization import checksum, latent_space_payload
 
 __all__ = [
     "FORMAT",
@@ -49,82 +52,14 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-FORMAT = "motionlatent.latent_space"
-FORMAT_VERSION = 1
+#: Aliases of ``motionlatent._io.LATENT_SPACE_FORMAT`` / ``LATENT_SPACE_VERSION``.
+FORMAT, FORMAT_VERSION = LATENT_SPACE_FORMAT, LATENT_SPACE_VERSION
 _DTYPES = {
     "float16": torch.float16,
     "bfloat16": torch.bfloat16,
     "float32": torch.float32,
     "float64": torch.float64,
 }
-_PLAIN = (str, int, float, bool, type(None))
-
-
-def _checksum(settings: dict[str, Any], state_dict: dict[str, torch.Tensor]) -> str:
-    """SHA-256 of the model settings and every state tensor (name, dtype, shape, bytes)."""
-    digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode())
-    for name in sorted(state_dict):
-        tensor = state_dict[name].detach().cpu().contiguous()
-        digest.update(f"{name}:{tensor.dtype}:{tuple(tensor.shape)};".encode())
-        digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
-    return digest.hexdigest()
-
-
-def _check_plain(value: Any, where: str) -> None:
-    if isinstance(value, _PLAIN):
-        return
-    if isinstance(value, (list, tuple)):
-        for i, item in enumerate(value):
-            _check_plain(item, f"{where}[{i}]")
-        return
-    if isinstance(value, dict):
-        for key, item in value.items():
-            if not isinstance(key, str):
-                raise TypeError(f"{where} has a non-string key {key!r}")
-            _check_plain(item, f"{where}[{key!r}]")
-        return
-    raise TypeError(
-        f"{where} is a {type(value).__name__}; metadata must be plain data (str, int, float, "
-        "bool, None, lists and dicts), e.g. OmegaConf.to_container(cfg, resolve=True)"
-    )
-
-
-def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The dict that ``export_latent_space`` writes (see the module docstring).
-
-    Raises:
-        TypeError: if ``model`` is not a GPLVM or ``metadata`` is not plain data.
-    """
-
-    if not isinstance(model, GPLVM):
-        raise TypeError(f"model must be a GPLVM, got {type(model).__name__}")
-    metadata = dict(model.metadata) if metadata is None else metadata
-    if not isinstance(metadata, dict):
-        raise TypeError(f"metadata must be a dict, got {type(metadata).__name__}")
-    _check_plain(metadata, "metadata")
-    state_dict = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    settings = {
-        "_target_": "motionlatent.gplvm.GPLVM",
-        "latent_dim": model.latent_dim,
-        "num_data": model.num_data,
-        "data_dim": model.data_dim,
-        "scale_data": model.scale_data,
-        "dtype": str(model.Y.dtype).removeprefix("torch."),
-        "sequence_lengths": model.sequence_lengths,
-        "prior": [p.config for p in model.priors],
-        "back_constraint": (
-            None if model.back_constraint is None else model.back_constraint.config
-        ),
-    }
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "motionlatent_version": __version__,
-        "model": settings,
-        "state_dict": state_dict,
-        "checksum": _checksum(settings, state_dict),
-        "metadata": metadata,
-    }
 
 
 def export_latent_space(
@@ -184,7 +119,8 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
     """
     path = Path(path)
     try:
-        data = load_versioned(path, FORMAT, FORMAT_VERSION, "latent space", map_location)
+        data = load_versioned(path, LATENT_SPACE_FORMAT, LATENT_SPACE_VERSION, "latent space",
+                              map_location)
     except ValueError as err:
         data = None
         try:
@@ -201,7 +137,7 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
         if key not in data:
             raise ValueError(f"latent space file {path} lacks its {key!r} entry")
     settings, state_dict = data["model"], data["state_dict"]
-    if _checksum(settings, state_dict) != data["checksum"]:
+    if checksum(settings, state_dict) != data["checksum"]:
         raise ValueError(f"latent space file {path} is corrupt: its checksum does not match")
     try:
         dtype = _DTYPES[settings["dtype"]]

@@ -146,7 +146,7 @@ def test_bad_files_raise_clear_errors(tmp_path) -> None:
         with pytest.raises(ValueError, match="checksum"):
             load_latent_space(tmp_path / "flipped.pt")
 
-    from motionlatent.export import _checksum
+    from motionlatent.gplvm.serialization import checksum as _checksum
 
     payload = _payload(good)
     payload["model"]["latent_dim"] = 3  # settings that do not match the state

@@ -1,4 +1,7 @@
-# Adam instead of L-BFGS (e.g. for very large N or noisy objectives).
+# motionlatent.training.fit_gplvm with Adam instead of L-BFGS (e.g. for very large N or noisy
+# objectives).
+_target_: motionlatent.training.fit_gplvm
+_partial_: true
 max_steps: 3000
 min_rel_delta: 1.0e-8
 patience: 50

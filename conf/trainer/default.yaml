@@ -1,5 +1,7 @@
-# Keyword arguments of motionlatent.training.fit_gplvm: full-batch L-BFGS (strong Wolfe)
-# until the relative NLL change stays below min_rel_delta for `patience` steps.
+# motionlatent.training.fit_gplvm with its options: full-batch L-BFGS (strong Wolfe) until the
+# relative NLL change stays below min_rel_delta for `patience` steps.
+_target_: motionlatent.training.fit_gplvm
+_partial_: true
 max_steps: 500
 min_rel_delta: 1.0e-9
 patience: 3

@@ -247,6 +247,30 @@ class GPLVM(nn.Module):
         return softplus(self.raw_noise_variance) + self.min_noise_variance
 
     @property
+    def config(self) -> dict[str, Any]:
+        """The settings that rebuild this model's structure, as plain data.
+
+        ``{"_target_": "motionlatent.gplvm.GPLVM", "latent_dim", "num_data", "data_dim",
+        "scale_data", "dtype" (e.g. "float64"), "sequence_lengths", "prior": [config of each
+        prior], "back_constraint": its config or None}``. With the state dict (which holds
+        the data, latents and hyperparameters) it is what a latent-space file stores
+        (``motionlatent.gplvm.serialization``).
+        """
+        return {
+            "_target_": "motionlatent.gplvm.GPLVM",
+            "latent_dim": self.latent_dim,
+            "num_data": self.num_data,
+            "data_dim": self.data_dim,
+            "scale_data": self.scale_data,
+            "dtype": str(self.Y.dtype).removeprefix("torch."),
+            "sequence_lengths": self.sequence_lengths,
+            "prior": [p.config for p in self.priors],
+            "back_constraint": (
+                None if self.back_constraint is None else self.back_constraint.config
+            ),
+        }
+
+    @property
     def num_data(self) -> int:
         """``N``, the number of training points."""
         return self.Y.shape[0]

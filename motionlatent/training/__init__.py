@@ -29,7 +29,13 @@ from motionlatent.training.callbacks import (
     ModelCheckpoint,
     TQDMProgressBar,
 )
-from motionlatent.training.fit import LatentSpaceFitter, fit_gplvm, fit_latent_space, fit_staged
+from motionlatent.training.fit import (
+    LatentSpaceFitter,
+    fit_gplvm,
+    fit_latent_space,
+    fit_options,
+    fit_staged,
+)
 from motionlatent.training.gplvm_module import GPLVMLitModule, default_optimizer
 from motionlatent.training.lbfgs import CompactLBFGS
 from motionlatent.training.loggers import CSVLogger, JSONLogger, Logger
@@ -53,6 +59,7 @@ __all__ = [
     "default_optimizer",
     "fit_gplvm",
     "fit_latent_space",
+    "fit_options",
     "fit_staged",
     "seed_everything",
 ]

@@ -7,6 +7,8 @@
   sequences re-ordered along a latent axis), as the paper did for the punches.
 - ``LatentSpaceFitter``: a callable ``(Y, sequence_lengths=None) -> GPLVM`` assembled from
   config pieces (model partial, init partial, trainer options, seed).
+- ``fit_options(trainer)``: the ``fit_gplvm`` keyword arguments of a trainer choice (a
+  mapping, or a ``functools.partial`` of ``fit_gplvm``: what ``conf/trainer/`` builds).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from motionlatent.training.loggers import Logger
 from motionlatent.training.seed import seed_everything
 from motionlatent.training.trainer import Trainer
 
-__all__ = ["LatentSpaceFitter", "fit_gplvm", "fit_latent_space", "fit_staged"]
+__all__ = ["LatentSpaceFitter", "fit_gplvm", "fit_latent_space", "fit_options", "fit_staged"]
 
 log = logging.getLogger(__name__)
 
@@ -197,6 +199,30 @@ def fit_staged(
     return fit_gplvm(model, **training_options)
 
 
+def fit_options(trainer: Mapping[str, Any] | functools.partial | None) -> dict[str, Any]:
+    """The :func:`fit_gplvm` keyword arguments of a trainer choice, as a new dict.
+
+    Args:
+        trainer: a mapping of them, a ``functools.partial(fit_gplvm, **options)`` (a Hydra
+            ``_partial_: true`` config of ``motionlatent.training.fit_gplvm``), or ``None``
+            for the defaults (``{}``).
+
+    Raises:
+        TypeError: for anything else (e.g. a partial of another function, or one with
+            positional arguments).
+    """
+    if trainer is None:
+        return {}
+    if isinstance(trainer, Mapping):
+        return dict(trainer)
+    if isinstance(trainer, functools.partial) and trainer.func is fit_gplvm and not trainer.args:
+        return dict(trainer.keywords)
+    raise TypeError(
+        "trainer must be a mapping of fit_gplvm options or a functools.partial of "
+        f"motionlatent.training.fit_gplvm with keyword arguments only, got {trainer!r}"
+    )
+
+
 class LatentSpaceFitter:
     """``fitter(Y, sequence_lengths=None) -> GPLVM`` built from config pieces.
 
@@ -205,27 +231,26 @@ class LatentSpaceFitter:
             or a partial of it with ``latent_dim``, ``prior``, ... (Hydra ``_partial_: true``).
         init: ``Z_init`` handed to the factory (an ``init_*`` partial); ``None``: PCA.
         trainer: keyword arguments of :func:`fit_gplvm` (``max_steps``, ``optimizer``,
-            ``min_rel_delta``, ...) as a plain mapping, or ``None`` for the defaults.
+            ``min_rel_delta``, ...) as accepted by :func:`fit_options`; stored as the dict
+            ``self.trainer``.
         seed: ``seed_everything(seed)`` before each model is built.
 
     Raises:
-        TypeError: if ``model`` is not callable or ``trainer`` is not a mapping.
+        TypeError: if ``model`` is not callable or ``trainer`` is not a trainer choice.
     """
 
     def __init__(
         self,
         model: Callable[..., GPLVM] = GPLVM,
         init: Any = None,
-        trainer: Mapping[str, Any] | None = None,
+        trainer: Mapping[str, Any] | functools.partial | None = None,
         seed: int = 0,
     ) -> None:
         if not callable(model):
             raise TypeError(f"model must be a GPLVM factory, got {model!r}")
-        if trainer is not None and not isinstance(trainer, Mapping):
-            raise TypeError(f"trainer must be a mapping of fit_gplvm options, got {trainer!r}")
         self.model = model
         self.init = init
-        self.trainer = dict(trainer or {})
+        self.trainer = fit_options(trainer)
         self.seed = seed
 
     def __call__(self, Y: Any, sequence_lengths: Sequence[int] | None = None) -> GPLVM:

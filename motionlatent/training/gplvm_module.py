@@ -9,6 +9,7 @@ from typing import Any
 import torch
 
 from motionlatent.gplvm.model import GPLVM
+from motionlatent.gplvm.serialization import latent_space_payload
 from motionlatent.training.lbfgs import CompactLBFGS
 from motionlatent.training.module import LitModule
 
@@ -129,6 +130,4 @@ class GPLVMLitModule(LitModule):
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Store the model's export payload, so a checkpoint can be exported directly."""
-        from motionlatent.export import latent_space_payload
-
         checkpoint["latent_space"] = latent_space_payload(self.model)

@@ -19,7 +19,7 @@ from typing import Any
 
 import torch
 
-from motionlatent._io import load_versioned, save_torch
+from motionlatent._io import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, load_versioned, save_torch
 from motionlatent._version import __version__
 from motionlatent.training.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
 from motionlatent.training.loggers import Logger
@@ -29,9 +29,6 @@ from motionlatent.training.seed import seed_everything
 __all__ = ["Trainer"]
 
 log = logging.getLogger(__name__)
-
-CHECKPOINT_FORMAT = "motionlatent.checkpoint"
-CHECKPOINT_VERSION = 1
 
 
 def _first_batch(data: Any) -> Any:
