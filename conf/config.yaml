@@ -1,5 +1,6 @@
 # Primary config of the motionlatent app: one experiment = robot + task-space data set +
-# latent-space model (init, model, trainer) + control policy. Presets in experiment/.
+# latent-space model (init, model, trainer) + control policy, run by a runner (runner/: grid,
+# trajectories, punch). Presets in experiment/.
 defaults:
   - app_schema
   - robot: puma560
@@ -8,6 +9,7 @@ defaults:
   - model: gplvm
   - policy: discrete
   - trainer: default
+  - runner: trajectories
   - _self_
   - experiment: null
   - optional local: default

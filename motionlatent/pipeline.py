@@ -153,7 +153,7 @@ def run_pipeline(
     Args:
         robot: the robot whose IK/FK connect task and joint space.
         dataset: ``M`` movements ``(M, T, 3)``; discrete reaches or periodic figure-8s.
-        fit_model: see ``run_latent_pipeline``.
+        fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM`` (``run_latent_pipeline``).
         policy: see ``run_latent_pipeline``; its form must match ``dataset.periodic``.
         representative: see ``run_latent_pipeline``.
         held_out: the movement left out of training; it is interpolated between its
@@ -195,7 +195,8 @@ def run_latent_pipeline(
     *,
     dt: float,
     to_task: Callable[[torch.Tensor], torch.Tensor],
-    fit_model: Callable[..., GPLVM],
+    fit_model: Callable[..., GPLVM] | None = None,
+    model: GPLVM | None = None,
     policy: DiscreteDMP | PeriodicDMP,
     representative: int,
     held_out: int | None,
@@ -212,6 +213,8 @@ def run_latent_pipeline(
         to_task: joint -> task map ``(..., J) -> (..., 3)`` (the robot's FK).
         fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM``, called on the
             training movements' joint data stacked ``(sum T_m, J)``.
+        model: instead of ``fit_model``, a GPLVM already fitted to exactly those data (the
+            training movements stacked in order, with their ``sequence_lengths``).
         policy: an unfitted DMP (discrete: start/goal modulation; periodic:
             amplitude/baseline), fitted to the representative movement's latents.
         representative: index of the movement the CP is fitted to.
@@ -233,11 +236,22 @@ def run_latent_pipeline(
         raise ValueError("representative and held_out must be different movements")
     if held_out in neighbours:
         raise ValueError(f"the held-out movement {held_out} cannot be its own neighbour")
+    if (fit_model is None) == (model is None):
+        raise ValueError("give exactly one of fit_model (a GPLVM factory) and model (a fitted "
+                         "GPLVM)")
 
     # 2. GPLVM on the training movements (a held-out one is never seen).
     train = [m for m in range(num_movements) if m != held_out]
     lengths = [len(q[m]) for m in train]
-    model = fit_model(torch.cat([q[m] for m in train]), sequence_lengths=lengths)
+    Y_train = torch.cat([q[m] for m in train])
+    if model is None:
+        model = fit_model(Y_train, sequence_lengths=lengths)
+    elif model.sequence_lengths != lengths or model.Y.shape != Y_train.shape:
+        raise ValueError(
+            f"model was fitted to other data: {model.num_data} x {model.data_dim} points in "
+            f"sequences {model.sequence_lengths}, but the training movements {train} are "
+            f"{tuple(Y_train.shape)} in sequences {lengths}"
+        )
     Z: list[torch.Tensor] = [torch.empty(0)] * num_movements
     for m, Z_m in zip(train, model.Z.detach().split(lengths)):
         Z[m] = Z_m

@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from motionlatent._paths import conf_dir
 
-GROUPS = ["robot", "dataset", "init", "model", "policy", "trainer"]
+GROUPS = ["robot", "dataset", "init", "model", "policy", "trainer", "runner"]
 
 
 def _options(group: str) -> list[str]:

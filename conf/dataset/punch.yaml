@@ -4,7 +4,7 @@
 # (motionlatent.data.mocap_dir); a missing file fails naming the path and the variable.
 _target_: motionlatent.data.load_punches
 path:
-  _target_: motionlatent.experiments.mocap_file
+  _target_: motionlatent.data.mocap_file
   name: cmu_14_03_excerpt.bvh
 hand: right
 select: 3

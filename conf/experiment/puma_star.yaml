@@ -1,6 +1,7 @@
 # @package _global_
 # Sec. 3.2, star: 10 reaches between two quarter circles; reach 5 held out.
 defaults:
+  - override /runner: trajectories
   - override /robot: puma560
   - override /dataset: star
   - override /policy: discrete

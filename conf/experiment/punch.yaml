@@ -1,13 +1,13 @@
 # @package _global_
-# Sec. 3.3, Fig. 5: three CMU punches (motionlatent.experiments.run_punch). The robot is the
-# capture's skeleton (PunchSet.robot; the robot group is not used) and the task space the
-# right hand's position. Every variant (plain, dynamics, back-constrained, staged, aligned)
-# shares `model`'s options; `model.prior` is the aligned variant's: the staged latents with
-# every punch replaced by one shared shape, kept shared by the shape-alignment prior. The CP
-# is fitted on the middle punch, modulated to the low and high ones, and a new punch is
-# interpolated between middle and high. `init` starts the PCA-initialised variants; `pipeline`
-# is not used (the roles are run_punch's defaults, by label).
+# Sec. 3.3, Fig. 5: three CMU punches (runner/punch.yaml: roles and latent variants). The
+# robot is the capture's skeleton (PunchSet.robot; the robot group is not used) and the task
+# space the right hand's position. Every variant (plain, dynamics, back-constrained, staged,
+# aligned) shares `model`'s options; `model.prior` is the aligned variant's: the staged
+# latents with every punch replaced by one shared shape, kept shared by the shape-alignment
+# prior. `init` starts the PCA-initialised variants; `pipeline` is not used (the runner names
+# the roles by label).
 defaults:
+  - override /runner: punch
   - override /dataset: punch
   - override /policy: discrete_unscaled
   - override /init: pca

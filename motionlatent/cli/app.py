@@ -1,8 +1,8 @@
 """The Hydra app: ``motionlatent [experiment=NAME] [group=option ...] [key=value ...]``.
 
 Builds robot, data set, latent-space model and policy from ``conf/`` (every choice is a
-``_target_``), runs the pipeline (``motionlatent.pipeline``) and writes into the run
-directory: ``metrics.json``, ``table.md`` (side by side with the paper), PNG plots, the
+``_target_``), hands them to the preset's runner (``conf/runner/``,
+``motionlatent.experiments.runners``) and writes into the run directory: ``metrics.json``, ``table.md`` (side by side with the paper), PNG plots, the
 exported latent space ``latent_space.pt`` and the resolved ``config.yaml``.
 """
 
@@ -21,13 +21,11 @@ from omegaconf import DictConfig, OmegaConf
 from motionlatent._io import write_json, write_text
 from motionlatent._paths import conf_dir
 from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
-from motionlatent.data.punches import PunchSet
-from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
-from motionlatent.experiments import plot_punches, run_punch
 from motionlatent.evaluation import comparison_table
+from motionlatent.experiments.punch import PunchResult
+from motionlatent.experiments.runners import ExperimentSetup
 from motionlatent.export import export_latent_space
-from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
-from motionlatent.plotting import plot_grids, plot_trajectories
+from motionlatent.pipeline import GridResult, PipelineResult
 from motionlatent.threads import set_num_threads
 from motionlatent.training.fit import LatentSpaceFitter
 
@@ -38,7 +36,7 @@ log = logging.getLogger(__name__)
 
 def run(
     cfg: DictConfig, output_dir: str | Path, experiment: str | None = None
-) -> tuple[dict[str, Any], PipelineResult | GridResult]:
+) -> tuple[dict[str, Any], PipelineResult | GridResult | PunchResult]:
     """Run the experiment described by ``cfg`` and write its outputs into ``output_dir``.
 
     Args:
@@ -62,33 +60,10 @@ def run(
     ik_options = OmegaConf.to_container(cfg.ik, resolve=True)
     if cfg.fixed_orientation:
         ik_options["orientation"] = robot.default_rotation
-    if isinstance(dataset, GridDataset):
-        result = run_grid(robot, dataset, fit_model=fitter, ik_options=ik_options)
-        if cfg.plots:
-            plot_grids([result], [experiment or "latent space"], out / "latent_grid.png")
-    elif isinstance(dataset, TrajectoryDataset):
-        result = run_pipeline(
-            robot, dataset, fit_model=fitter, policy=instantiate(cfg.policy),
-            representative=cfg.pipeline.representative, held_out=cfg.pipeline.held_out,
-            interpolate_in_task_space=cfg.pipeline.interpolate_in_task_space,
-            ik_options=ik_options,
-        )
-        if cfg.plots:
-            plot_trajectories(result, out / "trajectories.png")
-    elif isinstance(dataset, PunchSet):
-        robot = dataset.robot  # the capture's skeleton; the robot group does not apply
-        result = run_punch(
-            dataset, policy=instantiate(cfg.policy), model=fitter.model, init=fitter.init,
-            trainer=fitter.trainer, seed=cfg.seed,
-        )
-        result.export_bvh(out)
-        if cfg.plots:
-            plot_punches(result, out)
-    else:
-        raise TypeError(
-            f"dataset config builds a {type(dataset).__name__}; expected a GridDataset, a "
-            "TrajectoryDataset or a PunchSet (check dataset._target_)"
-        )
+    setup = ExperimentSetup(robot=robot, dataset=dataset, fitter=fitter,
+                            policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
+    runner = instantiate(cfg.runner)
+    result, robot = runner(setup, out, plots=cfg.plots, title=experiment)
     metrics = result.metrics()
     resolved = OmegaConf.to_container(cfg, resolve=True)
     write_json(out / "metrics.json", metrics)

@@ -39,6 +39,7 @@ class AppSchema:
     model: Any = None
     policy: Any = None
     trainer: Any = None
+    runner: Any = None
 
 
 ConfigStore.instance().store(name="app_schema", node=AppSchema)

@@ -36,7 +36,8 @@ from motionlatent.kinematics import Robot
 logger = logging.getLogger(__name__)
 
 __all__ = ["Punch", "PunchDetector", "PunchSet", "load_punches", "select_punches",
-           "punch_features", "PunchFeatures", "height_labels", "mocap_dir"]
+           "punch_features", "PunchFeatures", "height_labels", "mocap_dir", "mocap_file",
+           "align_turns"]
 
 #: Environment variable that points at the real captures (``cmu_14_03_excerpt.bvh``, ...).
 MOCAP_DIR_ENV = "MOTIONLATENT_MOCAP_DIR"
@@ -50,6 +51,52 @@ def mocap_dir() -> Path:
     if env:
         return Path(env)
     return (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mocap").resolve()
+
+
+def mocap_file(name: str, directory: str | os.PathLike | None = None) -> Path:
+    """Path of a motion capture ``name`` in ``directory`` (default :func:`mocap_dir`).
+
+    Raises:
+        FileNotFoundError: if the file is missing, naming the path and the environment
+            variable that points at the captures.
+    """
+    folder = mocap_dir() if directory is None else Path(directory)
+    path = folder / name
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"motion capture {path} not found: set {MOCAP_DIR_ENV} to the folder holding "
+            f"{name} (default: ../shared/data/mocap next to the repository root)"
+        )
+    return path
+
+
+def align_turns(
+    Y_list: Sequence[torch.Tensor], rotation_dims: Sequence[int] | torch.Tensor
+) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Shift each movement's rotation channels by whole turns to lie near the first movement's.
+
+    A take is unwrapped as a whole, so punches cut from different parts of it can sit whole
+    turns apart in a channel (in the CMU excerpt ``RightArm`` Z and X wrap twice near gimbal
+    lock between the high and the middle punch: -720 degrees). Forward kinematics does not
+    see a whole turn; a GPLVM and the nMSE normaliser do. Each movement is shifted so that
+    its first frame lies within half a turn of the first movement's first frame.
+
+    Args:
+        Y_list: movements ``(T_m, D)``, rotations in radians.
+        rotation_dims: indices of the rotation channels in ``D``.
+
+    Returns:
+        The shifted movements and the turns subtracted, ``(M, D)`` integers (0 for
+        non-rotation channels).
+    """
+    rotation = torch.zeros(Y_list[0].shape[-1], dtype=torch.bool)
+    rotation[torch.as_tensor(rotation_dims, dtype=torch.long)] = True
+    reference = Y_list[0][0]
+    turns = torch.stack([
+        torch.where(rotation, torch.round((Y[0] - reference) / (2 * math.pi)), 0.0)
+        for Y in Y_list
+    ])
+    return [Y - 2 * math.pi * k.to(Y) for Y, k in zip(Y_list, turns)], turns.long()
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from motionlatent.evaluation.errors import (
     NMSE_NORMALISER,
     NMSE_UNITS,
+    capture_noise_floor,
     nmse,
     nmse_normaliser,
     summarise,
@@ -49,6 +50,7 @@ __all__ = [
     "SPACES",
     "TABLES",
     "at_or_below_paper",
+    "capture_noise_floor",
     "comparison_table",
     "grid_topology",
     "misses",

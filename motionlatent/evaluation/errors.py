@@ -11,9 +11,18 @@ mean variance of the space instead, so its errors still count. Reported in units
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
-__all__ = ["NMSE_NORMALISER", "NMSE_UNITS", "nmse", "nmse_normaliser", "summarise"]
+__all__ = [
+    "NMSE_NORMALISER",
+    "NMSE_UNITS",
+    "capture_noise_floor",
+    "nmse",
+    "nmse_normaliser",
+    "summarise",
+]
 
 NMSE_UNITS = 1e-3
 NMSE_NORMALISER = (
@@ -86,3 +95,20 @@ def summarise(errors: torch.Tensor | None) -> dict[str, float | None]:
         return {"mean": None, "std": None}
     scaled = errors.detach().double().reshape(-1) / NMSE_UNITS
     return {"mean": float(scaled.mean()), "std": float(scaled.std(unbiased=False))}
+
+
+def capture_noise_floor(Y_list: Sequence[torch.Tensor], normaliser: torch.Tensor) -> float:
+    """Upper bound of the capture's white-noise level as an nMSE (dimensionless).
+
+    White noise of variance ``s^2`` gives second differences ``y_{t+1} - 2 y_t + y_{t-1}``
+    of variance ``6 s^2``; at motion-capture rates the movement itself adds little to them,
+    so ``var(second differences) / 6`` bounds ``s^2`` from above. Returned as
+    ``mean_d(s_d^2 / normaliser_d)``: a reconstruction whose nMSE is below it reproduces
+    the noise too.
+
+    Args:
+        Y_list: movements ``(T_m, D)``, ``T_m >= 3``.
+        normaliser: ``(D,)`` per-dimension variances (``nmse_normaliser``).
+    """
+    second = torch.cat([Y[2:] - 2 * Y[1:-1] + Y[:-2] for Y in Y_list])
+    return float((second.var(dim=0, correction=0) / 6 / normaliser).mean())

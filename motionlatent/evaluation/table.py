@@ -44,7 +44,7 @@ SPACES = ("latent", "joint", "task")
 #: Every ``(column, space)`` cell, row-major.
 CELLS = tuple((column, space) for column in COLUMNS for space in SPACES)
 
-Errors = Mapping[str, Mapping[str, "torch.Tensor | None"]]
+Errors = Mapping[str, Mapping[str, torch.Tensor | None]]
 
 
 def summarise_cells(errors: Errors, columns: Sequence[str] = COLUMNS) -> dict[str, Any]:

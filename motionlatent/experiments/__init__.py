@@ -1,4 +1,4 @@
-"""Experiment runners for what the generic pipeline does not cover: the paper's punches.
+"""Experiments: the runners the config names (``runners``) and the paper's punches.
 
 Notation (as in ``motionlatent.pipeline`` and ``motionlatent.data``):
 
@@ -12,10 +12,11 @@ shape                  a latent sequence resampled at common ``u``, mean removed
 nMSE                   ``motionlatent.evaluation``; reported in units of 1e-3
 =====================  =====================================================================
 
-Modules: ``punch`` (``run_punch``, ``PunchResult``), ``motionlatent.gplvm.shape_alignment`` (the prior that
-makes punches share one latent shape, and its initialisation), ``punch_plots`` (figures); the
-topology measures (``sequence_topology``, re-exported here) live in
-``motionlatent.evaluation.topology``.
+Modules: ``runners`` (``grid_runner``, ``trajectory_runner``, ``punch_runner``: what
+``conf/runner/`` names), ``punch`` (``run_punch``, ``PunchResult``, the latent variants),
+``punch_plots`` (figures). The prior that makes punches share one latent shape lives in
+``motionlatent.gplvm.shape_alignment``, the topology measures (``sequence_topology``,
+re-exported here) in ``motionlatent.evaluation.topology``.
 """
 
 from __future__ import annotations
@@ -23,9 +24,15 @@ from __future__ import annotations
 from motionlatent.experiments.punch import (
     PAPER_LABELS,
     VARIANTS,
+    AlignedVariant,
+    FitContext,
+    LatentVariant,
+    PlainVariant,
     PunchResult,
+    StagedVariant,
     align_turns,
     capture_noise_floor,
+    default_variants,
     mocap_file,
     run_punch,
 )
@@ -35,9 +42,15 @@ from motionlatent.evaluation.topology import sequence_topology, spearman
 __all__ = [
     "PAPER_LABELS",
     "VARIANTS",
+    "AlignedVariant",
+    "FitContext",
+    "LatentVariant",
+    "PlainVariant",
     "PunchResult",
+    "StagedVariant",
     "align_turns",
     "capture_noise_floor",
+    "default_variants",
     "mocap_file",
     "plot_hand_paths",
     "plot_latent_topology",

@@ -14,21 +14,22 @@ right-hand punches low / middle / high, which play the paper's very low / low / 
 5. optionally checks interpolation against ground truth: the middle punch left out of the
    latent space and interpolated from the lowest and highest (``held_out_check``).
 
-Variants (all share the ``model`` options, e.g. ``latent_dim`` and ``scale_data``):
+Variants (all share the ``model`` options, e.g. ``latent_dim`` and ``scale_data``) are
+:class:`LatentVariant` objects, named in the punch runner's config (``conf/runner/punch.yaml``)
+or by :func:`default_variants`:
 
 ====================  ========================================================================
-``gplvm``             plain GPLVM, latents initialised by ``init`` (PCA)
-``dynamics``          GPLVM + GPDM dynamics prior (``dynamics``)
-``back_constrained``  GPLVM with a kernel back-constraint (``back_constraint``)
-``staged``            the paper's recipe (``fit_staged``): Laplacian eigenmap on the punching
-                      arm's channels, a GPLVM on those, re-ordered by hand height along latent
-                      axis 0, then a GPLVM on all channels initialised from it
-``aligned``           the staged latents with every punch replaced by one shared shape
-                      (:func:`align_shapes`), then the configured ``model`` with its priors
-                      (by default a :class:`ShapeAlignmentPrior`, the paper's future work: one
-                      class of movements shares its shape in latent space, so start/goal
-                      modulation turns one punch into another)
+``gplvm``             :class:`PlainVariant`: plain GPLVM, latents initialised by ``init`` (PCA)
+``dynamics``          :class:`PlainVariant` with a GPDM ``DynamicsPrior``
+``back_constrained``  :class:`PlainVariant` with a ``KernelBackConstraint``
+``staged``            :class:`StagedVariant`: the paper's recipe (``fit_staged``)
+``aligned``           :class:`AlignedVariant`: the staged latents with one shared punch shape,
+                      then the ``model`` choice with its priors (``ShapeAlignmentPrior``)
 ====================  ========================================================================
+
+The data preparation (``motionlatent.data``: ``align_turns``, ``mocap_file``) and the
+measures (``motionlatent.evaluation``: nMSE, ``capture_noise_floor``, ``sequence_topology``)
+live in their own packages and stay importable from here.
 
 Movements are stacked in hand-height order (lowest first); indices in the pipeline result
 refer to that order. Errors are nMSE (``motionlatent.evaluation``); the latent normaliser
@@ -39,7 +40,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import math
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -50,106 +50,57 @@ import numpy as np
 import torch
 
 from motionlatent import threads
-from motionlatent.data.punches import MOCAP_DIR_ENV, PunchSet, mocap_dir
+from motionlatent.data.punches import PunchSet, align_turns, mocap_file
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation import (
     COLUMNS,
     NMSE_UNITS,
     SPACES,
+    capture_noise_floor,
     nmse,
     nmse_normaliser,
     sequence_topology,
     summarise,
 )
+from motionlatent.gplvm import GPLVM, PCA, DynamicsPrior, KernelBackConstraint, LatentPrior
 from motionlatent.gplvm.shape_alignment import (
     ShapeAlignmentPrior,
     align_shapes,
     resample_sequence,
     shape_deviation,
 )
-from motionlatent.gplvm import GPLVM, PCA, DynamicsPrior, KernelBackConstraint, LatentPrior
 from motionlatent.pipeline import PipelineResult, run_latent_pipeline
-from motionlatent.training import default_optimizer, fit_gplvm, fit_staged, seed_everything
+from motionlatent.training import (
+    default_optimizer,
+    fit_gplvm,
+    fit_options,
+    fit_staged,
+    seed_everything,
+)
 
 __all__ = [
     "PAPER_LABELS",
     "VARIANTS",
+    "AlignedVariant",
+    "FitContext",
+    "LatentVariant",
+    "PlainVariant",
     "PunchResult",
+    "StagedVariant",
     "align_turns",
     "capture_noise_floor",
+    "default_variants",
     "mocap_file",
     "run_punch",
 ]
 
 log = logging.getLogger(__name__)
 
+#: Names of the variants of :func:`default_variants`, in fitting order.
 VARIANTS = ("gplvm", "dynamics", "back_constrained", "staged", "aligned")
 
 #: The CMU excerpt's height labels and the paper's names for the same roles.
 PAPER_LABELS = {"low": "very low", "middle": "low", "high": "high"}
-
-
-def mocap_file(name: str, directory: str | os.PathLike | None = None) -> Path:
-    """Path of a motion capture ``name`` in ``directory`` (default :func:`mocap_dir`).
-
-    Raises:
-        FileNotFoundError: if the file is missing, naming the path and the environment
-            variable that points at the captures.
-    """
-    folder = mocap_dir() if directory is None else Path(directory)
-    path = folder / name
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"motion capture {path} not found: set {MOCAP_DIR_ENV} to the folder holding "
-            f"{name} (default: ../shared/data/mocap next to the repository root)"
-        )
-    return path
-
-
-def align_turns(
-    Y_list: Sequence[torch.Tensor], rotation_dims: Sequence[int] | torch.Tensor
-) -> tuple[list[torch.Tensor], torch.Tensor]:
-    """Shift each movement's rotation channels by whole turns to lie near the first movement's.
-
-    A take is unwrapped as a whole, so punches cut from different parts of it can sit whole
-    turns apart in a channel (in the CMU excerpt ``RightArm`` Z and X wrap twice near gimbal
-    lock between the high and the middle punch: -720 degrees). Forward kinematics does not
-    see a whole turn; a GPLVM and the nMSE normaliser do. Each movement is shifted so that
-    its first frame lies within half a turn of the first movement's first frame.
-
-    Args:
-        Y_list: movements ``(T_m, D)``, rotations in radians.
-        rotation_dims: indices of the rotation channels in ``D``.
-
-    Returns:
-        The shifted movements and the turns subtracted, ``(M, D)`` integers (0 for
-        non-rotation channels).
-    """
-    rotation = torch.zeros(Y_list[0].shape[-1], dtype=torch.bool)
-    rotation[torch.as_tensor(rotation_dims, dtype=torch.long)] = True
-    reference = Y_list[0][0]
-    turns = torch.stack([
-        torch.where(rotation, torch.round((Y[0] - reference) / (2 * math.pi)), 0.0)
-        for Y in Y_list
-    ])
-    return [Y - 2 * math.pi * k.to(Y) for Y, k in zip(Y_list, turns)], turns.long()
-
-
-def capture_noise_floor(Y_list: Sequence[torch.Tensor], normaliser: torch.Tensor) -> float:
-    """Upper bound of the capture's white-noise level as an nMSE (dimensionless).
-
-    White noise of variance ``s^2`` gives second differences ``y_{t+1} - 2 y_t + y_{t-1}``
-    of variance ``6 s^2``; at motion-capture rates the movement itself adds little to them,
-    so ``var(second differences) / 6`` bounds ``s^2`` from above. Returned as
-    ``mean_d(s_d^2 / normaliser_d)``: a reconstruction whose nMSE is below it reproduces
-    the noise too.
-
-    Args:
-        Y_list: movements ``(T_m, D)``, ``T_m >= 3``.
-        normaliser: ``(D,)`` per-dimension variances (``nmse_normaliser``).
-    """
-    second = torch.cat([Y[2:] - 2 * Y[1:-1] + Y[:-2] for Y in Y_list])
-    return float((second.var(dim=0, correction=0) / 6 / normaliser).mean())
 
 
 def _keep_contiguous(factory: Callable[..., torch.optim.Optimizer]) -> Callable[..., Any]:
@@ -184,45 +135,133 @@ def _gplvm_options(model: Callable[..., GPLVM]) -> dict[str, Any]:
 
 
 @dataclass
-class _Fitters:
-    """Builds and fits the variants; sequences are stacked in the order of their heights."""
+class FitContext:
+    """What every variant's fit shares: the settings of one ``run_punch``.
+
+    Attributes:
+        options: ``GPLVM`` keyword arguments of the ``model`` choice (``latent_dim``,
+            ``scale_data``, and its ``prior`` / ``back_constraint``, which only the
+            ``aligned`` variant takes over; see :attr:`shared`).
+        init: ``Z_init`` of the PCA-initialised (plain) variants.
+        trainer: ``fit_gplvm`` keyword arguments of every fit.
+        arm_dims: columns of the punching arm (the staged eigenmap's subset).
+        num_neighbours: ``k`` of the staged eigenmap's graph.
+        seed: seeds every fit.
+    """
 
     options: dict[str, Any]
     init: Any
     trainer: dict[str, Any]
     arm_dims: list[int]
-    dynamics: LatentPrior
-    back_constraint: KernelBackConstraint
     num_neighbours: int
-    separation: float
     seed: int
 
-    def fit(self, name: str, Y: torch.Tensor, lengths: list[int],
-            staged: GPLVM | None = None) -> GPLVM:
-        """Fit variant ``name`` to ``Y (N, D)``; ``aligned`` reuses a given ``staged`` fit."""
-        shared = {k: v for k, v in self.options.items() if k not in ("prior", "back_constraint")}
-        if name == "staged":
-            latent_dim = shared.pop("latent_dim", 2)
-            return fit_staged(
-                Y, self.arm_dims, latent_dim, order=list(range(len(lengths))),
-                sequence_lengths=lengths, num_neighbours=self.num_neighbours,
-                model_options=shared, seed=self.seed, **self.trainer,
-            )
-        if name == "aligned":
-            if staged is None:
-                staged = self.fit("staged", Y, lengths)
-            Z_init = align_shapes(staged.Z.detach(), lengths, separation=self.separation)
-            kwargs = {**self.options, "Z_init": Z_init}
-        elif name == "gplvm":
-            kwargs = {**shared, "Z_init": self.init}
-        elif name == "dynamics":
-            kwargs = {**shared, "Z_init": self.init, "prior": self.dynamics}
-        elif name == "back_constrained":
-            kwargs = {**shared, "Z_init": self.init, "back_constraint": self.back_constraint}
-        else:
-            raise ValueError(f"unknown variant {name!r}; expected one of {VARIANTS}")
+    @property
+    def shared(self) -> dict[str, Any]:
+        """:attr:`options` without the ``model`` choice's ``prior`` and ``back_constraint``."""
+        return {k: v for k, v in self.options.items() if k not in ("prior", "back_constraint")}
+
+    def fit(self, Y: torch.Tensor, lengths: list[int], **options: Any) -> GPLVM:
+        """``fit_gplvm`` of a ``GPLVM(Y, sequence_lengths=lengths, **options)``, seeded."""
         seed_everything(self.seed)
-        return fit_gplvm(GPLVM(Y, sequence_lengths=lengths, **kwargs), **self.trainer)
+        return fit_gplvm(GPLVM(Y, sequence_lengths=lengths, **options), **self.trainer)
+
+
+class LatentVariant:
+    """One way to learn the punches' latent space (a ``run_punch`` variant).
+
+    Subclasses implement :meth:`fit`; the punch runner's config (``conf/runner/punch.yaml``)
+    lists them by name with their options, and :func:`default_variants` gives the same set
+    in Python.
+    """
+
+    def fit(self, context: FitContext, Y: torch.Tensor, lengths: list[int],
+            fitted: Mapping[str, GPLVM]) -> GPLVM:
+        """A GPLVM fitted to the stacked punches ``Y (N, D)`` in sequences ``lengths``.
+
+        ``fitted`` holds the variants fitted before this one in the same run, by name.
+        """
+        raise NotImplementedError
+
+
+@dataclass
+class PlainVariant(LatentVariant):
+    """The ``model`` choice's shared options, latents from ``init``, plus an optional latent
+    ``prior`` (``dynamics``: GPDM) or ``back_constraint`` (``back_constrained``)."""
+
+    prior: LatentPrior | Sequence[LatentPrior] | None = None
+    back_constraint: KernelBackConstraint | None = None
+
+    def fit(self, context: FitContext, Y: torch.Tensor, lengths: list[int],
+            fitted: Mapping[str, GPLVM]) -> GPLVM:
+        options = {**context.shared, "Z_init": context.init}
+        if self.prior is not None:
+            options["prior"] = self.prior
+        if self.back_constraint is not None:
+            options["back_constraint"] = self.back_constraint
+        return context.fit(Y, lengths, **options)
+
+
+@dataclass
+class StagedVariant(LatentVariant):
+    """The paper's recipe (``fit_staged``): a Laplacian eigenmap of the punching arm's
+    channels, a GPLVM on those, re-ordered by hand height along latent axis 0, then a GPLVM
+    on all channels initialised from it."""
+
+    def fit(self, context: FitContext, Y: torch.Tensor, lengths: list[int],
+            fitted: Mapping[str, GPLVM]) -> GPLVM:
+        shared = context.shared
+        latent_dim = shared.pop("latent_dim", 2)
+        return fit_staged(
+            Y, context.arm_dims, latent_dim, order=list(range(len(lengths))),
+            sequence_lengths=lengths, num_neighbours=context.num_neighbours,
+            model_options=shared, seed=context.seed, **context.trainer,
+        )
+
+
+@dataclass
+class AlignedVariant(LatentVariant):
+    """The staged latents with every punch replaced by one shared shape
+    (:func:`align_shapes`, ``separation`` apart), then the ``model`` choice with its priors
+    (by default a :class:`ShapeAlignmentPrior`: the paper's future work, one class of
+    movements shares its shape in latent space, so start/goal modulation turns one punch into
+    another).
+
+    Args:
+        separation: :func:`align_shapes` ``separation``.
+        start: the variant whose latents are aligned, reused when it was fitted earlier in the
+            run; otherwise a :class:`StagedVariant` is fitted first.
+    """
+
+    separation: float = 0.5
+    start: str = "staged"
+
+    def fit(self, context: FitContext, Y: torch.Tensor, lengths: list[int],
+            fitted: Mapping[str, GPLVM]) -> GPLVM:
+        staged = fitted.get(self.start)
+        if staged is None:
+            staged = StagedVariant().fit(context, Y, lengths, fitted)
+        Z_init = align_shapes(staged.Z.detach(), lengths, separation=self.separation)
+        return context.fit(Y, lengths, **{**context.options, "Z_init": Z_init})
+
+
+def default_variants(
+    dynamics: LatentPrior | None = None,
+    back_constraint: KernelBackConstraint | None = None,
+    separation: float = 0.5,
+) -> dict[str, LatentVariant]:
+    """The variants of :data:`VARIANTS`, in that order (``conf/runner/punch.yaml`` lists the
+    same): ``dynamics`` defaults to ``DynamicsPrior()``, ``back_constraint`` to
+    ``KernelBackConstraint()``."""
+    return {
+        "gplvm": PlainVariant(),
+        "dynamics": PlainVariant(prior=DynamicsPrior() if dynamics is None else dynamics),
+        "back_constrained": PlainVariant(
+            back_constraint=KernelBackConstraint() if back_constraint is None
+            else back_constraint),
+        "staged": StagedVariant(),
+        "aligned": AlignedVariant(separation=separation),
+    }
 
 
 @dataclass
@@ -379,17 +418,6 @@ def _summary(run: PipelineResult) -> dict[str, Any]:
     }
 
 
-def _pretrained(model: GPLVM) -> Callable[..., GPLVM]:
-    """A ``fit_model`` for the pipeline that hands back an already fitted model."""
-
-    def fit_model(Y: torch.Tensor, sequence_lengths: Sequence[int]) -> GPLVM:
-        if list(sequence_lengths) != model.sequence_lengths or Y.shape != model.Y.shape:
-            raise RuntimeError("the pipeline asked for a fit on other data than the model's")
-        return model
-
-    return fit_model
-
-
 def _index(labels: list[str], label: str, role: str) -> int:
     if label not in labels:
         raise ValueError(f"{role} {label!r} is not a punch label; the punches are {labels}")
@@ -403,11 +431,11 @@ def run_punch(
     model: Callable[..., GPLVM] | None = None,
     init: Any = None,
     trainer: Mapping[str, Any] | None = None,
-    variants: Sequence[str] = VARIANTS,
+    variants: Sequence[str] | Mapping[str, LatentVariant] = VARIANTS,
     main: str = "aligned",
     representative: str = "middle",
     modulate_to: Sequence[str] = ("high", "low"),
-    interpolate: tuple[str, str] = ("middle", "high"),
+    interpolate: Sequence[str] = ("middle", "high"),
     held_out_check: bool = True,
     dynamics: LatentPrior | None = None,
     back_constraint: KernelBackConstraint | None = None,
@@ -429,12 +457,15 @@ def run_punch(
             (``latent_dim``, ``scale_data``, ...); its ``prior`` / ``back_constraint`` are
             used by the ``aligned`` variant only. ``None``: ``scale_data=True`` (the nMSE
             weighs every channel alike, so does the fit) and ``ShapeAlignmentPrior()``.
-        init: ``Z_init`` of the ``gplvm``, ``dynamics`` and ``back_constrained`` variants
-            (``None``: PCA).
-        trainer: keyword arguments of ``fit_gplvm`` for every fit; ``None``: 60 steps
-            (the NLL keeps creeping down as the noise variance shrinks towards its floor;
-            the latents have long settled).
-        variants: which variants to fit (any of :data:`VARIANTS`); ``main`` is always fit.
+        init: ``Z_init`` of the plain variants (``gplvm``, ``dynamics``,
+            ``back_constrained``; ``None``: PCA).
+        trainer: keyword arguments of ``fit_gplvm`` for every fit (``fit_options``);
+            ``None``: 60 steps (the NLL keeps creeping down as the noise variance shrinks
+            towards its floor; the latents have long settled).
+        variants: the variants to fit: names among :data:`VARIANTS` (built by
+            :func:`default_variants` from ``dynamics``, ``back_constraint`` and
+            ``separation``; ``main`` is always fit), or a mapping of names to
+            :class:`LatentVariant` objects (fit in its order; it must hold ``main``).
         main: the variant reported in the paper's schema and exported.
         representative: label of the punch the CP is fitted on (the paper's "low" punch is
             the CMU "middle").
@@ -445,17 +476,16 @@ def run_punch(
             latent space, the CP fitted on the lowest, modulated to the highest and a punch
             interpolated between them, compared with the left-out one (the interpolation's
             ground truth). Needs three punches.
-        dynamics: prior of the ``dynamics`` variant (``None``: ``DynamicsPrior()``).
-        back_constraint: of the ``back_constrained`` variant (``None``: the default
+        dynamics: prior of the named ``dynamics`` variant (``None``: ``DynamicsPrior()``).
+        back_constraint: of the named ``back_constrained`` variant (``None``: the default
             ``KernelBackConstraint()``).
         num_neighbours: ``k`` of the staged eigenmap's graph and of the topology measures.
-        separation: :func:`align_shapes` ``separation`` of the ``aligned`` initialisation.
+        separation: :func:`align_shapes` ``separation`` of the named ``aligned`` variant.
         whole_turns: apply :func:`align_turns` first.
         pca_components: numbers of PCA components for the linear baseline.
         seed: seeds every fit.
         num_threads: torch threads during the run (restored afterwards); ``None`` keeps
-            torch's setting. One by default: the fits factorise ~200 x 200 matrices, too
-            small to share, and on a busy 2-core machine two threads made them ~20x slower.
+            torch's setting. One by default: see ``threads`` in ``conf/config.yaml``.
 
     Returns:
         The :class:`PunchResult`.
@@ -468,9 +498,7 @@ def run_punch(
         model = functools.partial(GPLVM, latent_dim=2, scale_data=True,
                                   prior=ShapeAlignmentPrior())
     options = _gplvm_options(model)
-    if main not in VARIANTS or any(v not in VARIANTS for v in variants):
-        raise ValueError(f"variants and main must be among {VARIANTS}, got {list(variants)} "
-                         f"and {main!r}")
+    chosen = _chosen_variants(variants, main, dynamics, back_constraint, separation)
     used = _used_punches(punches, representative, modulate_to, interpolate)
     labels = [punches.labels[i] for i in used]
     if held_out_check and len(labels) != 3:
@@ -497,14 +525,11 @@ def run_punch(
         reconstructed = PCA(k).fit(Y_train).reconstruct().split(lengths)
         pca[k] = torch.stack([nmse(r, Y, normaliser) for r, Y in zip(reconstructed, Y_list)])
 
-    trainer = {"max_steps": 60, **dict(trainer or {})}
+    trainer = {"max_steps": 60, **fit_options(trainer)}
     trainer["optimizer"] = _keep_contiguous(trainer.get("optimizer") or default_optimizer)
-    fitters = _Fitters(
-        options=options, init=init, trainer=trainer, arm_dims=list(punches.arm_dims),
-        dynamics=DynamicsPrior() if dynamics is None else dynamics,
-        back_constraint=KernelBackConstraint() if back_constraint is None else back_constraint,
-        num_neighbours=num_neighbours, separation=separation, seed=seed,
-    )
+    context = FitContext(options=options, init=init, trainer=trainer,
+                         arm_dims=list(punches.arm_dims), num_neighbours=num_neighbours,
+                         seed=seed)
     pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
                                  to_task=to_task, policy=policy)
     models: dict[str, GPLVM] = {}
@@ -512,10 +537,10 @@ def run_punch(
     topology: dict[str, dict[str, float]] = {}
     held_out = None
     with threads.num_threads(num_threads):
-        for name in (v for v in VARIANTS if v in variants or v == main):
-            models[name] = fitters.fit(name, Y_train, lengths, staged=models.get("staged"))
+        for name, variant in chosen.items():
+            models[name] = variant.fit(context, Y_train, lengths, models)
             runs[name] = pipeline(
-                fit_model=_pretrained(models[name]), held_out=None, name=f"punches ({name})",
+                model=models[name], held_out=None, name=f"punches ({name})",
                 representative=labels.index(representative),
                 neighbours=(labels.index(interpolate[0]), labels.index(interpolate[1])),
             )
@@ -525,15 +550,42 @@ def run_punch(
                      name, topology[name], _cell(runs[name], "modulated", "joint")["mean"],
                      _cell(runs[name], "modulated", "task")["mean"])
         if held_out_check:
+            def fit_main(Y: torch.Tensor, sequence_lengths: Sequence[int]) -> GPLVM:
+                return chosen[main].fit(context, Y, list(sequence_lengths), {})
+
             held_out = pipeline(
-                fit_model=functools.partial(_fit_named, fitters, main), representative=0,
-                held_out=1, neighbours=(0, 2), name=f"punches ({main}, middle held out)",
+                fit_model=fit_main, representative=0, held_out=1, neighbours=(0, 2),
+                name=f"punches ({main}, middle held out)",
             )
     return PunchResult(
         punches=punches, labels=labels, Y=Y_list, x=x_list, turns=turns, main=main, runs=runs,
         topology=topology, pca=pca, noise_floor=capture_noise_floor(Y_list, normaliser),
         held_out=held_out, heights=heights,
     )
+
+
+def _chosen_variants(
+    variants: Sequence[str] | Mapping[str, LatentVariant], main: str,
+    dynamics: LatentPrior | None, back_constraint: KernelBackConstraint | None,
+    separation: float,
+) -> dict[str, LatentVariant]:
+    """The variants to fit, by name, in fitting order; checks them and ``main``."""
+    if isinstance(variants, Mapping):
+        chosen = dict(variants)
+        bad = {name: type(v).__name__ for name, v in chosen.items()
+               if not isinstance(v, LatentVariant)}
+        if bad:
+            raise ValueError(f"variants must map names to LatentVariant objects, got {bad}")
+        if main not in chosen:
+            raise ValueError(f"main {main!r} is not among the variants {list(chosen)}")
+        return chosen
+    if isinstance(variants, str) or main not in VARIANTS or any(
+            v not in VARIANTS for v in variants):
+        raise ValueError(f"variants and main must be among {VARIANTS}, got {variants!r} "
+                         f"and {main!r}")
+    defaults = default_variants(dynamics, back_constraint, separation)
+    return {name: variant for name, variant in defaults.items()
+            if name in variants or name == main}
 
 
 def _used_punches(punches: PunchSet, representative: str, modulate_to: Sequence[str],
@@ -554,7 +606,3 @@ def _used_punches(punches: PunchSet, representative: str, modulate_to: Sequence[
                          f"{list(modulate_to)}")
     return sorted(used, key=lambda i: punches.punches[i].hand_height)
 
-
-def _fit_named(fitters: _Fitters, name: str, Y: torch.Tensor,
-               sequence_lengths: Sequence[int]) -> GPLVM:
-    return fitters.fit(name, Y, list(sequence_lengths))

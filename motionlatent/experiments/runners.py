@@ -1,0 +1,100 @@
+"""The experiment runners the config names (``conf/runner/``): one per kind of data set.
+
+A preset picks its runner by ``_target_`` (``runner: grid`` for the latent grids of Fig. 2,
+``trajectories`` for Table 2's reaches and figure-8s, ``punch`` for the motion capture).
+Each runner is called as ``runner(setup, output_dir, plots=..., title=...)`` with the parts
+the other config groups built (:class:`ExperimentSetup`), runs its experiment, writes its
+figures (and, for punches, BVH files) into ``output_dir`` and returns the result (whose
+``metrics()`` the app writes) and the robot whose task space the result lives in. The app
+(``motionlatent.cli``) writes ``metrics.json``, ``table.md``, ``config.yaml`` and the
+exported latent space for every runner alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from motionlatent.data.punches import PunchSet
+from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.experiments.punch import PunchResult, run_punch
+from motionlatent.experiments.punch_plots import plot_punches
+from motionlatent.kinematics import Robot
+from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
+from motionlatent.plotting import plot_grids, plot_trajectories
+from motionlatent.training.fit import LatentSpaceFitter
+
+__all__ = ["ExperimentSetup", "grid_runner", "punch_runner", "trajectory_runner"]
+
+
+@dataclass
+class ExperimentSetup:
+    """The parts of one run, as the config groups build them.
+
+    Attributes:
+        robot: the ``robot`` choice (not used by the punch runner: a capture brings its own).
+        dataset: the ``dataset`` choice; each runner checks that it is its kind.
+        fitter: the latent-space fit (``model``, ``init``, ``trainer`` and the seed).
+        policy: the unfitted ``policy`` choice.
+        ik_options: keyword arguments of ``Robot.ik`` (``ik`` key, ``fixed_orientation``).
+        seed: the run's seed.
+    """
+
+    robot: Robot
+    dataset: Any
+    fitter: LatentSpaceFitter
+    policy: DiscreteDMP | PeriodicDMP
+    ik_options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+
+
+def _check_dataset(setup: ExperimentSetup, kind: type, runner: str) -> None:
+    if not isinstance(setup.dataset, kind):
+        raise TypeError(
+            f"the {runner} runner needs a {kind.__name__}, but the dataset config builds a "
+            f"{type(setup.dataset).__name__} (pick the runner that fits dataset._target_)"
+        )
+
+
+def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool = True,
+                title: str | None = None) -> tuple[GridResult, Robot]:
+    """The latent space of a task-space grid (``run_grid``); plots ``latent_grid.png``."""
+    _check_dataset(setup, GridDataset, "grid")
+    result = run_grid(setup.robot, setup.dataset, fit_model=setup.fitter,
+                      ik_options=setup.ik_options)
+    if plots:
+        plot_grids([result], [title or "latent space"], Path(output_dir) / "latent_grid.png")
+    return result, setup.robot
+
+
+def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, representative: int,
+                      held_out: int, interpolate_in_task_space: bool = True,
+                      plots: bool = True, title: str | None = None
+                      ) -> tuple[PipelineResult, Robot]:
+    """The seven steps on task-space movements (``run_pipeline``, its arguments); plots
+    ``trajectories.png``."""
+    _check_dataset(setup, TrajectoryDataset, "trajectories")
+    result = run_pipeline(
+        setup.robot, setup.dataset, fit_model=setup.fitter, policy=setup.policy,
+        representative=representative, held_out=held_out,
+        interpolate_in_task_space=interpolate_in_task_space, ik_options=setup.ik_options,
+    )
+    if plots:
+        plot_trajectories(result, Path(output_dir) / "trajectories.png")
+    return result, setup.robot
+
+
+def punch_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool = True,
+                 title: str | None = None, **options: Any) -> tuple[PunchResult, Robot]:
+    """The punch experiment (``run_punch`` with ``options``: roles, variants, ...) on the
+    capture's skeleton; writes the generated and captured punches as BVH and its figures."""
+    _check_dataset(setup, PunchSet, "punch")
+    result = run_punch(setup.dataset, policy=setup.policy, model=setup.fitter.model,
+                       init=setup.fitter.init, trainer=setup.fitter.trainer, seed=setup.seed,
+                       **options)
+    result.export_bvh(output_dir)
+    if plots:
+        plot_punches(result, output_dir)
+    return result, setup.dataset.robot
