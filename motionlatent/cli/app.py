@@ -2,8 +2,9 @@
 
 Builds robot, data set, latent-space model and policy from ``conf/`` (every choice is a
 ``_target_``), hands them to the preset's runner (``conf/runner/``,
-``motionlatent.experiments.runners``) and writes into the run directory: ``metrics.json``, ``table.md`` (side by side with the paper), PNG plots, the
-exported latent space ``latent_space.pt`` and the resolved ``config.yaml``.
+``motionlatent.experiments.runners``: it writes the plots) and writes into the run
+directory: ``metrics.json``, ``table.md`` (side by side with the paper), the exported latent
+space ``latent_space.pt`` and the resolved ``config.yaml``.
 """
 
 from __future__ import annotations
