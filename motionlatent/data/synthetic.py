@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import torch
 
+from motionlatent._checks import check_count, check_positive
+
 __all__ = [
     "GridDataset",
     "TrajectoryDataset",
@@ -80,7 +82,7 @@ def minimum_jerk(num_steps: int, dtype: torch.dtype = torch.float64) -> torch.Te
 
     Zero velocity and acceleration at both ends; ``s(0) = 0``, ``s(1) = 1``.
     """
-    _check_count("num_steps", num_steps, 3)
+    check_count(num_steps, "num_steps", 3)
     tau = torch.linspace(0.0, 1.0, num_steps, dtype=dtype)
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
@@ -142,9 +144,9 @@ def grid(
     Fig. 2 of the paper: 16 x 16 points, 0.1 m apart for the planar arm, 0.027 m for the
     PUMA (in the plane z = 0).
     """
-    _check_count("rows", rows, 2)
-    _check_count("cols", cols, 2)
-    _check_positive("spacing", spacing)
+    check_count(rows, "rows", 2)
+    check_count(cols, "cols", 2)
+    check_positive(spacing, "spacing")
     place = _Placement(centre, plane_axes, rotation, placement_jitter, rotation_jitter, seed)
     u = (torch.arange(cols, dtype=torch.float64) - (cols - 1) / 2) * spacing
     v = (torch.arange(rows, dtype=torch.float64) - (rows - 1) / 2) * spacing
@@ -194,10 +196,10 @@ def parallel_reaches(
     The reaches are ``spacing`` m apart along v, so they spread over
     ``(num_reaches - 1) * spacing``; all take ``duration`` s.
     """
-    _check_count("num_reaches", num_reaches, 3)
-    _check_positive("spacing", spacing)
-    _check_positive("length", length)
-    _check_positive("duration", duration)
+    check_count(num_reaches, "num_reaches", 3)
+    check_positive(spacing, "spacing")
+    check_positive(length, "length")
+    check_positive(duration, "duration")
     place = _Placement(centre, plane_axes, rotation, placement_jitter, rotation_jitter, seed)
     offsets = (torch.arange(num_reaches, dtype=torch.float64) - (num_reaches - 1) / 2) * spacing
     starts = torch.stack([torch.full_like(offsets, -length / 2), offsets], dim=-1)
@@ -227,8 +229,8 @@ def star(
     in arbitrary units, multiplied by ``scale`` (m per unit) to fit the workspace. The circles'
     common centre is at ``centre``.
     """
-    _check_count("num_reaches", num_reaches, 3)
-    _check_positive("scale", scale)
+    check_count(num_reaches, "num_reaches", 3)
+    check_positive(scale, "scale")
     if not 0 < inner_radius < outer_radius:
         raise ValueError(
             f"need 0 < inner_radius < outer_radius, got {inner_radius} and {outer_radius}"
@@ -261,9 +263,9 @@ def figure8(
     One period lasts 2 s; ``num_steps`` samples cover ``num_periods`` periods without
     repeating the first sample at the end.
     """
-    _check_count("num_steps", num_steps, 8)
-    _check_positive("scale", scale)
-    _check_positive("num_periods", num_periods)
+    check_count(num_steps, "num_steps", 8)
+    check_positive(scale, "scale")
+    check_positive(num_periods, "num_periods")
     amps = torch.as_tensor(amplitudes, dtype=torch.float64) * scale
     if amps.ndim != 1 or len(amps) < 2 or bool((amps <= 0).any()):
         raise ValueError(f"amplitudes must be >= 2 positive numbers, got {list(amplitudes)}")
@@ -280,13 +282,3 @@ def figure8(
         name="figure8",
         params={"amplitude": amps, "centre": place.centre.expand(len(amps), 3).clone()},
     )
-
-
-def _check_count(name: str, value: int, minimum: int) -> None:
-    if int(value) != value or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-
-
-def _check_positive(name: str, value: float) -> None:
-    if not (value > 0 and math.isfinite(value)):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")

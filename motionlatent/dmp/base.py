@@ -17,6 +17,7 @@ from typing import Any, Union
 import torch
 from torch import nn
 
+from motionlatent._checks import check_positive
 from motionlatent.dmp.functional import INTEGRATORS, Integrator, discretise, propagate
 
 
@@ -84,17 +85,6 @@ def check_demonstrations(
     elif dt is None:
         dt = 1.0 / (num_samples - 1)
     return Y, check_positive(dt, "dt")
-
-
-def check_positive(value: Any, name: str) -> float:
-    """``value`` as a finite, strictly positive float, or a ValueError naming ``name``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return number
 
 
 class DMPBase(nn.Module):

@@ -8,7 +8,8 @@ from typing import Any
 
 import torch
 
-from motionlatent.dmp.base import DMPBase, Perturbation, check_demonstrations, check_positive
+from motionlatent._checks import check_positive
+from motionlatent.dmp.base import DMPBase, Perturbation, check_demonstrations
 from motionlatent.dmp.basis import VonMisesBasis
 from motionlatent.dmp.functional import (
     Integrator,

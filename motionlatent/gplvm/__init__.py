@@ -30,6 +30,7 @@ from motionlatent.gplvm.back_constraints import BackConstraint, KernelBackConstr
 from motionlatent.gplvm.constraints import (
     POSITIVE_FLOOR,
     inverse_softplus,
+    positive_parameter,
     softplus,
     softplus_with_slope,
 )
@@ -78,6 +79,7 @@ __all__ = [
     "init_pca",
     "init_random",
     "inverse_softplus",
+    "positive_parameter",
     "neighbour_preservation",
     "nmse",
     "nmse_normaliser",

@@ -17,23 +17,19 @@ from typing import Any
 import torch
 from torch import nn
 
-from motionlatent.gplvm._checks import check_positive
+from motionlatent._checks import check_positive
 from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
+from motionlatent.gplvm.settings import RecordsSettings
 
 __all__ = ["BackConstraint", "KernelBackConstraint"]
 
 
-class BackConstraint(nn.Module):
+class BackConstraint(nn.Module, RecordsSettings):
     """Base of the back-constraints; records its constructor arguments in ``config``."""
 
     def __init__(self, **arguments: Any) -> None:
         super().__init__()
-        self._arguments = dict(arguments)
-
-    @property
-    def config(self) -> dict[str, Any]:
-        """``{"_target_": "motionlatent.gplvm.<Class>", **constructor arguments}`` (plain)."""
-        return {"_target_": f"motionlatent.gplvm.{type(self).__name__}", **self._arguments}
+        self.record_settings(**arguments)
 
     def setup(self, Y: torch.Tensor, Z_init: torch.Tensor) -> None:
         """Create the parameters for training data ``Y (N, D)``, fitted to ``Z_init (N, q)``."""

@@ -2,6 +2,8 @@
 
 A positive quantity ``theta`` is stored as ``raw_theta`` with ``theta = softplus(raw_theta)``
 (plus an optional floor), so an optimizer can move ``raw_theta`` freely over the reals.
+:func:`positive_parameter` makes such a parameter; the GPLVM's kernel hyperparameters and
+the dynamics prior's are built with it.
 """
 
 from __future__ import annotations
@@ -9,9 +11,16 @@ from __future__ import annotations
 import math
 
 import torch
+from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["POSITIVE_FLOOR", "inverse_softplus", "softplus", "softplus_with_slope"]
+__all__ = [
+    "POSITIVE_FLOOR",
+    "inverse_softplus",
+    "positive_parameter",
+    "softplus",
+    "softplus_with_slope",
+]
 
 #: Smallest value :func:`softplus` returns. A line-search trial can push ``raw`` to -1e3,
 #: where the softplus underflows to 0 and ``1 / lengthscale^2`` or ``log(variance)`` would
@@ -56,3 +65,15 @@ def inverse_softplus(value: torch.Tensor) -> torch.Tensor:
     if not bool(((value > 0) & torch.isfinite(value)).all()):
         raise ValueError(f"softplus is only invertible on positive finite values, got {value}")
     return value + torch.log(-torch.expm1(-value))
+
+
+def positive_parameter(value: float, dtype: torch.dtype = torch.float64,
+                       device: torch.device | str | None = None) -> nn.Parameter:
+    """The ``raw`` parameter of a positive quantity: ``softplus(raw) == value``.
+
+    Args:
+        value: the initial positive value (checked by :func:`inverse_softplus`).
+        dtype: the parameter's floating dtype.
+        device: its device (``None``: the default device).
+    """
+    return nn.Parameter(inverse_softplus(torch.tensor(value, dtype=dtype, device=device)))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
-from motionlatent.gplvm._checks import as_matrix, check_latent_dim
+from motionlatent._checks import as_matrix, check_latent_dim
 from motionlatent.gplvm.kernels import squared_distances
 from motionlatent.gplvm.pca import principal_components
 from motionlatent.gplvm.priors import sequence_slices

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -11,9 +12,9 @@ from typing import Any, NamedTuple
 import torch
 from torch import nn
 
-from motionlatent.gplvm._checks import as_matrix, check_latent_dim, check_positive
+from motionlatent._checks import as_matrix, check_latent_dim, check_positive
 from motionlatent.gplvm.back_constraints import BackConstraint
-from motionlatent.gplvm.constraints import inverse_softplus, softplus
+from motionlatent.gplvm.constraints import positive_parameter, softplus
 from motionlatent.gplvm.init import init_pca
 from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
 from motionlatent.gplvm.likelihood import (
@@ -22,6 +23,7 @@ from motionlatent.gplvm.likelihood import (
     robust_cholesky,
 )
 from motionlatent.gplvm.priors import LatentPrior, sequence_slices
+from motionlatent.gplvm.settings import gplvm_target
 
 __all__ = ["GPLVM"]
 
@@ -180,9 +182,10 @@ class GPLVM(nn.Module):
                 f"min_noise_variance must be in [0, noise_variance = {b3:.3g}), got {floor!r}"
             )
         self.register_buffer("min_noise_variance", torch.tensor(floor, dtype=dtype))
-        self.raw_signal_variance = nn.Parameter(self._raw(b1))
-        self.raw_lengthscale = nn.Parameter(self._raw(b2))
-        self.raw_noise_variance = nn.Parameter(self._raw(b3 - floor))
+        raw = functools.partial(positive_parameter, dtype=dtype, device=Y.device)
+        self.raw_signal_variance = raw(b1)
+        self.raw_lengthscale = raw(b2)
+        self.raw_noise_variance = raw(b3 - floor)
 
         if back_constraint is None:
             self.back_constraint = None
@@ -199,9 +202,6 @@ class GPLVM(nn.Module):
             self.latents = None
         self.priors = nn.ModuleList(_as_priors(prior)).to(dtype=dtype, device=Y.device)
         self.metadata: dict[str, Any] = {}
-
-    def _raw(self, value: float) -> torch.Tensor:
-        return inverse_softplus(torch.tensor(value, dtype=self.Y.dtype, device=self.Y.device))
 
     def _initial_latents(self, Z_init: Any) -> torch.Tensor:
         if Z_init is None:
@@ -257,7 +257,7 @@ class GPLVM(nn.Module):
         (``motionlatent.gplvm.serialization``).
         """
         return {
-            "_target_": "motionlatent.gplvm.GPLVM",
+            "_target_": gplvm_target(self),
             "latent_dim": self.latent_dim,
             "num_data": self.num_data,
             "data_dim": self.data_dim,

@@ -7,7 +7,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from motionlatent.gplvm._checks import as_matrix, check_latent_dim
+from motionlatent._checks import as_matrix, check_latent_dim
 
 __all__ = ["PCA", "principal_components"]
 

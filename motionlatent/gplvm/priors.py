@@ -19,10 +19,11 @@ from typing import Any
 import torch
 from torch import nn
 
-from motionlatent.gplvm._checks import check_positive
-from motionlatent.gplvm.constraints import inverse_softplus, softplus
+from motionlatent._checks import check_positive
+from motionlatent.gplvm.constraints import positive_parameter, softplus
 from motionlatent.gplvm.kernels import rbf_kernel
 from motionlatent.gplvm.likelihood import gaussian_nll
+from motionlatent.gplvm.settings import RecordsSettings
 
 __all__ = ["DynamicsPrior", "GaussianPrior", "LatentPrior", "sequence_slices"]
 
@@ -47,20 +48,16 @@ def sequence_slices(num_data: int, sequence_lengths: Sequence[int] | None) -> li
     return [slice(a, b) for a, b in zip(starts[:-1], starts[1:], strict=True)]
 
 
-class LatentPrior(nn.Module):
+class LatentPrior(nn.Module, RecordsSettings):
     """Base of the latent priors: ``nll(Z, sequence_lengths) -> ()``.
 
-    Subclasses call ``super().__init__(**their_arguments)`` so that ``config`` can rebuild them.
+    Subclasses call ``super().__init__(**their_arguments)`` so that ``config`` can rebuild them
+    (:class:`~motionlatent.gplvm.settings.RecordsSettings`).
     """
 
     def __init__(self, **arguments: Any) -> None:
         super().__init__()
-        self._arguments = dict(arguments)
-
-    @property
-    def config(self) -> dict[str, Any]:
-        """``{"_target_": "motionlatent.gplvm.<Class>", **constructor arguments}`` (plain)."""
-        return {"_target_": f"motionlatent.gplvm.{type(self).__name__}", **self._arguments}
+        self.record_settings(**arguments)
 
     def nll(self, Z: torch.Tensor, sequence_lengths: Sequence[int] | None = None) -> torch.Tensor:
         """Negative log prior density of ``Z (N, q)`` (scalar, nats)."""
@@ -145,8 +142,7 @@ class DynamicsPrior(LatentPrior):
         self.weight = float(weight)
         self.start_variance = float(start_variance)
         for name, value in values.items():
-            raw = inverse_softplus(torch.tensor(value, dtype=torch.float64))
-            self.register_parameter(f"raw_{name}", nn.Parameter(raw))
+            self.register_parameter(f"raw_{name}", positive_parameter(value))
 
     @property
     def signal_variance(self) -> torch.Tensor:

@@ -20,7 +20,7 @@ from typing import Any
 
 import torch
 
-from motionlatent.gplvm._checks import as_matrix
+from motionlatent._checks import as_matrix
 from motionlatent.gplvm.init import init_laplacian, order_sequences
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.training.callbacks import Callback, EarlyStopping

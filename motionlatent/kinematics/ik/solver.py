@@ -85,6 +85,7 @@ from typing import TYPE_CHECKING, Any
 import pytorch_kinematics as pk
 import torch
 
+from motionlatent._checks import as_float_tensor
 from motionlatent.kinematics.branch import ArmBranch
 from motionlatent.kinematics.ik._seeds import SeedTables, nearest_seeds, seed_tables, spin_wrist
 
@@ -438,15 +439,6 @@ def _check_rotation(rotation: torch.Tensor, name: str) -> None:
         raise ValueError(f"{name} must hold rotation matrices (orthonormal, det +1)")
 
 
-def _as_tensor(value: object, name: str) -> torch.Tensor:
-    tensor = value if isinstance(value, torch.Tensor) else torch.as_tensor(value, dtype=_DTYPE)
-    if not tensor.is_floating_point():
-        raise TypeError(f"{name} must be a floating-point tensor, got {tensor.dtype}")
-    if not torch.isfinite(tensor).all():
-        raise ValueError(f"{name} contains NaN or inf")
-    return tensor
-
-
 def _broadcast_q(robot: Robot, value: object, name: str, shape: tuple[int, ...],
                  device: torch.device) -> torch.Tensor:
     q = robot.check_q(value, name).to(_DTYPE).to(device)
@@ -514,7 +506,7 @@ class InverseKinematics:
             branch = None
         if branch is not None:
             branch.check_robot(robot)
-        weights = robot.ik_weights if weights is None else _as_tensor(weights, "weights")
+        weights = robot.ik_weights if weights is None else as_float_tensor(weights, "weights")
         if weights.shape != (robot.dof,) or not (weights > 0).all():
             raise ValueError(f"weights must be {robot.dof} positive numbers (the diagonal of "
                              f"W), got {weights.tolist()}")
@@ -570,7 +562,7 @@ class InverseKinematics:
                 that does not broadcast over the targets.
         """
         robot = self.robot
-        targets = _as_tensor(targets, "targets")
+        targets = as_float_tensor(targets, "targets")
         device = targets.device
         if targets.ndim >= 2 and targets.shape[-2:] == (4, 4):
             if orientation is not None:
@@ -586,7 +578,7 @@ class InverseKinematics:
             batch_shape = targets.shape[:-1]
             x, rotation = targets, None
             if orientation is not None:
-                orientation = _as_tensor(orientation, "orientation")
+                orientation = as_float_tensor(orientation, "orientation")
                 if orientation.shape[-2:] != (3, 3):
                     raise ValueError(f"orientation must have shape (3, 3), got "
                                      f"{tuple(orientation.shape)}")

@@ -1,11 +1,27 @@
-"""Input validation shared by the public GPLVM entry points (internal)."""
+"""The validators of motionlatent's public entry points (ground floor, internal).
+
+One set, one argument order: the value first, then the name the error message uses, then
+any bound (``check_positive(dt, "dt")``, ``check_count(rows, "rows", 2)``). Each returns the
+validated value and raises ``ValueError`` (or ``TypeError`` for the wrong kind of value)
+naming the argument, what was expected and what came.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import torch
+
+__all__ = [
+    "as_float_tensor",
+    "as_matrix",
+    "check_count",
+    "check_finite",
+    "check_latent_dim",
+    "check_positive",
+]
 
 
 def as_matrix(
@@ -76,9 +92,39 @@ def check_latent_dim(latent_dim: int, num_data: int) -> None:
         )
 
 
-def check_positive(value: float, name: str) -> float:
-    """``value`` as a float, which must be finite and > 0."""
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
+def check_positive(value: Any, name: str) -> float:
+    """``value`` as a float, which must be finite and > 0.
+
+    Raises:
+        TypeError: if ``value`` is not a real number.
+        ValueError: if it is not finite and positive.
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
+    if not (math.isfinite(number) and number > 0):
         raise ValueError(f"{name} must be a finite positive number, got {value!r}")
-    return value
+    return number
+
+
+def check_count(value: Any, name: str, minimum: int) -> int:
+    """``value`` as an int, which must be a whole number ``>= minimum``."""
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def as_float_tensor(value: object, name: str, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """``value`` as a finite floating tensor (array-likes become ``dtype``; tensors keep theirs).
+
+    Raises:
+        TypeError: if a tensor is not floating point.
+        ValueError: if it holds NaN or inf.
+    """
+    tensor = value if isinstance(value, torch.Tensor) else torch.as_tensor(value, dtype=dtype)
+    if not tensor.is_floating_point():
+        raise TypeError(f"{name} must be a floating-point tensor, got {tensor.dtype}")
+    if not torch.isfinite(tensor).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return tensor
