@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from mocap_reference import reference_fk, synthetic_take
+from helpers.mocap_reference import reference_fk, synthetic_take
 
 from motionlatent.data.bvh import read_bvh
 from motionlatent.data.punches import Punch, PunchDetector, load_punches, select_punches

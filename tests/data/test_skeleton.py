@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 import yourdfpy
-from mocap_reference import reference_fk, synthetic_take
+from helpers.mocap_reference import reference_fk, synthetic_take
 
 from motionlatent.data.bvh import BVH, BVHJoint, parse_bvh, read_bvh
 from motionlatent.data.skeleton import (

@@ -6,6 +6,7 @@ import math
 
 import pytest
 import torch
+from helpers.stats import nmse as reference_nmse
 
 
 def _min_jerk(s: torch.Tensor) -> torch.Tensor:
@@ -44,11 +45,5 @@ def figure8():
 
 @pytest.fixture
 def nmse():
-    """nMSE as in METHOD.md: squared error over the per-dimension variance of the data
-    (over batch and time), averaged over dimensions."""
-
-    def measure(prediction: torch.Tensor, data: torch.Tensor) -> float:
-        error = (prediction - data).square().mean(dim=(0, 1))
-        return (error / data.var(dim=(0, 1), unbiased=False)).mean().item()
-
-    return measure
+    """nMSE as in METHOD.md (``helpers.stats.nmse``, independent of the library's)."""
+    return reference_nmse

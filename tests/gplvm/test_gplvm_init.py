@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from helpers.stats import spearman
 from motionlatent.gplvm import (
     GPLVM,
     init_from_array,
@@ -19,10 +20,6 @@ from motionlatent.gplvm import (
     order_sequences,
 )
 
-
-def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
-    return float(np.corrcoef(ra, rb)[0, 1])
 
 
 def noisy_curve(num_points: int = 200, seed: int = 0) -> tuple[np.ndarray, torch.Tensor]:

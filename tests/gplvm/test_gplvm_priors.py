@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from helpers.stats import spearman
 from motionlatent.gplvm import (
     GPLVM,
     DynamicsPrior,
@@ -17,11 +18,6 @@ from motionlatent.gplvm import (
 )
 from motionlatent.training import fit_gplvm
 
-
-def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Rank correlation (no ties), written out with numpy."""
-    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
-    return float(np.corrcoef(ra, rb)[0, 1])
 
 
 def test_gaussian_prior_value() -> None:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from kinematics_reference import puma_fk, puma_ik
+from helpers.kinematics_reference import puma_fk, puma_ik
 
 from motionlatent._paths import urdf_dir
 from motionlatent.kinematics import ArmBranch, Robot

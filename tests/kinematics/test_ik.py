@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from kinematics_reference import planar_min_deviation, puma_ik, wrap_into
+from helpers.kinematics_reference import planar_min_deviation, puma_ik, wrap_into
 
 from motionlatent.kinematics import ArmBranch, Robot
 from motionlatent.kinematics.ik import position_hessian

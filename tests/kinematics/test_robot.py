@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from kinematics_reference import PUMA_LIMITS_DEG, planar_fk, puma_fk
+from helpers.kinematics_reference import PUMA_LIMITS_DEG, planar_fk, puma_fk
 
 from motionlatent._paths import urdf_dir
 from motionlatent.kinematics import ArmBranch, Robot
