@@ -16,9 +16,7 @@ defaults:
   - override hydra/launcher: joblib
 
 seed: 0
-# Intra-op threads per run. GP fits here are small dense linear algebra: one thread avoids
-# oversubscription stalls (10-100x slower Cholesky under load), and sweeps run jobs in
-# parallel instead (joblib launcher, one job per core).
+# Intra-op threads per run; why one: motionlatent/threads.py.
 threads: 1
 # Extra keyword arguments of Robot.ik (e.g. weights: [4, 1, 1] for the weighted planar IK).
 ik: {}

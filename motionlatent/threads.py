@@ -3,6 +3,14 @@
 The GPLVM's Cholesky factorisations run in scipy's LAPACK (see
 :mod:`motionlatent.gplvm.likelihood`), whose OpenBLAS keeps its own thread pool; setting
 only ``torch.set_num_threads`` would leave it on every core.
+
+Why one thread is the default everywhere (the app's ``threads`` key, ``run_punch``'s
+``num_threads``, the test suite, the benchmarks): the GP linear algebra here is small and
+dense (a few hundred points), too small to share between threads, and on a loaded machine
+threads that wait for each other stall it (the Cholesky ran 6x slower with two threads on a
+busy 2-core machine, and small LAPACK calls 10-100x slower under oversubscription). Sweeps
+parallelise over jobs instead (the joblib launcher, one job per core). This is the one place
+that says so; the others refer here.
 """
 
 from __future__ import annotations

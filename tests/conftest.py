@@ -31,8 +31,7 @@ def _seed_everything():
 def _one_thread():
     """Run each test on one intra-op thread (restored afterwards).
 
-    The tensors here are small; on the shared 2-core CI machines intra-op threads only add
-    oversubscription stalls (small LAPACK calls slow down by 10-100x under load).
+    The tensors here are small (why one thread: ``motionlatent.threads``).
     """
     with num_threads(1):
         yield

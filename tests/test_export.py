@@ -13,15 +13,6 @@ from motionlatent.gplvm import GPLVM, DynamicsPrior, GaussianPrior, KernelBackCo
 from motionlatent.training import GPLVMLitModule, ModelCheckpoint, Trainer
 
 
-@pytest.fixture(autouse=True)
-def _single_thread():
-    """Small problems: one thread avoids OpenMP stalls on a loaded 2-core machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def data() -> torch.Tensor:
     t = torch.linspace(0, 2, 24, dtype=torch.float64)
     return torch.stack([torch.sin(2 * t), torch.cos(t), t**2 / 4, 0.1 * t], dim=1) * 3 + 1

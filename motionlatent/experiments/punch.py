@@ -485,7 +485,7 @@ def run_punch(
         pca_components: numbers of PCA components for the linear baseline.
         seed: seeds every fit.
         num_threads: torch threads during the run (restored afterwards); ``None`` keeps
-            torch's setting. One by default: see ``threads`` in ``conf/config.yaml``.
+            torch's setting. One by default (``motionlatent.threads`` says why).
 
     Returns:
         The :class:`PunchResult`.

@@ -97,11 +97,10 @@ class GPLVM(nn.Module):
         noise_variance: initial ``b3``; ``None`` takes 1 % of ``signal_variance``.
         min_noise_variance: floor added to the softplus of ``raw_noise_variance``; ``None``
             takes 1e-5 of the mean data variance. Noise-free data (IK solutions) drive the
-            noise to 0, where the likelihood is unbounded and ``K`` singular; L-BFGS then
-            creeps on for thousands of iterations (at 1e-6 a 256-point fit had not
-            converged after 6000 evaluations; at 1e-5 it took ~2000, at 1e-4 ~650). The
-            floor 1e-5 still reconstructs noise-free data to an nMSE of ~1e-6 (the
-            paper's reconstructions are 1e-6 to 6e-6).
+            noise to 0, where the likelihood is unbounded and ``K`` singular and L-BFGS
+            creeps on for thousands of iterations; the 1e-5 floor converges and still
+            reconstructs noise-free data to an nMSE of ~1e-6 (measurements:
+            ``scripts/benchmarks/NOTES.md``).
         dtype: floating dtype of data, latents and hyperparameters (float64 for GP work).
 
     Raises:

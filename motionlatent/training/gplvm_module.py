@@ -18,13 +18,10 @@ __all__ = ["GPLVMLitModule", "default_optimizer"]
 OptimizerFactory = Callable[[Iterable[torch.nn.Parameter]], torch.optim.Optimizer]
 
 #: Full-batch L-BFGS with a strong-Wolfe line search: 20 iterations per trainer step, so
-#: early stopping and logging see the loss every 20 iterations. A long history matters on
-#: GPLVM latents, whose noise runs to its floor and leaves them badly conditioned: on the
-#: 256 x 6 benchmark manifolds (515 parameters) fits to a 1e-9 plateau took about 6000,
-#: 1900, 1100 and 890 evaluations with 50, 100, 400 and 600 pairs (two of three seeds;
-#: the third needs more than 3000 at any history). 600 pairs cover every direction of
-#: problems up to N = 300 latents; ``CompactLBFGS`` keeps a pair's cost at a few
-#: matrix-vector products (about 1 ms per iteration at 600 pairs, N = 256).
+#: early stopping and logging see the loss every 20 iterations. A long history (600 pairs:
+#: every direction of problems up to N = 300 latents) matters on GPLVM latents, whose noise
+#: runs to its floor and leaves them badly conditioned; ``CompactLBFGS`` keeps a pair cheap.
+#: Measurements: ``scripts/benchmarks/NOTES.md``.
 default_optimizer: OptimizerFactory = functools.partial(
     CompactLBFGS, lr=1.0, max_iter=20, history_size=600, line_search_fn="strong_wolfe"
 )
@@ -46,12 +43,8 @@ class GPLVMLitModule(LitModule):
             hyperparameters (the ``raw_*`` parameters) are optimised divided by this
             (``CompactLBFGS.scale_parameters``), so that three hyperparameters keep pace
             with hundreds of latent coordinates. 1 (the default) leaves the problem as it
-            is. On the benchmark's 256 x 6 manifolds 3 took 736 / 722 / 4353 evaluations
-            against 885 / 878 / 3977 (three seeds), reaching a better optimum on two; with
-            torch's 100-pair history it changed little on the paper's experiments (PUMA grid
-            distance rank correlation 0.86 instead of 0.90) but made the punch fit worse
-            (fitted joint nMSE 3.2e-3 instead of 1.7e-3), so it is an option, not the
-            default.
+            is: larger values fit plain manifolds faster but the punches worse
+            (``scripts/benchmarks/NOTES.md``).
     """
 
     def __init__(

@@ -2,8 +2,8 @@
 ``run_punch`` (every variant, the pipeline runs and the held-out check).
 
 Runs on ``$MOTIONLATENT_MOCAP_DIR`` (or ``../shared/data/mocap``) and prints one JSON object
-with median wall times over ``--runs`` runs, at ``--threads`` torch threads (1 by default:
-on a shared 2-core machine two threads spin against each other during the fits).
+with median wall times over ``--runs`` runs, at ``--threads`` torch threads (1 by default,
+as in the app: see ``motionlatent.threads``).
 
     python scripts/benchmarks/bench_punch.py --runs 3
 """
