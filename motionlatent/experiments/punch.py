@@ -61,6 +61,7 @@ from motionlatent.evaluation import (
     nmse_normaliser,
     sequence_topology,
     summarise,
+    summarise_cells,
 )
 from motionlatent.gplvm import GPLVM, PCA, DynamicsPrior, KernelBackConstraint, LatentPrior
 from motionlatent.gplvm.shape_alignment import (
@@ -354,8 +355,7 @@ class PunchResult:
             "held_out": self.labels[self.held_out.held_out],
             "representative": self.labels[self.held_out.representative],
             "neighbours": [self.labels[m] for m in self.held_out.neighbours],
-            **{column: {space: summarise(self.held_out.errors[column][space])
-                        for space in SPACES} for column in COLUMNS},
+            **summarise_cells(self.held_out.errors),
             "blend_baseline": self._blend_baseline(),
         }
         return out
