@@ -214,10 +214,17 @@ def cmu_punches():
 
 @pytest.fixture(scope="module")
 def cmu_result(cmu_punches):
+    """The preset's fit (its ``trainer.max_steps``): the topology is checked where the fits
+    have settled. A shorter fit stops the aligned latents mid-way, where the path depends on
+    rounding: 40 steps gave no tears on one machine and 4 (max stretch 52) on an AMD EPYC."""
+    from omegaconf import OmegaConf
+
+    from motionlatent._paths import conf_dir
     from motionlatent.experiments import run_punch
 
+    steps = OmegaConf.load(conf_dir() / "experiment" / "punch.yaml").trainer.max_steps
     return run_punch(cmu_punches, variants=("gplvm", "staged", "aligned"),
-                     held_out_check=False, trainer={"max_steps": 40})
+                     held_out_check=False, trainer={"max_steps": steps})
 
 
 @pytest.mark.mocap
@@ -252,8 +259,8 @@ def test_punch_reconstruction_and_topology(cmu_result):
     assert topology["staged"]["axis0_order"] == pytest.approx(1.0)
     # ... the aligned latent space keeps that order and each punch one continuous curve.
     aligned = topology["aligned"]
-    # No tears; with this test's short fit (40 steps) the worst latent step is ~7x the median
-    # (2.6 after the preset's 60 steps); a tear gives tens.
+    # No tears; the worst latent step is ~2.5x the median (2.45-2.6 on two machines); a tear
+    # gives tens.
     assert aligned["tears"] == 0 and aligned["max_stretch"] < 10
     assert aligned["order"] == pytest.approx(1.0) and aligned["axis0_order"] == pytest.approx(1.0)
     # The plain GPLVM tears punches apart (the paper's finding).

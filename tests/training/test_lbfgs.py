@@ -111,7 +111,17 @@ def test_a_step_re_evaluates_when_the_parameters_were_changed() -> None:
     assert float(optimizer.step(closure).detach()) == moved_loss != end_loss
 
 
-def test_resume_from_state_dict_continues_identically() -> None:
+def test_resume_from_state_dict_continues_the_same_iterates() -> None:
+    """A resumed optimizer holds exactly the saved state and continues the same iterates.
+
+    The saved tensors are copies, so they round-trip bit for bit. The continued path is
+    compared at a tolerance: the resumed buffers start compacted (no spare rows, pairs from
+    row 0), so the compact product runs its matrix-vector products on other slices and
+    alignments, and BLAS kernels (MKL's in particular) may sum in another order there:
+    rounding differences of ~1e-16 that 12 more iterations grow to ~1e-13 (measured on an
+    AMD EPYC). 1e-9, as against torch's L-BFGS above, is far below any real divergence
+    (restarting the history at the split moves the final iterate by 2e-4 here).
+    """
     def run(split: bool) -> torch.Tensor:
         x, f = _problem(seed=2)
         optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe")
@@ -139,10 +149,16 @@ def test_resume_from_state_dict_continues_identically() -> None:
                 optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
                                          line_search_fn="strong_wolfe")
                 optimizer.load_state_dict(saved["opt"])
+                loaded = optimizer.state_dict()["state"][0]
+                for key in ("pairs", "R_inv", "YY", "D", "d", "prev_flat_grad"):
+                    assert torch.equal(loaded[key], saved_state[key]), key
+                assert loaded["n_iter"] == saved_state["n_iter"] == 8
             optimizer.step(closure)
         return x.detach()
 
-    torch.testing.assert_close(run(True), run(False), rtol=0, atol=0)
+    resumed, straight = run(True), run(False)
+    torch.testing.assert_close(resumed, straight, rtol=1e-9, atol=1e-11)
+    assert not torch.equal(straight, torch.zeros(12, dtype=F64))
 
 
 def test_bad_line_search_is_rejected() -> None:

@@ -118,8 +118,15 @@ def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     second = Trainer(max_steps=6, enable_progress_bar=False)
     second.fit(GPLVMLitModule(resumed, optimizer), ckpt_path=tmp_path / "last.ckpt")
     assert second.global_step == 6
-    torch.testing.assert_close(resumed.Z, straight.Z, rtol=0, atol=0)
-    assert resumed.nll().item() == straight.nll().item()
+    if optimizer is None:
+        # L-BFGS resumes with compacted curvature buffers (other strides and alignments for
+        # the same products), so BLAS may round differently: same iterates to ~1e-13, as
+        # in test_lbfgs.test_resume_from_state_dict_continues_the_same_iterates.
+        torch.testing.assert_close(resumed.Z, straight.Z, rtol=1e-9, atol=1e-11)
+        assert resumed.nll().item() == pytest.approx(straight.nll().item(), rel=1e-11)
+    else:  # Adam's state and update are elementwise: the same operations on the same bits
+        torch.testing.assert_close(resumed.Z, straight.Z, rtol=0, atol=0)
+        assert resumed.nll().item() == straight.nll().item()
 
 
 def test_resume_restores_callback_state(make_model, tmp_path) -> None:
