@@ -11,6 +11,7 @@ variance (PCA keeps its aspect ratio), which matches the unit-scale defaults of 
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -24,9 +25,12 @@ from motionlatent.gplvm.priors import sequence_slices
 if TYPE_CHECKING:
     from motionlatent.gplvm.model import GPLVM
 
+log = logging.getLogger(__name__)
+
 __all__ = [
     "init_from_array",
     "init_from_model",
+    "check_laplacian_options",
     "init_laplacian",
     "init_pca",
     "init_random",
@@ -59,10 +63,70 @@ def init_pca(Y: Any, latent_dim: int) -> torch.Tensor:
     return scores / scores[:, 0].std()
 
 
+def check_laplacian_options(num_data: int, data_dim: int, latent_dim: int,
+                            num_neighbours: int | str = "auto",
+                            dims: Sequence[int] | None = None) -> None:
+    """Raise ``ValueError`` if :func:`init_laplacian` cannot work on ``N = num_data`` points
+    of ``data_dim`` dimensions with these options; cheap, so a pipeline can call it before
+    its IK runs."""
+    if num_neighbours != "auto" and (
+        isinstance(num_neighbours, bool)
+        or not isinstance(num_neighbours, int)
+        or not (1 <= num_neighbours < num_data)
+    ):
+        raise ValueError(
+            f"num_neighbours must be 'auto' or an int in [1, {num_data}), got {num_neighbours!r}"
+        )
+    if latent_dim >= num_data - 1:
+        raise ValueError(f"init_laplacian needs N > latent_dim + 1, got N = {num_data}")
+    if dims is not None:
+        dims = list(dims)
+        if not dims or any(
+            not isinstance(d, int) or not -data_dim <= d < data_dim for d in dims
+        ):
+            raise ValueError(
+                f"dims must be a non-empty list of column indices < {data_dim}, got {dims}"
+            )
+
+
+#: Smallest neighbourhood ``init_laplacian(num_neighbours="auto")`` tries.
+AUTO_MIN_NEIGHBOURS = 10
+
+
+def _connected(neighbours: torch.Tensor) -> bool:
+    """Whether the symmetrised graph ``i ~ neighbours[i, :]`` is connected."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    num_data, k = neighbours.shape
+    rows = torch.arange(num_data).repeat_interleave(k).numpy()
+    graph = coo_matrix(([True] * rows.size, (rows, neighbours.reshape(-1).cpu().numpy())),
+                       shape=(num_data, num_data))
+    return connected_components(graph, directed=True, connection="weak")[0] == 1
+
+
+def _auto_neighbours(order: torch.Tensor) -> int:
+    """The smallest ``k >= AUTO_MIN_NEIGHBOURS`` (capped at ``N - 1``) whose k-NN graph is
+    connected, from ``order (N, N - 1)``: each point's other points, nearest first.
+
+    The graphs are nested in ``k`` (a larger ``k`` only adds edges), so connectedness is
+    monotone and a bisection between the last disconnected and the first connected power
+    of two finds the smallest ``k``.
+    """
+    num_data = order.shape[0]
+    low, high = 0, min(AUTO_MIN_NEIGHBOURS, num_data - 1)
+    while not _connected(order[:, :high]):
+        low, high = high, min(2 * high, num_data - 1)
+    while high - low > 1 and low >= AUTO_MIN_NEIGHBOURS:
+        middle = (low + high) // 2
+        low, high = (low, middle) if _connected(order[:, :middle]) else (middle, high)
+    return high
+
+
 def init_laplacian(
     Y: Any,
     latent_dim: int,
-    num_neighbours: int = 10,
+    num_neighbours: int | str = "auto",
     dims: Sequence[int] | None = None,
     heat_kernel_width: float | None = None,
 ) -> torch.Tensor:
@@ -78,16 +142,21 @@ def init_laplacian(
     Each latent column is centred and scaled to unit variance, signs fixed so that its
     largest-magnitude entry is positive. Dense (``O(N^3)``): fine up to a few thousand points.
 
+    ``num_neighbours="auto"`` (the default) chooses the neighbourhood from the data: the
+    smallest ``k >= 10`` whose graph is connected (10 where that is connected already).
+    Movements sampled densely along time need it: every point's 10 or 30 nearest points lie
+    on its own movement, so a fixed ``k`` leaves one graph component per movement.
+
     Args:
         Y: data.
         latent_dim: ``q``.
-        num_neighbours: ``k`` of the k-NN graph.
+        num_neighbours: ``k`` of the k-NN graph, or ``"auto"``.
         dims: data columns to use (``None``: all).
         heat_kernel_width: ``t``; ``None`` uses the mean squared distance over the edges.
 
     Raises:
         ValueError: on bad data, ``num_neighbours`` outside ``[1, N)``, bad ``dims``, or a
-            disconnected graph (increase ``num_neighbours``).
+            graph that is disconnected for the given ``k`` (use ``"auto"``).
 
     References:
         Belkin, M., Niyogi, P. (2003). Laplacian eigenmaps for dimensionality reduction and
@@ -95,28 +164,19 @@ def init_laplacian(
     """
     Y = _data(Y, latent_dim)
     num_data = Y.shape[0]
-    if (
-        isinstance(num_neighbours, bool)
-        or not isinstance(num_neighbours, int)
-        or not (1 <= num_neighbours < num_data)
-    ):
-        raise ValueError(
-            f"num_neighbours must be an int in [1, {num_data}), got {num_neighbours!r}"
-        )
-    if latent_dim >= num_data - 1:
-        raise ValueError(f"init_laplacian needs N > latent_dim + 1, got N = {num_data}")
+    check_laplacian_options(num_data, Y.shape[1], latent_dim, num_neighbours, dims)
     if dims is not None:
-        dims = list(dims)
-        if not dims or any(
-            not isinstance(d, int) or not -Y.shape[1] <= d < Y.shape[1] for d in dims
-        ):
-            raise ValueError(
-                f"dims must be a non-empty list of column indices < {Y.shape[1]}, got {dims}"
-            )
-        Y = Y[:, dims]
+        Y = Y[:, list(dims)]
     dist = squared_distances(Y, Y)
     dist.fill_diagonal_(float("inf"))
-    neighbours = dist.topk(num_neighbours, dim=1, largest=False).indices
+    if num_neighbours == "auto":
+        order = dist.argsort(dim=1)[:, : num_data - 1]
+        num_neighbours = _auto_neighbours(order)
+        neighbours = order[:, :num_neighbours]
+        log.info("init_laplacian: %d nearest neighbours connect the graph of %d points",
+                 num_neighbours, num_data)
+    else:
+        neighbours = dist.topk(num_neighbours, dim=1, largest=False).indices
     edges = torch.zeros(num_data, num_data, dtype=torch.bool, device=Y.device)
     edges.scatter_(1, neighbours, True)
     edges |= edges.T.clone()
@@ -134,7 +194,7 @@ def init_laplacian(
     if float(eigenvalues[1]) < 1e-9:
         raise ValueError(
             f"the {num_neighbours}-nearest-neighbour graph is disconnected; increase "
-            "num_neighbours"
+            "num_neighbours or use num_neighbours='auto'"
         )
     Z = inv_sqrt_degree[:, None] * eigenvectors[:, 1 : latent_dim + 1]
     Z = Z - Z.mean(dim=0)

@@ -179,3 +179,28 @@ def test_order_sequences_can_take_another_axis() -> None:
         order_sequences(Z, [4, 4, 4], order=[0, 0, 1])
     with pytest.raises(ValueError, match="axis"):
         order_sequences(Z, [4, 4, 4], order=[0, 1, 2], axis=2)
+
+
+def test_laplacian_eigenmap_chooses_the_smallest_connecting_neighbourhood(caplog) -> None:
+    """Three densely sampled parallel lines (the shape of the parallel reaches): a point's
+    nearest points lie on its own line up to k ~ 47 at the ends, so a fixed k = 10 or 30 leaves
+    three components; "auto" finds the smallest k whose graph is connected."""
+    import logging
+
+    t = torch.linspace(0, 1, 60, dtype=torch.float64)
+    Y = torch.cat([torch.stack([t, torch.full_like(t, 0.8 * m)], dim=1) for m in range(3)])
+    for k in (10, 30):
+        with pytest.raises(ValueError, match="disconnected"):
+            init_laplacian(Y, 2, num_neighbours=k)
+    with caplog.at_level(logging.INFO, logger="motionlatent.gplvm.init"):
+        Z = init_laplacian(Y, 2)
+    chosen = int(caplog.records[-1].getMessage().split()[1])
+    with pytest.raises(ValueError, match="disconnected"):
+        init_laplacian(Y, 2, num_neighbours=chosen - 1)
+    torch.testing.assert_close(init_laplacian(Y, 2, num_neighbours=chosen), Z)
+    # Lines 0.8 apart, steps 1/59: an end point reaches across after ~47 points of its own.
+    assert 30 < chosen < 100
+    # A connected 10-NN graph keeps k = 10 (the previous default).
+    circle = torch.linspace(0, 6.0, 50, dtype=torch.float64)
+    ring = torch.stack([circle.cos(), circle.sin()], dim=1)
+    torch.testing.assert_close(init_laplacian(ring, 1), init_laplacian(ring, 1, num_neighbours=10))
