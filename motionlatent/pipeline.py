@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 
+from motionlatent import threads
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.evaluation import (
@@ -147,6 +148,7 @@ def run_pipeline(
     held_out: int,
     interpolate_in_task_space: bool = True,
     ik_options: dict[str, Any] | None = None,
+    num_threads: int | str | None = "auto",
 ) -> PipelineResult:
     """IK of task-space demonstrations, then ``run_latent_pipeline`` with FK as task map.
 
@@ -163,7 +165,30 @@ def run_pipeline(
             IK and ``GPLVM.project`` (a user asks for a reach between two task points). False:
             the neighbours' latent CP parameters are averaged (the paper's reading).
         ik_options: keyword arguments for ``Robot.ik`` (orientation, weights, ...).
+        num_threads: intra-op threads for the whole run (restored afterwards): an int,
+            ``"auto"`` (``threads.recommended_threads`` of the number of samples: one for
+            the paper's data sets) or ``None`` to keep the current setting.
     """
+    if num_threads == "auto":
+        num_threads = threads.recommended_threads(dataset.x.shape[0] * dataset.x.shape[1])
+    with threads.num_threads(num_threads):
+        return _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
+                             representative=representative, held_out=held_out,
+                             interpolate_in_task_space=interpolate_in_task_space,
+                             ik_options=ik_options)
+
+
+def _run_pipeline(
+    robot: Robot,
+    dataset: TrajectoryDataset,
+    *,
+    fit_model: Callable[..., GPLVM],
+    policy: DiscreteDMP | PeriodicDMP,
+    representative: int,
+    held_out: int,
+    interpolate_in_task_space: bool,
+    ik_options: dict[str, Any] | None,
+) -> PipelineResult:
     if isinstance(policy, PeriodicDMP) != dataset.periodic:
         raise ValueError(
             f"policy {type(policy).__name__} does not match the data set {dataset.name!r} "
@@ -367,10 +392,17 @@ def run_grid(
     *,
     fit_model: Callable[..., GPLVM],
     ik_options: dict[str, Any] | None = None,
+    num_threads: int | str | None = "auto",
 ) -> GridResult:
-    """IK of a task-space grid, a GPLVM on the joint data, and its reconstruction/topology."""
-    q = require_ik(robot, dataset.x, trajectory=False, **dict(ik_options or {}))
-    model = fit_model(q)
+    """IK of a task-space grid, a GPLVM on the joint data, and its reconstruction/topology.
+
+    ``num_threads`` as in :func:`run_pipeline`.
+    """
+    if num_threads == "auto":
+        num_threads = threads.recommended_threads(dataset.x.reshape(-1, 3).shape[0])
+    with threads.num_threads(num_threads):
+        q = require_ik(robot, dataset.x, trajectory=False, **dict(ik_options or {}))
+        model = fit_model(q)
     Z = model.Z.detach()
     with torch.no_grad():
         q_rec = model.reconstruct()

@@ -16,12 +16,13 @@ that says so; the others refer here.
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Iterator
 
 import torch
 from threadpoolctl import threadpool_limits
 
-__all__ = ["num_threads", "set_num_threads"]
+__all__ = ["num_threads", "recommended_threads", "set_num_threads"]
 
 
 def set_num_threads(count: int) -> threadpool_limits:
@@ -33,6 +34,27 @@ def set_num_threads(count: int) -> threadpool_limits:
         raise ValueError(f"thread count must be a positive int, got {count!r}")
     torch.set_num_threads(count)
     return threadpool_limits(count, user_api="blas")
+
+
+#: Below this many data points a GP fit runs on one thread (see :func:`recommended_threads`).
+SERIAL_BELOW = 4096
+
+
+def recommended_threads(num_data: int) -> int:
+    """Intra-op threads for GP linear algebra on ``num_data`` points: 1 below
+    :data:`SERIAL_BELOW`, else every core this process may use.
+
+    The factorisations of a few hundred to a few thousand points take milliseconds; a
+    second thread gains little there and, on a busy machine, costs far more: on a loaded
+    2-core machine the README's API example took 748 s with torch's default threads and
+    45 s on one (the pipeline's IK and DMP steps are small batched tensor work too).
+    """
+    if num_data < SERIAL_BELOW:
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 @contextlib.contextmanager

@@ -5,7 +5,8 @@ _partial_: true
 max_steps: 3000
 min_rel_delta: 1.0e-8
 patience: 50
-enable_progress_bar: false
+# null: a tqdm bar in a terminal, else a log line every 10 s; true / false force it.
+enable_progress_bar: null
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -5,7 +5,8 @@ _partial_: true
 max_steps: 500
 min_rel_delta: 1.0e-9
 patience: 3
-enable_progress_bar: false
+# null: a tqdm bar in a terminal, else a log line every 10 s; true / false force it.
+enable_progress_bar: null
 # >1 preconditions the kernel hyperparameters (GPLVMLitModule): faster fits of plain
 # manifolds, but a worse punch fit.
 hyperparameter_scale: 1.0

@@ -444,7 +444,7 @@ def run_punch(
     whole_turns: bool = True,
     pca_components: Sequence[int] = (2, 10),
     seed: int = 0,
-    num_threads: int | None = 1,
+    num_threads: int | str | None = "auto",
 ) -> PunchResult:
     """Run the punch experiment (see the module docstring).
 
@@ -485,7 +485,8 @@ def run_punch(
         pca_components: numbers of PCA components for the linear baseline.
         seed: seeds every fit.
         num_threads: torch threads during the run (restored afterwards); ``None`` keeps
-            torch's setting. One by default (``motionlatent.threads`` says why).
+            torch's setting; ``"auto"`` (default): ``threads.recommended_threads`` of the
+            number of frames, one for the CMU punches (``motionlatent.threads`` says why).
 
     Returns:
         The :class:`PunchResult`.
@@ -536,6 +537,8 @@ def run_punch(
     runs: dict[str, PipelineResult] = {}
     topology: dict[str, dict[str, float]] = {}
     held_out = None
+    if num_threads == "auto":
+        num_threads = threads.recommended_threads(sum(lengths))
     with threads.num_threads(num_threads):
         for name, variant in chosen.items():
             models[name] = variant.fit(context, Y_train, lengths, models)

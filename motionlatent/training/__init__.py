@@ -10,8 +10,9 @@ Vocabulary (as in Lightning):
 ``Trainer``                ``fit(module, data=None, ckpt_path=None)``; one *step* is one
                            ``optimizer.step(closure)`` (up to ``max_iter`` L-BFGS iterations)
 ``Callback``               ``hook(trainer, pl_module, ...)``: ``EarlyStopping`` (relative
-                           plateau of ``train/nll``), ``ModelCheckpoint``, ``TQDMProgressBar``
-``Logger``                 loss curves: ``CSVLogger``, ``JSONLogger``
+                           plateau of ``train/nll``), ``ModelCheckpoint``, ``TQDMProgressBar``,
+                           ``ProgressLog`` (log lines where no bar renders)
+``Logger``                 loss curves: ``CSVLogger``, ``JSONLogger``, ``TensorBoardLogger``
 metrics                    ``train/nll`` (nats, at the start of each step),
                            ``train/signal_variance``, ``train/lengthscale``,
                            ``train/noise_variance``
@@ -27,6 +28,7 @@ from motionlatent.training.callbacks import (
     Callback,
     EarlyStopping,
     ModelCheckpoint,
+    ProgressLog,
     TQDMProgressBar,
 )
 from motionlatent.training.fit import (
@@ -38,7 +40,7 @@ from motionlatent.training.fit import (
 )
 from motionlatent.training.gplvm_module import GPLVMLitModule, default_optimizer
 from motionlatent.training.lbfgs import CompactLBFGS
-from motionlatent.training.loggers import CSVLogger, JSONLogger, Logger
+from motionlatent.training.loggers import CSVLogger, JSONLogger, Logger, TensorBoardLogger
 from motionlatent.training.module import LitModule
 from motionlatent.training.seed import seed_everything
 from motionlatent.training.trainer import Trainer
@@ -54,7 +56,9 @@ __all__ = [
     "LitModule",
     "Logger",
     "ModelCheckpoint",
+    "ProgressLog",
     "TQDMProgressBar",
+    "TensorBoardLogger",
     "Trainer",
     "default_optimizer",
     "fit_gplvm",

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,7 +21,8 @@ if TYPE_CHECKING:
     from motionlatent.training.module import LitModule
     from motionlatent.training.trainer import Trainer
 
-__all__ = ["Callback", "EarlyStopping", "ModelCheckpoint", "TQDMProgressBar"]
+__all__ = ["Callback", "EarlyStopping", "ModelCheckpoint", "ProgressLog", "TQDMProgressBar",
+           "interactive_output"]
 
 log = logging.getLogger(__name__)
 
@@ -138,6 +141,65 @@ class TQDMProgressBar(Callback):
     ) -> None:
         """Close the bar."""
         self._close()
+
+
+def interactive_output() -> bool:
+    """True in a terminal or a Jupyter kernel, where a tqdm bar renders; False when stderr is
+    a file or a pipe (CI logs, batch jobs), where periodic log lines are readable instead."""
+    if "ipykernel" in sys.modules:
+        return True
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+class ProgressLog(Callback):
+    """Periodic log lines (``logging.INFO``) while a fit runs: step, loss, elapsed time.
+
+    The non-interactive counterpart of :class:`TQDMProgressBar`: a line when a fit starts,
+    at most one every ``interval`` seconds while it runs, and one when it ends.
+
+    Args:
+        monitor: the metric reported.
+        interval: seconds between lines.
+        name: what the lines call the fit.
+    """
+
+    def __init__(self, monitor: str = "train/nll", interval: float = 10.0,
+                 name: str = "fit") -> None:
+        if not interval > 0:
+            raise ValueError(f"interval must be positive seconds, got {interval!r}")
+        self.monitor = monitor
+        self.interval = float(interval)
+        self.name = name
+        self._start = self._last = 0.0
+
+    def on_train_start(self, trainer: Trainer, pl_module: LitModule) -> None:
+        """Log the start and reset the clock."""
+        self._start = self._last = time.monotonic()
+        log.info("%s: started at step %d of at most %d", self.name, trainer.global_step,
+                 trainer.max_steps)
+
+    def on_train_batch_end(
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
+        batch_idx: int,
+    ) -> None:
+        """Log a line if ``interval`` seconds passed since the last one."""
+        now = time.monotonic()
+        if now - self._last >= self.interval:
+            self._last = now
+            log.info("%s: step %d/%d, %s %.6g, %.0f s", self.name, trainer.global_step,
+                     trainer.max_steps, self.monitor.rsplit("/", 1)[-1],
+                     trainer.callback_metrics.get(self.monitor, math.nan), now - self._start)
+
+    def on_train_end(self, trainer: Trainer, pl_module: LitModule) -> None:
+        """Log the end."""
+        log.info("%s: ended at step %d, %s %.6g, %.1f s", self.name, trainer.global_step,
+                 self.monitor.rsplit("/", 1)[-1],
+                 trainer.callback_metrics.get(self.monitor, math.nan),
+                 time.monotonic() - self._start)
 
 
 class EarlyStopping(Callback):

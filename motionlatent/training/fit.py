@@ -15,15 +15,24 @@ from __future__ import annotations
 
 import functools
 import logging
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import torch
 
+from motionlatent import threads
 from motionlatent._checks import as_matrix
 from motionlatent.gplvm.init import init_laplacian, order_sequences
 from motionlatent.gplvm.model import GPLVM
-from motionlatent.training.callbacks import Callback, EarlyStopping
+from motionlatent.training.callbacks import (
+    Callback,
+    EarlyStopping,
+    ProgressLog,
+    TQDMProgressBar,
+    interactive_output,
+)
 from motionlatent.training.gplvm_module import GPLVMLitModule, OptimizerFactory
 from motionlatent.training.loggers import Logger
 from motionlatent.training.seed import seed_everything
@@ -43,12 +52,18 @@ def fit_gplvm(
     patience: int = 3,
     callbacks: Iterable[Callback] = (),
     logger: Logger | Sequence[Logger] | None = None,
-    enable_progress_bar: bool = False,
+    enable_progress_bar: bool | None = None,
     ckpt_path: str | None = None,
     seed: int | None = None,
     hyperparameter_scale: float = 1.0,
+    num_threads: int | str | None = "auto",
+    default_root_dir: str | Path = ".",
+    name: str = "GPLVM fit",
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
+
+    A fit that ends at ``max_steps`` before the plateau test passed warns
+    (``UserWarning``, once per call site) and says so in its log line.
 
     Args:
         model: the GPLVM.
@@ -58,24 +73,40 @@ def fit_gplvm(
         patience: plateau steps in a row before stopping.
         callbacks: extra callbacks (``ModelCheckpoint``, ...).
         logger: loss-curve logger(s).
-        enable_progress_bar: show a tqdm bar.
+        enable_progress_bar: ``True``: a tqdm bar; ``False``: none; ``None`` (default): a
+            bar in a terminal or notebook, else a :class:`ProgressLog` line every 10 s.
         ckpt_path: resume from this checkpoint.
         seed: seed the trainer (only matters for stochastic optimizers).
         hyperparameter_scale: preconditioning of the hyperparameters
             (``GPLVMLitModule``; 1: none).
+        num_threads: intra-op threads during the fit (restored afterwards): an int,
+            ``"auto"`` (:func:`motionlatent.threads.recommended_threads` for this model's
+            size) or ``None`` (leave torch's and the BLAS's settings alone).
+        default_root_dir: where ``ModelCheckpoint(dirpath=None)`` writes.
+        name: what progress lines call this fit.
     """
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
+    extra = list(callbacks)
+    if enable_progress_bar is None:
+        if not any(isinstance(c, (TQDMProgressBar, ProgressLog)) for c in extra):
+            extra.insert(0, TQDMProgressBar() if interactive_output() else ProgressLog(name=name))
+        enable_progress_bar = False
     trainer = Trainer(
         max_steps=max_steps,
-        callbacks=[stopping, *callbacks],
+        callbacks=[stopping, *extra],
         logger=logger,
         enable_progress_bar=enable_progress_bar,
         seed=seed,
+        default_root_dir=default_root_dir,
     )
     module = GPLVMLitModule(model, optimizer=optimizer, hyperparameter_scale=hyperparameter_scale)
-    trainer.fit(module, ckpt_path=ckpt_path)
-    with torch.no_grad():
-        final = float(model.nll())
+    if num_threads == "auto":
+        num_threads = threads.recommended_threads(model.num_data)
+    with threads.num_threads(num_threads):
+        trainer.fit(module, ckpt_path=ckpt_path)
+        with torch.no_grad():
+            final = float(model.nll())
+    capped = stopping.stopped_step is None and trainer.global_step >= max_steps
     log.info(
         "GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",
         model.num_data,
@@ -84,8 +115,16 @@ def fit_gplvm(
         final,
         trainer.global_step,
         trainer.num_evaluations,
+        " (stopped at max_steps, not converged)" if capped else
         "" if stopping.stopped_step is None else " (converged)",
     )
+    if capped:
+        warnings.warn(
+            f"{name} stopped at max_steps={max_steps} before its relative NLL change stayed "
+            f"below min_rel_delta={min_rel_delta:g} for {patience} steps; raise max_steps "
+            "(trainer.max_steps) if the latents have not settled",
+            UserWarning, stacklevel=2,
+        )
     return model
 
 

@@ -213,6 +213,7 @@ class Trainer:
         if ckpt_path is not None:
             self._restore(module, ckpt_path)
         for item in self.loggers:
+            item.begin_fit()
             item.log_hyperparams(module.hparams)
         try:
             self._call("on_fit_start")

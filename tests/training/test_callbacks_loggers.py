@@ -16,6 +16,8 @@ from motionlatent.training import (
     GPLVMLitModule,
     JSONLogger,
     ModelCheckpoint,
+    ProgressLog,
+    TensorBoardLogger,
     TQDMProgressBar,
     Trainer,
 )
@@ -122,14 +124,49 @@ def test_csv_and_json_loggers_write_the_loss_curve(make_model, tmp_path) -> None
     assert json.loads((tmp_path / "hparams.json").read_text())["status"] == "success"
 
 
+def test_one_logger_numbers_the_fits_it_serves(make_model, tmp_path) -> None:
+    logger = CSVLogger(tmp_path)
+    for steps in (2, 3):
+        Trainer(max_steps=steps, logger=logger, enable_progress_bar=False).fit(
+            GPLVMLitModule(make_model()))
+    with open(tmp_path / "metrics.csv", newline="") as handle:
+        rows = [(int(r["fit"]), int(r["step"])) for r in csv.DictReader(handle)]
+    assert rows == [(1, 1), (1, 2), (2, 1), (2, 2), (2, 3)]
+
+
+def test_progress_log_writes_lines_without_a_terminal(make_model, caplog) -> None:
+    import logging
+
+    with caplog.at_level(logging.INFO, logger="motionlatent.training.callbacks"):
+        Trainer(max_steps=3, callbacks=[ProgressLog(interval=1e-9, name="toy")],
+                enable_progress_bar=False).fit(GPLVMLitModule(make_model()))
+    lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("toy:")]
+    assert lines[0] == "toy: started at step 0 of at most 3"
+    assert [line.split(",")[0] for line in lines[1:-1]] == ["toy: step 1/3", "toy: step 2/3",
+                                                         "toy: step 3/3"]
+    assert lines[-1].startswith("toy: ended at step 3, nll ")
+    with pytest.raises(ValueError, match="interval"):
+        ProgressLog(interval=0)
+
+
+def test_tensorboard_logger_writes_events(make_model, tmp_path) -> None:
+    pytest.importorskip("tensorboard", reason="TensorBoardLogger needs tensorboard (optional)")
+    logger = TensorBoardLogger(tmp_path / "tb")
+    Trainer(max_steps=2, logger=logger, enable_progress_bar=False).fit(
+        GPLVMLitModule(make_model()))
+    assert [r["step"] for r in logger.rows] == [1, 2]
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())
+
+
 def test_loggers_write_growing_columns_and_non_finite_values(tmp_path) -> None:
     logger = CSVLogger(tmp_path, filename="log.csv")
     logger.log_metrics({"a": 1.0}, step=1)
     logger.log_metrics({"a": 2.0, "b": math.inf}, step=2)
     logger.save()
-    assert (tmp_path / "log.csv").read_text().splitlines() == ["step,a,b", "1,1.0,", "2,2.0,inf"]
+    assert (tmp_path / "log.csv").read_text().splitlines() == [
+        "fit,step,a,b", "1,1,1.0,", "1,2,2.0,inf"]
     json_logger = JSONLogger(tmp_path)
     json_logger.log_metrics({"a": math.nan}, step=1)
     json_logger.finalize("failed")
     data = json.loads((tmp_path / "metrics.json").read_text())
-    assert data == {"hyperparameters": {}, "status": "failed", "metrics": [{"step": 1, "a": None}]}
+    assert data == {"hyperparameters": {}, "status": "failed", "metrics": [{"fit": 1, "step": 1, "a": None}]}

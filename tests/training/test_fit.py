@@ -10,6 +10,7 @@ import torch
 
 from motionlatent.gplvm import GPLVM, DynamicsPrior, init_random, nmse
 from motionlatent.training import (
+    Callback,
     GPLVMLitModule,
     JSONLogger,
     LatentSpaceFitter,
@@ -118,3 +119,36 @@ def test_gplvm_module_scales_exactly_the_hyperparameters(curve_data) -> None:
     assert GPLVMLitModule(model).configure_optimizers()._scale is None  # default: off
     adam = GPLVMLitModule(model, optimizer=functools.partial(torch.optim.Adam, lr=1e-2))
     assert isinstance(adam.configure_optimizers(), torch.optim.Adam)
+
+
+def test_a_capped_fit_warns_and_a_converged_one_does_not(curve_data, recwarn) -> None:
+    with pytest.warns(UserWarning, match="stopped at max_steps=2 before"):
+        fit_gplvm(GPLVM(curve_data, 1), max_steps=2)
+    recwarn.clear()
+    fit_gplvm(GPLVM(curve_data, 1), max_steps=500)  # plateaus long before 500 steps
+    assert not [w for w in recwarn if "max_steps" in str(w.message)]
+
+
+def test_progress_is_logged_without_a_terminal_and_threads_are_restored(curve_data,
+                                                                         caplog) -> None:
+    import logging
+
+    from motionlatent.threads import num_threads
+
+    with num_threads(2), caplog.at_level(logging.INFO):  # pytest's stderr is no terminal
+        seen = []
+        fit_gplvm(GPLVM(curve_data, 1), max_steps=2, name="curve fit",
+                  callbacks=[_ThreadProbe(seen)])
+        assert torch.get_num_threads() == 2
+    assert seen == [1]  # "auto": one thread for 30 points
+    assert any(r.getMessage().startswith("curve fit: started") for r in caplog.records)
+
+
+class _ThreadProbe(Callback):
+    """Records torch's thread count when a fit starts."""
+
+    def __init__(self, seen: list[int]) -> None:
+        self.seen = seen
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self.seen.append(torch.get_num_threads())
