@@ -1,0 +1,1 @@
+"""The Hydra configuration tree, importable as ``motionlatent.conf`` (``pkg://`` search path)."""

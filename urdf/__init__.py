@@ -1,0 +1,1 @@
+"""The shipped robot descriptions, importable as ``motionlatent.urdf``."""
