@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from motionlatent.data import mocap_dir, read_bvh
+from motionlatent.data import read_bvh, shipped_mocap
 from motionlatent.experiments import (
     align_turns,
     capture_noise_floor,
@@ -195,8 +195,14 @@ def test_noise_floor_closed_forms():
 def test_missing_capture_names_path_and_variable(tmp_path, monkeypatch):
     monkeypatch.setenv("MOTIONLATENT_MOCAP_DIR", str(tmp_path))
     with pytest.raises(FileNotFoundError, match="MOTIONLATENT_MOCAP_DIR") as info:
-        mocap_file(CMU)
-    assert str(tmp_path / CMU) in str(info.value)
+        mocap_file("other_take.bvh")
+    assert str(tmp_path / "other_take.bvh") in str(info.value)
+    # The shipped excerpt is found when the folder lacks it; a copy in the folder wins.
+    assert mocap_file(CMU) == shipped_mocap(CMU)
+    (tmp_path / f"{CMU}.gz").write_bytes(shipped_mocap(CMU).read_bytes())
+    assert mocap_file(CMU) == tmp_path / f"{CMU}.gz"
+    with pytest.raises(FileNotFoundError, match="not shipped"):
+        shipped_mocap("other_take.bvh")
 
 
 # -- the real CMU punches ------------------------------------------------------------------
@@ -204,12 +210,10 @@ def test_missing_capture_names_path_and_variable(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def cmu_punches():
-    if not (mocap_dir() / CMU).is_file():
-        pytest.skip(f"real capture {CMU} not found in {mocap_dir()} (set "
-                    "MOTIONLATENT_MOCAP_DIR to the folder holding shared/data/mocap)")
+    """The punches of the shipped CMU excerpt."""
     from motionlatent.data import load_punches
 
-    return load_punches(mocap_file(CMU))
+    return load_punches(shipped_mocap(CMU))
 
 
 @pytest.fixture(scope="module")

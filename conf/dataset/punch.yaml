@@ -1,7 +1,7 @@
 # Sec. 3.3: right-hand punches of one person at three heights, from the CMU boxing excerpt
-# (low / middle / high play the paper's very low / low / high). The folder of the captures
-# is $MOTIONLATENT_MOCAP_DIR, else ../shared/data/mocap next to the repository root
-# (motionlatent.data.mocap_dir); a missing file fails naming the path and the variable.
+# (low / middle / high play the paper's very low / low / high). The excerpt ships with the
+# package (motionlatent/data/mocap, gzip-compressed); motionlatent.data.mocap_file looks in
+# $MOTIONLATENT_MOCAP_DIR first. Another capture: dataset.path=/path/to/take.bvh.
 _target_: motionlatent.data.load_punches
 path:
   _target_: motionlatent.data.mocap_file

@@ -14,24 +14,35 @@ BVH ``motion``        (T, C): rotations in radians (unwrapped), positions in fil
 ====================  ==================================================================
 
 Frame ranges are half-open ``(start, end)`` indices into a take's frames.
+
+Captures (``captures``): the CMU boxing excerpt ships with the package
+(``shipped_mocap()``); ``mocap_file(name)`` finds a capture in a folder,
+``$MOTIONLATENT_MOCAP_DIR`` or the shipped ones; ``fetch_cmu(subject, trial)`` downloads
+public CMU trials into a checksummed cache.
 """
 
 from __future__ import annotations
 
 from motionlatent.data.bvh import BVH, BVHJoint, format_bvh, parse_bvh, read_bvh, write_bvh
+from motionlatent.data.captures import (
+    MOCAP_DIR_ENV,
+    fetch_cmu,
+    mocap_dir,
+    mocap_file,
+    shipped_mocap,
+)
 from motionlatent.data.punches import (
     Punch,
     PunchDetector,
     PunchSet,
     align_turns,
     load_punches,
-    mocap_dir,
-    mocap_file,
     select_punches,
 )
 from motionlatent.data.skeleton import Skeleton, find_hand, guess_units_to_metres
 
 __all__ = [
+    "MOCAP_DIR_ENV",
     "BVH",
     "BVHJoint",
     "Punch",
@@ -39,6 +50,7 @@ __all__ = [
     "PunchSet",
     "Skeleton",
     "align_turns",
+    "fetch_cmu",
     "find_hand",
     "format_bvh",
     "guess_units_to_metres",
@@ -48,5 +60,6 @@ __all__ = [
     "parse_bvh",
     "read_bvh",
     "select_punches",
+    "shipped_mocap",
     "write_bvh",
 ]

@@ -28,6 +28,7 @@ rounding of the degree/radian conversion, ~1e-16 relative).
 
 from __future__ import annotations
 
+import gzip
 import logging
 import math
 import os
@@ -413,7 +414,7 @@ def parse_bvh(text: str, *, unwrap: bool = True, source: str = "<string>") -> BV
 
 
 def read_bvh(path: str | os.PathLike, *, unwrap: bool = True) -> BVH:
-    """Read a BVH file; see :func:`parse_bvh`.
+    """Read a BVH file, plain or gzip-compressed (``.bvh.gz``); see :func:`parse_bvh`.
 
     Raises:
         FileNotFoundError: if ``path`` does not exist.
@@ -422,7 +423,14 @@ def read_bvh(path: str | os.PathLike, *, unwrap: bool = True) -> BVH:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"BVH file not found: {path}")
-    return parse_bvh(path.read_text(), unwrap=unwrap, source=str(path))
+    if path.suffix == ".gz":
+        try:
+            text = gzip.decompress(path.read_bytes()).decode("utf-8")
+        except (OSError, EOFError, UnicodeDecodeError) as err:
+            raise ValueError(f"{path}: not a readable gzip-compressed BVH file ({err})") from err
+    else:
+        text = path.read_text()
+    return parse_bvh(text, unwrap=unwrap, source=str(path))
 
 
 # ----------------------------------------------------------------------------- writing

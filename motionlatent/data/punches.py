@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from motionlatent.data.bvh import BVH, read_bvh, write_bvh
+from motionlatent.data.captures import MOCAP_DIR_ENV, mocap_dir, mocap_file  # re-exported
 from motionlatent.data.skeleton import ArmJoints, Skeleton, arm_joints, find_hand
 from motionlatent.kinematics import Robot
 
@@ -37,37 +38,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["Punch", "PunchDetector", "PunchSet", "load_punches", "select_punches",
            "punch_features", "PunchFeatures", "height_labels", "mocap_dir", "mocap_file",
-           "align_turns"]
-
-#: Environment variable that points at the real captures (``cmu_14_03_excerpt.bvh``, ...).
-MOCAP_DIR_ENV = "MOTIONLATENT_MOCAP_DIR"
-
-
-def mocap_dir() -> Path:
-    """Folder of the real motion captures: ``$MOTIONLATENT_MOCAP_DIR``, else
-    ``../shared/data/mocap`` next to the repository root of a source checkout. The folder
-    may not exist (the data are not shipped); callers check."""
-    env = os.environ.get(MOCAP_DIR_ENV)
-    if env:
-        return Path(env)
-    return (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mocap").resolve()
-
-
-def mocap_file(name: str, directory: str | os.PathLike | None = None) -> Path:
-    """Path of a motion capture ``name`` in ``directory`` (default :func:`mocap_dir`).
-
-    Raises:
-        FileNotFoundError: if the file is missing, naming the path and the environment
-            variable that points at the captures.
-    """
-    folder = mocap_dir() if directory is None else Path(directory)
-    path = folder / name
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"motion capture {path} not found: set {MOCAP_DIR_ENV} to the folder holding "
-            f"{name} (default: ../shared/data/mocap next to the repository root)"
-        )
-    return path
+           "align_turns", "MOCAP_DIR_ENV"]
 
 
 def align_turns(
@@ -573,6 +544,14 @@ class PunchSet:
             hand's path in metres.
         """
         return self.skeleton.robot_q(self.to_skeleton_q(Y))
+
+    def joint_map(self) -> dict:
+        """How a movement ``Y (T, D)`` becomes the skeleton's ``q``, as plain data: ``q`` is
+        ``q_template`` with the entries ``q_index`` replaced by ``Y``'s columns. With
+        :meth:`Skeleton.to_dict` it is what an exported latent space needs to reach the hand
+        (``motionlatent.export.TaskSpace``)."""
+        return {"q_index": self._q_index.tolist(), "q_template": self._q_template.tolist(),
+                "channel_names": list(self.channel_names)}
 
     def to_bvh_motion(self, Y: torch.Tensor) -> np.ndarray:
         """(T, C) BVH motion (radians, file units) of a movement ``Y`` (T, D)."""

@@ -35,7 +35,7 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
-from motionlatent.data.bvh import BVH, ROTATION_CHANNELS
+from motionlatent.data.bvh import BVH, ROTATION_CHANNELS, format_bvh, parse_bvh
 from motionlatent.kinematics import Robot
 
 logger = logging.getLogger(__name__)
@@ -424,6 +424,38 @@ class Skeleton:
         if not torch.isfinite(q).all():
             raise ValueError("q has NaN or inf entries")
         return q
+
+    # ------------------------------------------------------------------ export / rebuild
+    def to_dict(self) -> dict:
+        """Plain data that :meth:`from_dict` rebuilds this skeleton from (same URDF, same
+        ``q`` layout, same BVH output), without the take: an exported latent space carries
+        it (``metadata["skeleton"]``).
+
+        Keys: ``bvh`` (the hierarchy with two frames: frame 0 is the reference's first frame,
+        which fixes the folded channels; frame 1 adds one unit to every position channel
+        that is not folded, so that rebuilding folds exactly the same channels),
+        ``end_effector``, ``units_to_metres``, ``name``.
+        """
+        first = self.bvh.motion[:1]
+        marked = first.copy()
+        marked[0, self.bvh.position_mask & ~self._folded] += 1.0
+        reference = self.bvh.with_motion(np.concatenate([first, marked]))
+        return {"bvh": format_bvh(reference), "end_effector": self.end_effector,
+                "units_to_metres": self.units_to_metres, "name": self.name}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Skeleton:
+        """The skeleton :meth:`to_dict` describes.
+
+        Raises:
+            ValueError: if ``data`` lacks a key or its BVH text is malformed.
+        """
+        missing = {"bvh", "end_effector", "units_to_metres", "name"} - set(data)
+        if missing:
+            raise ValueError(f"skeleton description lacks {sorted(missing)}")
+        bvh = parse_bvh(data["bvh"], unwrap=False, source="<exported skeleton>")
+        return cls(bvh, end_effector=data["end_effector"],
+                   units_to_metres=float(data["units_to_metres"]), name=data["name"])
 
     # ------------------------------------------------------------------------------- FK
     def _chain(self, dtype: torch.dtype, device: torch.device) -> pk.Chain:
