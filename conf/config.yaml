@@ -10,6 +10,8 @@ defaults:
   - policy: discrete
   - trainer: default
   - runner: trajectories
+  - logger: csv
+  - callbacks: null   # e.g. callbacks=checkpoint, callbacks=[checkpoint,progress_log]
   - _self_
   - experiment: null
   - optional local: default
@@ -18,6 +20,8 @@ defaults:
 seed: 0
 # Intra-op threads per run; why one: motionlatent/threads.py.
 threads: 1
+# Where the GPLVM fits run (torch device string: cpu, cuda, cuda:1).
+device: cpu
 # Extra keyword arguments of Robot.ik (e.g. weights: [4, 1, 1] for the weighted planar IK).
 ik: {}
 pipeline:
@@ -30,7 +34,9 @@ hydra:
   job:
     chdir: false
   run:
-    dir: outputs/${hydra:runtime.choices.experiment}/${now:%Y-%m-%d_%H-%M-%S}
+    # outputs/<experiment>/<time>; without experiment= the default job: outputs/default/.
+    dir: outputs/${motionlatent.run_name:${hydra:runtime.choices.experiment}}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra:job.num}_${hydra:job.override_dirname}
+    # Jobs are numbered; each job's overrides are in <job>/.hydra/overrides.yaml.
+    subdir: ${hydra:job.num}

@@ -12,30 +12,68 @@ models), ``training`` (Lightning-style trainer), ``dmp`` (control policies), ``d
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from motionlatent._version import __version__
 
-from motionlatent.data import BVH, PunchSet, Skeleton, load_punches, read_bvh, write_bvh
-from motionlatent.data.synthetic import (
-    GridDataset,
-    TrajectoryDataset,
-    figure8,
-    grid,
-    parallel_reaches,
-    star,
-)
-from motionlatent.dmp import DiscreteDMP, PeriodicDMP
-from motionlatent.experiments import PunchResult, run_punch
-from motionlatent.export import export_latent_space, load_latent_space
-from motionlatent.gplvm import GPLVM, PCA
-from motionlatent.kinematics import ArmBranch, IKResult, Robot
-from motionlatent.pipeline import (
-    PipelineResult,
-    decode,
-    run_grid,
-    run_latent_pipeline,
-    run_pipeline,
-)
-from motionlatent.training import GPLVMLitModule, Trainer, fit_latent_space
+# Public name -> the module that defines it. Imported on first use (PEP 562), so that
+# ``import motionlatent`` (and ``motionlatent --help``) does not pay for torch, SciPy and
+# Matplotlib before anything needs them.
+_EXPORTS = {
+    "motionlatent.data": ["BVH", "PunchSet", "Skeleton", "load_punches", "read_bvh",
+                          "write_bvh"],
+    "motionlatent.data.synthetic": ["GridDataset", "TrajectoryDataset", "figure8", "grid",
+                                    "parallel_reaches", "star"],
+    "motionlatent.dmp": ["DiscreteDMP", "PeriodicDMP"],
+    "motionlatent.experiments": ["PunchResult", "run_punch"],
+    "motionlatent.export": ["export_latent_space", "load_latent_space"],
+    "motionlatent.gplvm": ["GPLVM", "PCA"],
+    "motionlatent.kinematics": ["ArmBranch", "IKResult", "Robot"],
+    "motionlatent.pipeline": ["PipelineResult", "decode", "run_grid", "run_latent_pipeline",
+                              "run_pipeline"],
+    "motionlatent.training": ["GPLVMLitModule", "Trainer", "fit_latent_space"],
+}
+_HOME = {name: module for module, names in _EXPORTS.items() for name in names}
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from motionlatent.data import BVH, PunchSet, Skeleton, load_punches, read_bvh, write_bvh
+    from motionlatent.data.synthetic import (
+        GridDataset,
+        TrajectoryDataset,
+        figure8,
+        grid,
+        parallel_reaches,
+        star,
+    )
+    from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+    from motionlatent.experiments import PunchResult, run_punch
+    from motionlatent.export import export_latent_space, load_latent_space
+    from motionlatent.gplvm import GPLVM, PCA
+    from motionlatent.kinematics import ArmBranch, IKResult, Robot
+    from motionlatent.pipeline import (
+        PipelineResult,
+        decode,
+        run_grid,
+        run_latent_pipeline,
+        run_pipeline,
+    )
+    from motionlatent.training import GPLVMLitModule, Trainer, fit_latent_space
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first access and cache the name here."""
+    module = _HOME.get(name)
+    if module is None:
+        raise AttributeError(f"module 'motionlatent' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOME))
+
 
 __all__ = [
     "ArmBranch",

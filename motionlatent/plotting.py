@@ -1,6 +1,8 @@
-"""PNG figures like the paper's: latent grids with confidence shading (Fig. 2) and latent /
+"""Figures like the paper's: latent grids with confidence shading (Fig. 2) and latent /
 task-space trajectories (Figs. 3-5: data dots, fitted bold, modulated thin, interpolated
-dashed). Matplotlib with the non-interactive Agg backend; every function writes one PNG.
+dashed). Every function writes one figure, in the format its path's suffix names
+(``.png``, ``.pdf``, ``.svg``). Figures are built without pyplot, so Matplotlib's backend
+(a user's interactive one included) is left alone.
 """
 
 from __future__ import annotations
@@ -8,17 +10,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+import torch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
+from motionlatent._io import save_figure
+from motionlatent.gplvm import GPLVM
+from motionlatent.pipeline import GridResult, PipelineResult
 
-from motionlatent._io import save_figure  # noqa: E402
-from motionlatent.gplvm import GPLVM  # noqa: E402
-from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
-
-__all__ = ["plot_grids", "plot_trajectories"]
+__all__ = ["plot_grids", "plot_loss_curves", "plot_trajectories"]
 
 
 def _plane_axes(reference: torch.Tensor) -> list[int]:
@@ -28,12 +28,12 @@ def _plane_axes(reference: torch.Tensor) -> list[int]:
     return sorted(variance.argsort(descending=True)[:2].tolist())
 
 
-def _label_axes(ax: plt.Axes, axes: list[int]) -> None:
+def _label_axes(ax: Axes, axes: list[int]) -> None:
     ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
     ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
 
 
-def _shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 80) -> None:
+def _shade_confidence(ax: Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 80) -> None:
     lo, hi = Z.min(dim=0).values, Z.max(dim=0).values
     pad = 0.15 * (hi - lo)
     u = torch.linspace(float(lo[0] - pad[0]), float(hi[0] + pad[0]), resolution, dtype=Z.dtype)
@@ -45,7 +45,7 @@ def _shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: i
               extent=(float(u[0]), float(u[-1]), float(v[0]), float(v[-1])), aspect="auto")
 
 
-def _draw_grid(ax: plt.Axes, points: torch.Tensor, shape: tuple[int, int], **style) -> None:
+def _draw_grid(ax: Axes, points: torch.Tensor, shape: tuple[int, int], **style) -> None:
     grid = points.reshape(*shape, 2).numpy()
     for row in grid:
         ax.plot(row[:, 0], row[:, 1], **style)
@@ -55,7 +55,8 @@ def _draw_grid(ax: plt.Axes, points: torch.Tensor, shape: tuple[int, int], **sty
 
 def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str | Path) -> Path:
     """Task grid of the first result plus every result's latent grid (Fig. 2)."""
-    fig, axes = plt.subplots(1, len(results) + 1, figsize=(4 * (len(results) + 1), 4))
+    fig = Figure(figsize=(4 * (len(results) + 1), 4))
+    axes = fig.subplots(1, len(results) + 1)
     first = results[0]
     plane = _plane_axes(first.dataset.x)
     _draw_grid(axes[0], first.dataset.x[:, plane], first.dataset.shape, color="k", lw=0.8)
@@ -78,7 +79,8 @@ def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
     Data as dots (the held-out movement in orange), the fitted CP bold, modulated CPs thin,
     the interpolated movement dashed.
     """
-    fig, (ax_z, ax_x) = plt.subplots(1, 2, figsize=(11, 5))
+    fig = Figure(figsize=(11, 5))
+    ax_z, ax_x = fig.subplots(1, 2)
     _shade_confidence(ax_z, result.model, torch.cat([result.Z[m] for m in result.train]))
     axes = _plane_axes(torch.cat(result.x))
 
@@ -105,5 +107,29 @@ def plot_trajectories(result: PipelineResult, path: str | Path) -> Path:
     _label_axes(ax_x, axes)
     ax_x.set_aspect("equal")
     ax_x.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=110)
+
+
+def plot_loss_curves(rows: Sequence[dict[str, float]], path: str | Path,
+                     metric: str = "train/nll") -> Path:
+    """The loss of every fit against its step (``Logger.rows``: ``fit``, ``step``, metrics).
+
+    One line per fit (a run may fit several models), labelled by its number.
+    """
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
+    fits = sorted({int(row.get("fit", 1)) for row in rows})
+    for fit in fits:
+        points = [(row["step"], row[metric]) for row in rows
+                  if int(row.get("fit", 1)) == fit and metric in row]
+        if points:
+            steps, values = zip(*points)
+            ax.plot(steps, values, lw=1.2, label=f"fit {fit}")
+    ax.set_xlabel("optimizer step")
+    ax.set_ylabel(f"{metric} (nats)")
+    ax.set_title("loss curves")
+    if fits:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path, dpi=110)

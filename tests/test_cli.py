@@ -86,12 +86,14 @@ def test_two_job_multirun_and_aggregation(tmp_path):
     assert len(runs) == 2
     first, second = (json.loads(p.read_text()) for p in runs)
     assert first["modulated"]["task"]["mean"] != second["modulated"]["task"]["mean"]  # seeds
+    assert sorted(p.name for p in sweep.iterdir() if p.is_dir()) == ["0", "1"]  # numbered
     agg = subprocess.run([sys.executable, str(REPO / "scripts" / "aggregate_sweep.py"),
                           str(sweep), "--out", str(tmp_path / "table.md")],
                          capture_output=True, text=True, timeout=120)
     assert agg.returncode == 0, agg.stderr
-    table = json.loads(agg.stdout)
-    (group,) = table.values()  # both seeds in one group
+    summary = json.loads(agg.stdout)
+    assert summary["failed"] == []
+    (group,) = summary["groups"].values()  # both seeds in one group
     assert group["num_seeds"] == 2
     expected = (first["modulated"]["task"]["mean"] + second["modulated"]["task"]["mean"]) / 2
     assert group["modulated/task"]["mean"] == pytest.approx(expected)
@@ -110,3 +112,51 @@ def test_config_mistakes_fail_fast_with_a_message(tmp_path, args, message):
     proc = _app([*args, "trainer.max_steps=1", f"hydra.run.dir={tmp_path}"], tmp_path)
     assert proc.returncode != 0
     assert message in proc.stderr
+
+
+@pytest.mark.slow
+def test_a_failed_sweep_job_is_listed_with_its_error(tmp_path):
+    sweep = tmp_path / "sweep"
+    # Job 1 cannot work (a latent space of more dimensions than points): it fails before IK.
+    proc = _app(["-m", "experiment=puma_parallel", "model.latent_dim=2,500", *TINY,
+                 "plots=false", f"hydra.sweep.dir={sweep}"], tmp_path)
+    assert proc.returncode != 0
+    error = json.loads((sweep / "1" / "error.json").read_text())
+    assert error["type"] == "ValueError" and "latent_dim" in error["message"]
+    agg = subprocess.run([sys.executable, "-m", "motionlatent", "aggregate-sweep", str(sweep),
+                          "--out", str(tmp_path / "table.md")],
+                         capture_output=True, text=True, timeout=120)
+    assert agg.returncode == 1  # a failed run
+    summary = json.loads(agg.stdout)
+    (failed,) = summary["failed"]
+    assert failed["run"] == "1" and "model.latent_dim=500" in failed["overrides"]
+    assert "latent_dim must be in [1, 120)" in failed["error"]
+    assert "model.latent_dim=500" in (tmp_path / "table.md").read_text()
+    (group,) = summary["groups"].values()
+    assert group["num_seeds"] == 1
+
+
+def test_default_run_lands_in_a_named_folder_and_saves_its_loss_curve(tmp_path):
+    proc = _app([*TINY, "plots=true"], tmp_path)  # no experiment=: the default job
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (run,) = (tmp_path / "outputs" / "default").iterdir()
+    rows = (run / "loss.csv").read_text().splitlines()
+    assert rows[0].startswith("fit,step,train/nll") and len(rows) > 2
+    assert (run / "loss.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "outputs" / "None").exists()
+
+
+def test_entry_point_imports_no_heavy_module_and_leaves_matplotlib_alone():
+    """``motionlatent --help`` needs Hydra only; building figures keeps the user's backend."""
+    code = ("import sys, motionlatent, motionlatent.cli.app; "
+            "heavy = [m for m in ('torch', 'matplotlib', 'scipy') if m in sys.modules]; "
+            "import motionlatent.plotting, motionlatent.experiments.punch_plots, matplotlib; "
+            "print(heavy, matplotlib.get_backend())")
+    env = {**os.environ, "MPLBACKEND": "svg"}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["[]", "svg"]
+    help_text = subprocess.run([sys.executable, "-m", "motionlatent", "--help"],
+                               capture_output=True, text=True, timeout=300)
+    assert help_text.returncode == 0 and "experiment: " in help_text.stdout

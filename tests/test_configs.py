@@ -11,7 +11,8 @@ from omegaconf import OmegaConf
 
 from motionlatent._paths import conf_dir
 
-GROUPS = ["robot", "dataset", "init", "model", "policy", "trainer", "runner"]
+GROUPS = ["robot", "dataset", "init", "model", "policy", "trainer", "runner", "logger",
+          "callbacks"]
 
 
 def _options(group: str) -> list[str]:
@@ -22,12 +23,6 @@ def _options(group: str) -> list[str]:
     "group, option", [(g, o) for g in GROUPS for o in _options(g)], ids=lambda v: str(v)
 )
 def test_every_group_option_instantiates(compose_app, group, option):
-    if (group, option) == ("dataset", "punch"):
-        from motionlatent.data import mocap_dir
-
-        if not (mocap_dir() / "cmu_14_03_excerpt.bvh").is_file():
-            pytest.skip(f"dataset=punch needs the real capture in {mocap_dir()} "
-                        "(set MOTIONLATENT_MOCAP_DIR)")
     cfg = compose_app([f"{group}={option}"])
     obj = instantiate(cfg[group])
     assert obj is not None
@@ -39,8 +34,9 @@ def test_every_experiment_preset_composes_and_instantiates(compose_app, experime
         pytest.importorskip("motionlatent.data.punches")
     cfg = compose_app([f"experiment={experiment}"])
     for group in GROUPS:
-        if group == "dataset" and experiment == "punch":
-            continue  # needs the real capture; covered by the mocap tests
+        if group == "callbacks":  # none by default
+            assert cfg.callbacks is None
+            continue
         assert instantiate(cfg[group]) is not None
 
 

@@ -3,36 +3,66 @@
 Builds robot, data set, latent-space model and policy from ``conf/`` (every choice is a
 ``_target_``), hands them to the preset's runner (``conf/runner/``,
 ``motionlatent.experiments.runners``: it writes the plots) and writes into the run
-directory: ``metrics.json``, ``table.md`` (side by side with the paper), the exported latent
-space ``latent_space.pt`` and the resolved ``config.yaml``.
+directory: ``metrics.json``, ``table.md`` (side by side with the paper), the loss curve of
+every fit (``loss.csv``, ``loss.png``), the exported latent space ``latent_space.pt`` and
+the resolved ``config.yaml``; a run that fails writes ``error.json`` instead of the metrics
+(``aggregate-sweep`` lists it).
+
+``motionlatent <subcommand> ...`` runs a subcommand instead (:data:`SUBCOMMANDS`, e.g.
+``motionlatent generate latent_space.pt``). Heavy modules (torch, the pipeline, Matplotlib)
+are imported only when a run starts, so ``motionlatent --help`` answers at once.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import logging
+import sys
+import traceback
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
-import torch
-from hydra.core.hydra_config import HydraConfig
-from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from motionlatent._io import write_json, write_text
+from motionlatent._io import write_json
 from motionlatent._paths import conf_dir
 from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
-from motionlatent.evaluation import comparison_table
-from motionlatent.experiments.punch import PunchResult
-from motionlatent.experiments.runners import ExperimentSetup
-from motionlatent.export import export_latent_space
-from motionlatent.pipeline import GridResult, PipelineResult
-from motionlatent.threads import set_num_threads
-from motionlatent.training.fit import LatentSpaceFitter
 
-__all__ = ["main", "run"]
+if TYPE_CHECKING:
+    from motionlatent.experiments.punch import PunchResult
+    from motionlatent.pipeline import GridResult, PipelineResult
+
+__all__ = ["SUBCOMMANDS", "config_path", "main", "run"]
 
 log = logging.getLogger(__name__)
+
+#: ``motionlatent <word> ...``: the first command-line word -> ``"module:function"``; the
+#: function takes the remaining arguments and returns an exit code. Anything else is a
+#: Hydra run (``motionlatent key=value ...``).
+SUBCOMMANDS = {
+    "generate": "motionlatent.cli.generate:main",
+    "reproduce-paper": "motionlatent.cli.reproduce:main",
+    "aggregate-sweep": "motionlatent.cli.aggregate:main",
+}
+
+
+def config_path() -> str:
+    """Hydra's search path for the shipped ``conf/``: ``pkg://motionlatent.conf`` wherever
+    that package is this ``conf/`` (a wheel or an editable install), else the folder itself
+    (a bare checkout on ``PYTHONPATH``, where no installer mapped ``conf/`` into the
+    package)."""
+    folder = conf_dir().resolve()
+    try:
+        spec = importlib.util.find_spec("motionlatent.conf")
+    except ImportError:
+        spec = None
+    locations = list(spec.submodule_search_locations or []) if spec is not None else []
+    if any(Path(location).resolve() == folder for location in locations):
+        return "pkg://motionlatent.conf"
+    return str(folder)
 
 
 def run(
@@ -48,53 +78,43 @@ def run(
     Returns:
         The metrics (also written to ``metrics.json``) and the full result object.
     """
-    out = Path(output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(cfg.seed)
-    set_num_threads(cfg.threads)
-    robot = instantiate(cfg.robot)
-    dataset = instantiate(cfg.dataset)
-    fitter = LatentSpaceFitter(
-        model=instantiate(cfg.model), init=instantiate(cfg.init),
-        trainer=instantiate(cfg.trainer, _convert_="all"), seed=cfg.seed,
-    )
-    ik_options = OmegaConf.to_container(cfg.ik, resolve=True)
-    if cfg.fixed_orientation:
-        ik_options["orientation"] = robot.default_rotation
-    setup = ExperimentSetup(robot=robot, dataset=dataset, fitter=fitter,
-                            policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
-    runner = instantiate(cfg.runner)
-    result, robot = runner(setup, out, plots=cfg.plots, title=experiment)
-    metrics = result.metrics()
-    resolved = OmegaConf.to_container(cfg, resolve=True)
-    write_json(out / "metrics.json", metrics)
-    write_text(out / "table.md", comparison_table(metrics, _paper_key(experiment)) + "\n")
-    write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    export_latent_space(
-        result.model, out / "latent_space.pt",
-        metadata={"robot": robot.name, "config": resolved,
-                  # A PunchSet has no name (yet): fall back to its type.
-                  "dataset": getattr(dataset, "name", type(dataset).__name__)},
-    )
-    log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
-    return metrics, result
+    from motionlatent.cli._run import run as _run
+
+    return _run(cfg, output_dir, experiment)
 
 
-def _paper_key(experiment: str | None) -> str | None:
-    """Name of the paper's table for an experiment preset (``puma_parallel`` -> ``parallel``)."""
-    if experiment is None:
-        return None
-    return experiment.removeprefix("puma_")
-
-
-@hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")
+@hydra.main(config_path=config_path(), config_name="config", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> float:
+    from hydra.core.hydra_config import HydraConfig
+
     runtime = HydraConfig.get().runtime
-    metrics, _ = run(cfg, runtime.output_dir, runtime.choices.get("experiment"))
+    try:
+        metrics, _ = run(cfg, runtime.output_dir, runtime.choices.get("experiment"))
+    except Exception as error:
+        write_json(Path(runtime.output_dir) / "error.json", {
+            "type": type(error).__name__, "message": str(error),
+            "traceback": traceback.format_exc(),
+        })
+        raise
     modulated = metrics.get("modulated", {}).get("task", {}).get("mean")
     return float("nan") if modulated is None else modulated
 
 
-def main() -> None:
-    """Console-script entry point (``motionlatent ...``)."""
+def main(argv: Sequence[str] | None = None) -> int | None:
+    """Console-script entry point: ``motionlatent [subcommand] ...``.
+
+    A first word in :data:`SUBCOMMANDS` runs that subcommand with the remaining words;
+    anything else goes to the Hydra app (``sys.argv`` as Hydra reads it).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in SUBCOMMANDS:
+        module, _, function = SUBCOMMANDS[args[0]].partition(":")
+        status = getattr(importlib.import_module(module), function)(args[1:])
+        if argv is None:
+            sys.exit(status)
+        return status
+    if argv is not None:
+        sys.argv = [sys.argv[0], *args]
     _hydra_main()
+    return None
+

@@ -10,8 +10,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
 
-__all__ = ["AppSchema", "PipelineSchema"]
+__all__ = ["AppSchema", "PipelineSchema", "run_name"]
 
 
 @dataclass
@@ -29,6 +30,7 @@ class AppSchema:
 
     seed: int = 0
     threads: int = 1
+    device: str = "cpu"
     ik: dict[str, Any] = field(default_factory=dict)
     fixed_orientation: bool = False
     pipeline: PipelineSchema = field(default_factory=PipelineSchema)
@@ -40,6 +42,16 @@ class AppSchema:
     policy: Any = None
     trainer: Any = None
     runner: Any = None
+    logger: Any = None
+    callbacks: Any = None
 
 
 ConfigStore.instance().store(name="app_schema", node=AppSchema)
+
+
+def run_name(experiment: str | None) -> str:
+    """Folder name of a run under ``outputs/``: the preset's name, ``default`` without one."""
+    return "default" if experiment in (None, "", "None", "null") else str(experiment)
+
+
+OmegaConf.register_new_resolver("motionlatent.run_name", run_name, replace=True)

@@ -11,14 +11,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from motionlatent._io import save_figure  # noqa: E402
-from motionlatent.experiments.punch import PunchResult  # noqa: E402
-from motionlatent.plotting import plot_trajectories  # noqa: E402
+from motionlatent._io import save_figure
+from motionlatent.experiments.punch import PunchResult
+from motionlatent.plotting import plot_trajectories
 
 __all__ = ["plot_hand_paths", "plot_latent_topology", "plot_punches"]
 
@@ -29,7 +27,7 @@ def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
     """The right hand's path in 3-D (metres, world axes): captured punches as dots, the
     fitted CP bold, the modulated ones thin in the target's colour, the interpolated dashed."""
     run = result.pipeline
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     for m, (label, x) in enumerate(zip(result.labels, result.x)):
         ax.plot(x[:, 0], x[:, 2], x[:, 1], ".", ms=2, color=_COLOURS[m],
@@ -56,7 +54,8 @@ def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
     """One panel per variant: its latent punches (lines through the frames, start marked)
     titled with ``max_stretch``, ``tears`` and ``order``."""
     names = list(result.runs)
-    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 3.8), squeeze=False)
+    fig = Figure(figsize=(3.6 * len(names), 3.8))
+    axes = fig.subplots(1, len(names), squeeze=False)
     for ax, name in zip(axes[0], names):
         run = result.runs[name]
         for m, label in enumerate(result.labels):

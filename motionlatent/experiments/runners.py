@@ -7,7 +7,8 @@ the other config groups built (:class:`ExperimentSetup`), runs its experiment, w
 figures (and, for punches, BVH files) into ``output_dir`` and returns the result (whose
 ``metrics()`` the app writes) and the robot whose task space the result lives in. The app
 (``motionlatent.cli``) writes ``metrics.json``, ``table.md``, ``config.yaml`` and the
-exported latent space for every runner alike.
+exported latent space for every runner alike. Runners leave the thread count alone
+(``num_threads=None``): the app's ``threads`` key has set it.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool =
     """The latent space of a task-space grid (``run_grid``); plots ``latent_grid.png``."""
     _check_dataset(setup, GridDataset, "grid")
     result = run_grid(setup.robot, setup.dataset, fit_model=setup.fitter,
-                      ik_options=setup.ik_options)
+                      ik_options=setup.ik_options, num_threads=None)
     if plots:
         plot_grids([result], [title or "latent space"], Path(output_dir) / "latent_grid.png")
     return result, setup.robot
@@ -80,6 +81,7 @@ def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, represe
         setup.robot, setup.dataset, fit_model=setup.fitter, policy=setup.policy,
         representative=representative, held_out=held_out,
         interpolate_in_task_space=interpolate_in_task_space, ik_options=setup.ik_options,
+        num_threads=None,
     )
     if plots:
         plot_trajectories(result, Path(output_dir) / "trajectories.png")
@@ -93,7 +95,7 @@ def punch_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool 
     _check_dataset(setup, PunchSet, "punch")
     result = run_punch(setup.dataset, policy=setup.policy, model=setup.fitter.model,
                        init=setup.fitter.init, trainer=setup.fitter.trainer, seed=setup.seed,
-                       **options)
+                       num_threads=None, **options)
     result.export_bvh(output_dir)
     if plots:
         plot_punches(result, output_dir)

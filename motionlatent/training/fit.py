@@ -24,7 +24,7 @@ import torch
 
 from motionlatent import threads
 from motionlatent._checks import as_matrix
-from motionlatent.gplvm.init import init_laplacian, order_sequences
+from motionlatent.gplvm.init import check_laplacian_options, init_laplacian, order_sequences
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.training.callbacks import (
     Callback,
@@ -38,7 +38,14 @@ from motionlatent.training.loggers import Logger
 from motionlatent.training.seed import seed_everything
 from motionlatent.training.trainer import Trainer
 
-__all__ = ["LatentSpaceFitter", "fit_gplvm", "fit_latent_space", "fit_options", "fit_staged"]
+__all__ = [
+    "LatentSpaceFitter",
+    "check_fitter",
+    "fit_gplvm",
+    "fit_latent_space",
+    "fit_options",
+    "fit_staged",
+]
 
 log = logging.getLogger(__name__)
 
@@ -299,3 +306,23 @@ class LatentSpaceFitter:
         if not isinstance(model, GPLVM):
             raise TypeError(f"the model factory returned a {type(model).__name__}, not a GPLVM")
         return fit_gplvm(model, **self.trainer)
+
+
+def check_fitter(fitter: LatentSpaceFitter, num_data: int, data_dim: int) -> None:
+    """Raise ``ValueError`` if ``fitter`` cannot fit ``num_data`` points of ``data_dim``
+    dimensions: a latent dimension of at least ``N``, or eigenmap options (``init_laplacian``)
+    that cannot work for ``N`` points. Cheap: a pipeline calls it before its IK runs."""
+    model_options = fitter.model.keywords if isinstance(fitter.model, functools.partial) else {}
+    latent_dim = model_options.get("latent_dim", 2)
+    if not 1 <= latent_dim < num_data:
+        raise ValueError(f"model.latent_dim must be in [1, {num_data}) for the {num_data} "
+                         f"training points, got {latent_dim}")
+    init = fitter.init
+    if isinstance(init, functools.partial) and init.func is init_laplacian:
+        options = {"num_neighbours": "auto", "dims": None, **init.keywords}
+        try:
+            check_laplacian_options(num_data, data_dim, latent_dim, options["num_neighbours"],
+                                    options["dims"])
+        except ValueError as err:
+            raise ValueError(f"init (init_laplacian) for {num_data} training points: {err}"
+                             ) from err

@@ -1,0 +1,109 @@
+"""One run of the Hydra app (``motionlatent.cli.app.run``): build, check, run, write.
+
+Kept apart from ``app.py`` so that the entry point imports only Hydra: this module pulls in
+torch, the pipeline and Matplotlib, and is imported when a run starts.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from pathlib import Path
+from typing import Any
+
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from motionlatent._io import write_json, write_text
+from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
+from motionlatent.evaluation import comparison_table
+from motionlatent.experiments.punch import PunchResult
+from motionlatent.experiments.runners import ExperimentSetup
+from motionlatent.export import export_latent_space
+from motionlatent.pipeline import GridResult, PipelineResult
+from motionlatent.plotting import plot_loss_curves
+from motionlatent.threads import set_num_threads
+from motionlatent.training import Logger
+from motionlatent.training.fit import LatentSpaceFitter, check_fitter, fit_options
+
+log = logging.getLogger("motionlatent.cli.app")
+
+
+def _loggers(cfg: DictConfig, out: Path) -> list[Logger]:
+    """The ``logger`` group's loggers (partials completed with the run directory)."""
+    made = instantiate(cfg.logger) if cfg.get("logger") else {}
+    loggers = []
+    for name, factory in dict(made).items():
+        logger = factory(save_dir=out) if isinstance(factory, functools.partial) else factory
+        if not isinstance(logger, Logger):
+            raise TypeError(f"logger.{name} builds a {type(logger).__name__}, not a Logger")
+        loggers.append(logger)
+    return loggers
+
+
+def _callbacks(cfg: DictConfig) -> list[Any]:
+    """The ``callbacks`` group's callbacks, in the order of their keys."""
+    made = instantiate(cfg.callbacks) if cfg.get("callbacks") else {}
+    return list(dict(made).values())
+
+
+def _num_training_points(dataset: Any, held_out: int) -> int | None:
+    """Rows of the GPLVM's data, known before IK runs (``None`` for motion capture)."""
+    if isinstance(dataset, GridDataset):
+        return int(dataset.x.reshape(-1, 3).shape[0])
+    if isinstance(dataset, TrajectoryDataset):
+        num_movements, length = dataset.x.shape[:2]
+        return int((num_movements - (1 if 0 <= held_out < num_movements else 0)) * length)
+    return None
+
+
+def run(
+    cfg: DictConfig, output_dir: str | Path, experiment: str | None = None
+) -> tuple[dict[str, Any], PipelineResult | GridResult | PunchResult]:
+    """See ``motionlatent.cli.app.run``."""
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    set_num_threads(cfg.threads)
+    robot = instantiate(cfg.robot)
+    dataset = instantiate(cfg.dataset)
+    loggers = _loggers(cfg, out)
+    trainer = fit_options(instantiate(cfg.trainer, _convert_="all"))
+    # The run-level `threads` key governs: the fits do not choose their own thread count.
+    trainer.update(num_threads=None, default_root_dir=out, logger=loggers,
+                   callbacks=[*trainer.get("callbacks", []), *_callbacks(cfg)])
+    fitter = LatentSpaceFitter(model=instantiate(cfg.model), init=instantiate(cfg.init),
+                               trainer=trainer, seed=cfg.seed)
+    num_points = _num_training_points(dataset, cfg.pipeline.held_out)
+    if num_points is not None:  # a config that cannot work fails here, before IK
+        check_fitter(fitter, num_points, robot.dof)
+    ik_options = OmegaConf.to_container(cfg.ik, resolve=True)
+    if cfg.fixed_orientation:
+        ik_options["orientation"] = robot.default_rotation
+    setup = ExperimentSetup(robot=robot, dataset=dataset, fitter=fitter,
+                            policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
+    runner = instantiate(cfg.runner)
+    result, robot = runner(setup, out, plots=cfg.plots, title=experiment)
+    if loggers and cfg.plots:
+        plot_loss_curves(loggers[0].rows, out / "loss.png")
+    metrics = result.metrics()
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    write_json(out / "metrics.json", metrics)
+    write_text(out / "table.md", comparison_table(metrics, _paper_key(experiment)) + "\n")
+    write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    export_latent_space(
+        result.model, out / "latent_space.pt",
+        metadata={"robot": robot.name, "config": resolved,
+                  # A PunchSet has no name (yet): fall back to its type.
+                  "dataset": getattr(dataset, "name", type(dataset).__name__)},
+    )
+    log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
+    return metrics, result
+
+
+def _paper_key(experiment: str | None) -> str | None:
+    """Name of the paper's table for an experiment preset (``puma_parallel`` -> ``parallel``)."""
+    if experiment is None:
+        return None
+    return experiment.removeprefix("puma_")
