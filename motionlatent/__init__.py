@@ -27,7 +27,9 @@ _EXPORTS = {
                                     "parallel_reaches", "star"],
     "motionlatent.dmp": ["DiscreteDMP", "PeriodicDMP"],
     "motionlatent.experiments": ["PunchResult", "run_punch"],
-    "motionlatent.export": ["export_latent_space", "load_latent_space"],
+    "motionlatent.export": ["TaskSpace", "export_latent_space", "load_latent_space",
+                            "load_robot", "robot_metadata"],
+    "motionlatent.generation": ["GeneratedMovement", "generate", "movement_latents"],
     "motionlatent.gplvm": ["GPLVM", "PCA"],
     "motionlatent.kinematics": ["ArmBranch", "IKResult", "Robot"],
     "motionlatent.pipeline": ["PipelineResult", "decode", "run_grid", "run_latent_pipeline",
@@ -48,7 +50,14 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     )
     from motionlatent.dmp import DiscreteDMP, PeriodicDMP
     from motionlatent.experiments import PunchResult, run_punch
-    from motionlatent.export import export_latent_space, load_latent_space
+    from motionlatent.export import (
+        TaskSpace,
+        export_latent_space,
+        load_latent_space,
+        load_robot,
+        robot_metadata,
+    )
+    from motionlatent.generation import GeneratedMovement, generate, movement_latents
     from motionlatent.gplvm import GPLVM, PCA
     from motionlatent.kinematics import ArmBranch, IKResult, Robot
     from motionlatent.pipeline import (
@@ -82,6 +91,7 @@ __all__ = [
     "PCA",
     "DiscreteDMP",
     "GPLVMLitModule",
+    "GeneratedMovement",
     "GridDataset",
     "IKResult",
     "PeriodicDMP",
@@ -90,6 +100,7 @@ __all__ = [
     "PunchSet",
     "Robot",
     "Skeleton",
+    "TaskSpace",
     "Trainer",
     "TrajectoryDataset",
     "__version__",
@@ -97,11 +108,15 @@ __all__ = [
     "export_latent_space",
     "figure8",
     "fit_latent_space",
+    "generate",
     "grid",
     "load_latent_space",
     "load_punches",
+    "load_robot",
+    "movement_latents",
     "parallel_reaches",
     "read_bvh",
+    "robot_metadata",
     "run_grid",
     "run_latent_pipeline",
     "run_pipeline",

@@ -9,7 +9,13 @@
 - ``state_dict``: latents (or back-constraint weights), ``raw_*`` hyperparameters, the
   normalised training data ``Y`` and the normalisation ``data_mean`` / ``data_scale``;
 - ``checksum``: SHA-256 of the settings and state tensors, so silent corruption is caught;
-- ``metadata``: plain data from the caller (robot name, dataset, resolved config).
+- ``metadata``: plain data from the caller (robot name, dataset, resolved config). The app
+  (and :func:`robot_metadata`) adds what decoding to task space needs without the training
+  setup: ``"robot"`` (name), ``"urdf"`` (the robot's URDF text), ``"end_effector"``, for
+  motion capture ``"skeleton"`` (:meth:`Skeleton.to_dict` plus the joint map ``q_index`` /
+  ``q_template`` from the data's columns to the skeleton's ``q``), ``"dt"`` (sample spacing
+  of the movements, s) and ``"movement_lengths"`` (samples per training movement; a grid's
+  rows). :class:`TaskSpace` / :func:`load_robot` rebuild the robot from them.
 
 ``load_latent_space(path)`` reads it with ``torch.load(weights_only=True)`` (no pickled code
 runs; ``_target_`` names are looked up among motionlatent's priors and back-constraints
@@ -39,10 +45,14 @@ from motionlatent.gplvm.back_constraints import BackConstraint
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import LatentPrior
 from motionlatent.gplvm.serialization import checksum, latent_space_payload
+from motionlatent.kinematics import Robot
 
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
+    "TaskSpace",
+    "load_robot",
+    "robot_metadata",
     "export_latent_space",
     "latent_space_payload",
     "load_latent_space",
@@ -169,3 +179,107 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
         ) from err
     model.metadata = data["metadata"]
     return model
+
+
+def robot_metadata(robot: Robot, punches: Any = None) -> dict[str, Any]:
+    """The export metadata that rebuild ``robot`` (and, for motion capture, the skeleton and
+    the map from the data's columns to it): ``robot``, ``urdf``, ``end_effector`` and, given
+    a :class:`~motionlatent.data.PunchSet`, ``skeleton``."""
+    out: dict[str, Any] = {"robot": robot.name, "urdf": robot.urdf_text,
+                           "end_effector": robot.end_effector}
+    if punches is not None:
+        out["skeleton"] = {**punches.skeleton.to_dict(), **punches.joint_map()}
+    return out
+
+
+class TaskSpace:
+    """Joint data of an exported latent space -> the robot's joints -> task space.
+
+    Built from an export's metadata (:meth:`from_latent_space`), so a generated movement
+    reaches task space (and, for motion capture, a BVH file) without the training setup.
+    For robots the latent space's data *are* the joint angles; for a skeleton they are the
+    kept BVH channels, scattered into the skeleton's ``q`` and cut to the chain from the root
+    to the hand.
+
+    Attributes:
+        robot: the :class:`Robot` (from the stored URDF text, else by name).
+        skeleton: the :class:`~motionlatent.data.Skeleton`, or ``None`` for robots.
+    """
+
+    def __init__(self, robot: Robot, skeleton: Any = None,
+                 joint_map: dict[str, Any] | None = None) -> None:
+        self.robot = robot
+        self.skeleton = skeleton
+        self._index = self._template = None
+        if skeleton is not None:
+            if joint_map is None:
+                raise ValueError("a skeleton's TaskSpace needs its joint_map (q_index, "
+                                 "q_template)")
+            self._index = torch.as_tensor(joint_map["q_index"], dtype=torch.long)
+            self._template = torch.as_tensor(joint_map["q_template"], dtype=torch.float64)
+
+    @classmethod
+    def from_metadata(cls, metadata: dict[str, Any]) -> TaskSpace:
+        """Rebuild from export metadata (see the module docstring).
+
+        Raises:
+            ValueError: if the metadata name no robot (neither ``urdf`` nor ``robot``).
+        """
+        skeleton = None
+        if metadata.get("skeleton") is not None:
+            from motionlatent.data.skeleton import Skeleton
+
+            skeleton = Skeleton.from_dict(metadata["skeleton"])
+        if metadata.get("urdf"):
+            robot = Robot.from_urdf_string(metadata["urdf"],
+                                           end_effector=metadata.get("end_effector"),
+                                           name=metadata.get("robot"))
+        elif skeleton is not None:
+            robot = skeleton.robot
+        elif metadata.get("robot"):
+            robot = Robot.load(metadata["robot"])
+        else:
+            raise ValueError("the latent space's metadata name no robot: export it with "
+                             "metadata=robot_metadata(robot) (or at least {'robot': name})")
+        return cls(robot, skeleton, metadata.get("skeleton"))
+
+    @classmethod
+    def from_latent_space(cls, space: GPLVM) -> TaskSpace:
+        """Rebuild from a loaded latent space's ``metadata``."""
+        return cls.from_metadata(getattr(space, "metadata", None) or {})
+
+    def to_q(self, Y: torch.Tensor) -> torch.Tensor:
+        """The robot's joint vector ``(..., robot.dof)`` of data ``Y (..., D)``."""
+        if self.skeleton is None:
+            return Y
+        if Y.shape[-1] != len(self._index):
+            raise ValueError(f"Y must have {len(self._index)} columns (the kept channels), "
+                             f"got shape {tuple(Y.shape)}")
+        template = self._template.to(dtype=Y.dtype, device=Y.device).expand(*Y.shape[:-1], -1)
+        q = template.scatter(-1, self._index.to(Y.device).expand(*Y.shape[:-1], -1), Y)
+        return self.skeleton.robot_q(q)
+
+    def fk(self, Y: torch.Tensor) -> torch.Tensor:
+        """End-effector positions ``(..., 3)`` in metres of data ``Y (..., D)``."""
+        return self.robot.fk(self.to_q(Y))
+
+    def write_bvh(self, Y: torch.Tensor, path: str | Path) -> Path:
+        """Write a movement ``Y (T, D)`` of a skeleton's latent space as a BVH file.
+
+        Raises:
+            ValueError: for a robot's latent space (no skeleton to animate).
+        """
+        if self.skeleton is None:
+            raise ValueError(f"{self.robot.name} is a robot, not a skeleton: no BVH to write")
+        from motionlatent.data.bvh import write_bvh
+
+        template = self._template.to(Y.dtype).expand(*Y.shape[:-1], -1)
+        q = template.scatter(-1, self._index.expand(*Y.shape[:-1], -1), Y.detach().cpu())
+        motion = self.skeleton.q_to_bvh_motion(q)
+        return write_bvh(self.skeleton.bvh.with_motion(motion), path)
+
+
+def load_robot(space: GPLVM) -> Robot:
+    """The robot a latent space was learnt for, rebuilt from its export metadata (the stored
+    URDF text; exports without it: ``Robot.load(metadata["robot"])``)."""
+    return TaskSpace.from_latent_space(space).robot

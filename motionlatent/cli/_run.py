@@ -16,11 +16,12 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from motionlatent._io import write_json, write_text
+from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.evaluation import comparison_table
 from motionlatent.experiments.punch import PunchResult
 from motionlatent.experiments.runners import ExperimentSetup
-from motionlatent.export import export_latent_space
+from motionlatent.export import export_latent_space, robot_metadata
 from motionlatent.pipeline import GridResult, PipelineResult
 from motionlatent.plotting import plot_loss_curves
 from motionlatent.threads import set_num_threads
@@ -94,12 +95,30 @@ def run(
     write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     export_latent_space(
         result.model, out / "latent_space.pt",
-        metadata={"robot": robot.name, "config": resolved,
+        metadata={**_export_metadata(robot, dataset, result), "config": resolved,
                   # A PunchSet has no name (yet): fall back to its type.
                   "dataset": getattr(dataset, "name", type(dataset).__name__)},
     )
     log.info("results in %s\n%s", out, comparison_table(metrics, _paper_key(experiment)))
     return metrics, result
+
+
+def _export_metadata(robot: Any, dataset: Any, result: Any) -> dict[str, Any]:
+    """What an export needs to decode to task space and to generate without this run's
+    setup: the robot (URDF text; the skeleton for motion capture), the sample spacing and
+    the length of each training movement (a grid's rows)."""
+    if isinstance(dataset, PunchSet):
+        metadata = robot_metadata(robot, dataset)
+        metadata["dt"] = dataset.frame_time
+    else:
+        metadata = robot_metadata(robot)
+        metadata["dt"] = float(getattr(dataset, "dt", 1.0))
+    if isinstance(dataset, GridDataset):
+        rows, cols = dataset.shape
+        metadata["movement_lengths"] = [cols] * rows
+    else:
+        metadata["movement_lengths"] = list(result.model.sequence_lengths or [])
+    return metadata
 
 
 def _paper_key(experiment: str | None) -> str | None:

@@ -2,7 +2,7 @@
 
 Fits the export run's policy to one training movement's latent path, modulates it, and
 writes ``<name>_latent.csv``, ``<name>_joint.csv``, ``<name>_task.csv`` (and ``<name>.bvh``
-for motion capture) into ``--out`` (``motionlatent.generate``). Latent points are given as
+for motion capture) into ``--out`` (``motionlatent.generation``). Latent points are given as
 coordinates, one number per latent dimension, e.g. ``--goal-offset 0.2 0.2``.
 """
 
@@ -48,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.latent_space.is_file():
         parser.error(f"latent space file {args.latent_space} does not exist")
     from motionlatent.export import load_latent_space
-    from motionlatent.generate import generate
+    from motionlatent.generation import generate
 
     try:
         space = load_latent_space(args.latent_space, map_location="cpu")
