@@ -27,13 +27,20 @@ def _seed_everything():
     random.setstate(py_state)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Run each test on one intra-op thread (restored afterwards).
+#: Intra-op threads per test: ``$OMP_NUM_THREADS`` (CI runs the suite with 1 and with 2),
+#: else 1.
+TEST_THREADS = max(1, int(os.environ.get("OMP_NUM_THREADS") or 1))
 
-    The tensors here are small (why one thread: ``motionlatent.threads``).
+
+@pytest.fixture(autouse=True)
+def _test_threads():
+    """Run each test on ``TEST_THREADS`` intra-op threads (restored afterwards).
+
+    One by default: the tensors here are small (why one thread: ``motionlatent.threads``).
+    CI repeats the fast tests with ``OMP_NUM_THREADS=2``, so that no result depends on a
+    single-threaded summation order.
     """
-    with num_threads(1):
+    with num_threads(TEST_THREADS):
         yield
 
 
