@@ -65,9 +65,11 @@ def test_exported_latent_space_generates_without_retraining(parallel_run):
     q_new = decode(space, Z_new)
     x_new = robot.fk(q_new)
     assert x_new.shape == (30, 3) and torch.isfinite(x_new).all()
-    # Decoding the training latents through the loaded model reproduces the run's decoding.
+    # Decoding the training latents through the loaded model reproduces the run's decoding
+    # (to rounding: the run decoded on one thread, this test may use two, and the posterior
+    # mean's K^-1 amplifies a changed summation order to ~2e-12 rad).
     torch.testing.assert_close(decode(space, space.Z[:30]), result.q_reconstructed[0],
-                               rtol=0, atol=1e-12)
+                               rtol=0, atol=1e-10)
 
 
 def _app(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
