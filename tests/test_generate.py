@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,17 +52,22 @@ def test_presets_cover_every_experiment():
     assert set(PRESETS) == {p.stem for p in (conf_dir() / "experiment").glob("*.yaml")}
 
 
+def _readme_recipe() -> str:
+    """The README's first code block after "A new movement from an exported latent space"."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    after = text.split("**A new movement from an exported latent space", 1)[1]
+    return after.split("```python\n", 1)[1].split("```", 1)[0]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", list(PRESETS))
 def test_readme_recipe_works_for_every_preset(exports, preset):
     path, result = exports[preset]
-    # --- the README recipe, verbatim apart from the file name ---
-    space = ml.load_latent_space(path)                  # a GPLVM; loads with weights_only=True
-    task = ml.TaskSpace.from_latent_space(space)        # the robot (or skeleton) of the export
-    Z = ml.movement_latents(space)[0]                   # the first training movement's latents
-    Z_new = Z + 0.1 * torch.linspace(0, 1, len(Z), dtype=Z.dtype)[:, None]  # any latent path
-    x_new = task.fk(ml.decode(space, Z_new))            # (T, 3) end-effector path, metres
-    # ---
+    recipe = _readme_recipe()
+    assert '"reaches.pt"' in recipe
+    scope = {"ml": ml}
+    exec(recipe.replace('"reaches.pt"', repr(str(path))), scope)  # the README, verbatim
+    space, task, Z, x_new = (scope[k] for k in ("space", "task", "Z", "x_new"))
     assert x_new.shape == (len(Z), 3) and torch.isfinite(x_new).all()
     # The training latents decode to the run's own task-space reconstruction of that
     # movement (a grid's first row).
