@@ -162,3 +162,16 @@ def test_entry_point_imports_no_heavy_module_and_leaves_matplotlib_alone():
     help_text = subprocess.run([sys.executable, "-m", "motionlatent", "--help"],
                                capture_output=True, text=True, timeout=300)
     assert help_text.returncode == 0 and "experiment: " in help_text.stdout
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message without a GPU")
+def test_cuda_device_without_a_gpu_fails_before_any_work(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from motionlatent._paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=["device=cuda", *TINY])
+    with pytest.raises(ValueError, match="device=cuda but torch sees no CUDA GPU"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()

@@ -67,13 +67,18 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     set_num_threads(cfg.threads)
+    device = torch.device(cfg.device)  # a bad string fails here, naming it
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={cfg.device} but torch sees no CUDA GPU; use device=cpu")
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     loggers = _loggers(cfg, out)
     trainer = fit_options(instantiate(cfg.trainer, _convert_="all"))
     # The run-level `threads` key governs: the fits do not choose their own thread count.
+    # `device`: where the GPLVM fits run (the model comes back to the CPU for the pipeline).
     trainer.update(num_threads=None, default_root_dir=out, logger=loggers,
-                   callbacks=[*trainer.get("callbacks", []), *_callbacks(cfg)])
+                   callbacks=[*trainer.get("callbacks", []), *_callbacks(cfg)],
+                   device=None if device.type == "cpu" else device)
     fitter = LatentSpaceFitter(model=instantiate(cfg.model), init=instantiate(cfg.init),
                                trainer=trainer, seed=cfg.seed)
     num_points = _num_training_points(dataset, cfg.pipeline.held_out)

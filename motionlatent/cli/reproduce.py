@@ -58,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     report = ["# motionlatent: reproduction of Bitzer et al. (SAB 2008), simulated experiments",
               "", f"Seeds: {args.seeds}. Cells: nMSE in units of 1e-3, mean +- std over the "
               "evaluated movements of all seeds; `(paper m +- s)` beside each; cells above the "
-              "paper's mean (compared at the paper's printed precision) are marked **above paper**.",
+              "paper's mean (compared at the paper's printed precision) are marked "
+              "**above paper**.",
               ""]
     everything: dict[str, dict] = {}
     grid_results, grid_titles = [], []

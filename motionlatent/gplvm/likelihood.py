@@ -28,7 +28,7 @@ from typing import NamedTuple
 import torch
 from scipy.linalg import lapack
 
-from motionlatent.gplvm.constraints import softplus_with_slope
+from motionlatent.gplvm.constraints import POSITIVE_FLOOR, softplus_with_slope
 
 __all__ = [
     "NotPositiveDefiniteError",
@@ -100,6 +100,29 @@ def robust_cholesky(K: torch.Tensor) -> tuple[torch.Tensor, float]:
 _POTRF = {torch.float64: lapack.dpotrf, torch.float32: lapack.spotrf}
 
 
+def _sync_free(tensor: torch.Tensor) -> bool:
+    """Whether to evaluate without host synchronisation: off the CPU (a GPU), where every
+    ``float(...)`` of a device tensor waits for the device. The CPU path combines scalars as
+    Python floats instead (cheaper there) and escalates jitter on a failed factorisation;
+    the sync-free path keeps 0-d tensors and turns a failed factorisation into a NaN value
+    (the trainer's per-step finiteness check sees it)."""
+    return tensor.device.type != "cpu"
+
+
+def _noise_floor(value: float | torch.Tensor) -> float | torch.Tensor:
+    """The noise floor as a float, or as the 0-d device tensor on the sync-free path."""
+    if isinstance(value, torch.Tensor) and _sync_free(value):
+        return value.detach()
+    return float(value)
+
+
+def _softplus_with_slope_tensor(raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`softplus_with_slope` on a 0-d tensor, without leaving the device."""
+    value = torch.nn.functional.softplus(raw.detach())
+    slope = torch.where(value < POSITIVE_FLOOR, 0.0, torch.exp(raw.detach() - value))
+    return value.clamp_min(POSITIVE_FLOOR), slope
+
+
 def _factorise(K: torch.Tensor) -> tuple[torch.Tensor, bool]:
     """Cholesky factor of symmetric ``K (N, N)`` from its lower triangle: ``(factor, upper)``.
 
@@ -109,6 +132,9 @@ def _factorise(K: torch.Tensor) -> tuple[torch.Tensor, bool]:
     ``K^T``, so LAPACK factorises a plain copy. Elsewhere, and whenever ``K`` is not
     positive definite, it is :func:`robust_cholesky`'s lower factor (jitter, clear errors).
     """
+    if _sync_free(K):
+        L, info = torch.linalg.cholesky_ex(K)
+        return L, False
     potrf = _POTRF.get(K.dtype) if K.device.type == "cpu" else None
     if potrf is not None:
         factor, info = potrf(K.detach().numpy().T, lower=0, clean=0, overwrite_a=0)
@@ -127,21 +153,31 @@ def _nll_from_cholesky(
     lower = factor.mT if upper else factor
     v = torch.linalg.solve_triangular(lower, Y, upper=False)
     alpha = torch.linalg.solve_triangular(lower.mT, v, upper=True)
+    constant = num_data * data_dim * math.log(2 * math.pi)
+    if _sync_free(Y):
+        # A failed factorisation (cholesky_ex does not raise) has a non-positive or NaN
+        # diagonal: its log makes the value NaN, on the device.
+        log_det = 2.0 * factor.diagonal().log().sum()
+        quadratic = torch.dot(v.reshape(-1), v.reshape(-1))
+        return 0.5 * (data_dim * log_det + quadratic + constant), alpha
     # Scalars are combined as Python floats: at N = 256 each 0-d tensor op costs as much as
     # an elementwise pass over K.
     log_det = 2.0 * float(factor.diagonal().log().sum())
     quadratic = float(torch.dot(v.reshape(-1), v.reshape(-1)))  # Y^T K^-1 Y = |L^-1 Y|^2
-    value = 0.5 * (data_dim * log_det + quadratic + num_data * data_dim * math.log(2 * math.pi))
+    value = 0.5 * (data_dim * log_det + quadratic + constant)
     return torch.tensor(value, dtype=Y.dtype, device=Y.device), alpha
 
 
 def _grad_covariance(
-    factor: torch.Tensor, upper: bool, alpha: torch.Tensor, grad: float
+    factor: torch.Tensor, upper: bool, alpha: torch.Tensor, grad: float | torch.Tensor
 ) -> torch.Tensor:
-    """``grad * dnll/dK = grad/2 (D K^-1 - alpha alpha^T)``, built in the buffer of ``K^-1``."""
+    """``grad * dnll/dK = grad/2 (D K^-1 - alpha alpha^T)``, built in the buffer of ``K^-1``
+    (``grad`` a float, or a 0-d tensor on the sync-free path)."""
     G = torch.cholesky_inverse(factor, upper=upper)
     if not G.is_contiguous():  # symmetric: the transpose is the same matrix, contiguous
         G = G.mT
+    if isinstance(grad, torch.Tensor):
+        return G.addmm_(alpha, alpha.T, beta=alpha.shape[1], alpha=-1.0).mul_(0.5 * grad)
     return G.addmm_(alpha, alpha.T, beta=0.5 * grad * alpha.shape[1], alpha=-0.5 * grad)
 
 
@@ -160,7 +196,8 @@ class _GaussianNLL(torch.autograd.Function):
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:  # type: ignore[override]
         factor, alpha = ctx.saved_tensors
         grad_K = (
-            _grad_covariance(factor, ctx.upper, alpha, float(grad))
+            _grad_covariance(factor, ctx.upper, alpha,
+                             grad if _sync_free(grad) else float(grad))
             if ctx.needs_input_grad[0]
             else None
         )
@@ -176,7 +213,8 @@ class _RBFSaved(NamedTuple):
     factor: torch.Tensor  # Cholesky factor of K (see _factorise)
     upper: bool
     alpha: torch.Tensor  # K^-1 Y
-    scalars: tuple[float, float, float, float, float]  # b1, b2 and the three softplus slopes
+    # b1, b2 and the three softplus slopes: floats, or 0-d tensors on the sync-free path
+    scalars: tuple[float | torch.Tensor, ...]
 
 
 def _rbf_nll_forward(
@@ -185,17 +223,21 @@ def _rbf_nll_forward(
     raw_lengthscale: torch.Tensor,
     raw_noise_variance: torch.Tensor,
     Y: torch.Tensor,
-    min_noise_variance: float,
+    min_noise_variance: float | torch.Tensor,
 ) -> tuple[torch.Tensor, _RBFSaved]:
     """The value of :func:`rbf_gaussian_nll` and what its gradient needs (no autograd)."""
-    b1, slope1 = softplus_with_slope(float(raw_signal_variance))
-    b2, slope2 = softplus_with_slope(float(raw_lengthscale))
-    b3, slope3 = softplus_with_slope(float(raw_noise_variance))
-    b3 += min_noise_variance
+    raw = (raw_signal_variance, raw_lengthscale, raw_noise_variance)
+    if _sync_free(Z):
+        (b1, slope1), (b2, slope2), (b3, slope3) = map(_softplus_with_slope_tensor, raw)
+        log_b1 = b1.log()
+    else:
+        (b1, slope1), (b2, slope2), (b3, slope3) = (softplus_with_slope(float(r)) for r in raw)
+        log_b1 = math.log(b1)
+    b3 = b3 + min_noise_variance
     scaled = Z / b2
     half_sq = scaled.pow(2).sum(dim=1).mul_(-0.5)
     K_f = torch.addmm(half_sq[:, None], scaled, scaled.T).add_(half_sq)
-    K_f = K_f.add_(math.log(b1)).exp_()
+    K_f = K_f.add_(log_b1).exp_()
     diagonal = K_f.diagonal()  # exactly b1 (zero distance), whatever the rounding above
     diagonal.fill_(b1 + b3)  # K = K_f + b3 I, in K_f's buffer: no (N, N) copy
     factor, upper = _factorise(K_f)
@@ -204,7 +246,7 @@ def _rbf_nll_forward(
     return value, _RBFSaved(Z, K_f, factor, upper, alpha, (b1, b2, slope1, slope2, slope3))
 
 
-def _rbf_nll_backward(saved: _RBFSaved, grad: float) -> tuple[torch.Tensor, ...]:
+def _rbf_nll_backward(saved: _RBFSaved, grad: float | torch.Tensor) -> tuple[torch.Tensor, ...]:
     """``grad`` times the gradient of :func:`rbf_gaussian_nll` w.r.t. ``Z`` and the ``raw_*``.
 
     Consumes ``saved`` (its factor's buffer becomes ``W``).
@@ -254,7 +296,8 @@ class _RBFGaussianNLL(torch.autograd.Function):
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
         (Z,) = ctx.saved_tensors
-        return (*_rbf_nll_backward(ctx.saved._replace(Z=Z), float(grad)), None, None)
+        scale = grad if _sync_free(grad) else float(grad)
+        return (*_rbf_nll_backward(ctx.saved._replace(Z=Z), scale), None, None)
 
 
 def gaussian_nll(K: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
@@ -297,7 +340,7 @@ def rbf_gaussian_nll(
     raw_lengthscale: torch.Tensor,
     raw_noise_variance: torch.Tensor,
     Y: torch.Tensor,
-    min_noise_variance: float = 0.0,
+    min_noise_variance: float | torch.Tensor = 0.0,
 ) -> torch.Tensor:
     """The GPLVM's data term ``gaussian_nll(rbf_kernel(Z, Z, b1, b2) + b3 I, Y)``, fused.
 
@@ -313,11 +356,13 @@ def rbf_gaussian_nll(
         raw_lengthscale: scalar tensor, ``b2`` before the softplus.
         raw_noise_variance: scalar tensor, ``b3 - min_noise_variance`` before the softplus.
         Y: ``(N, D)`` centred data.
-        min_noise_variance: the noise floor added to the softplus (a float).
+        min_noise_variance: the noise floor added to the softplus (a float, or a 0-d
+            tensor, kept on its device off the CPU).
     """
     _check_latents_and_data(Z, Y)
     return _RBFGaussianNLL.apply(
-        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y, float(min_noise_variance)
+        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y,
+        _noise_floor(min_noise_variance),
     )
 
 
@@ -328,7 +373,7 @@ def rbf_gaussian_nll_and_gradient(
     raw_lengthscale: torch.Tensor,
     raw_noise_variance: torch.Tensor,
     Y: torch.Tensor,
-    min_noise_variance: float = 0.0,
+    min_noise_variance: float | torch.Tensor = 0.0,
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]:
     """:func:`rbf_gaussian_nll` and its gradient w.r.t. ``Z`` and the three ``raw_*``.
 
@@ -342,6 +387,7 @@ def rbf_gaussian_nll_and_gradient(
     """
     _check_latents_and_data(Z, Y)
     value, saved = _rbf_nll_forward(
-        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y, float(min_noise_variance)
+        Z, raw_signal_variance, raw_lengthscale, raw_noise_variance, Y,
+        _noise_floor(min_noise_variance),
     )
     return value, _rbf_nll_backward(saved, 1.0)

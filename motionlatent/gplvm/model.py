@@ -310,7 +310,7 @@ class GPLVM(nn.Module):
             self.raw_lengthscale,
             self.raw_noise_variance,
             self.Y,
-            float(self.min_noise_variance),
+            self.min_noise_variance,
         )
         if include_prior:
             for prior in self.priors:
@@ -345,7 +345,7 @@ class GPLVM(nn.Module):
             self.latents, self.raw_signal_variance, self.raw_lengthscale, self.raw_noise_variance
         )
         value, gradients = rbf_gaussian_nll_and_gradient(
-            *parameters, self.Y, float(self.min_noise_variance)
+            *parameters, self.Y, self.min_noise_variance
         )
         return value, dict(zip(parameters, gradients, strict=True))
 

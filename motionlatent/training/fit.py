@@ -66,6 +66,7 @@ def fit_gplvm(
     num_threads: int | str | None = "auto",
     default_root_dir: str | Path = ".",
     name: str = "GPLVM fit",
+    device: str | torch.device | None = None,
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
 
@@ -91,6 +92,10 @@ def fit_gplvm(
             size) or ``None`` (leave torch's and the BLAS's settings alone).
         default_root_dir: where ``ModelCheckpoint(dirpath=None)`` writes.
         name: what progress lines call this fit.
+        device: fit on this device (e.g. ``"cuda"``; ``None``: where the model is). The
+            model comes back on the device it came on, so the pipeline around the fit (IK,
+            DMPs, decoding on CPU tensors) is unchanged; the likelihood makes no host
+            synchronisation per evaluation off the CPU (``gplvm.likelihood``).
     """
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     extra = list(callbacks)
@@ -109,10 +114,14 @@ def fit_gplvm(
     module = GPLVMLitModule(model, optimizer=optimizer, hyperparameter_scale=hyperparameter_scale)
     if num_threads == "auto":
         num_threads = threads.recommended_threads(model.num_data)
+    home = model.Y.device
+    if device is not None:
+        model.to(device)
     with threads.num_threads(num_threads):
         trainer.fit(module, ckpt_path=ckpt_path)
         with torch.no_grad():
             final = float(model.nll())
+    model.to(home)
     capped = stopping.stopped_step is None and trainer.global_step >= max_steps
     log.info(
         "GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",

@@ -169,4 +169,5 @@ def test_loggers_write_growing_columns_and_non_finite_values(tmp_path) -> None:
     json_logger.log_metrics({"a": math.nan}, step=1)
     json_logger.finalize("failed")
     data = json.loads((tmp_path / "metrics.json").read_text())
-    assert data == {"hyperparameters": {}, "status": "failed", "metrics": [{"fit": 1, "step": 1, "a": None}]}
+    assert data == {"hyperparameters": {}, "status": "failed",
+                    "metrics": [{"fit": 1, "step": 1, "a": None}]}
