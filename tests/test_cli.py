@@ -175,3 +175,13 @@ def test_cuda_device_without_a_gpu_fails_before_any_work(tmp_path):
     with pytest.raises(ValueError, match="device=cuda but torch sees no CUDA GPU"):
         run(cfg, tmp_path)
     assert not (tmp_path / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("suffix, magic", [(".png", b"\x89PNG"), (".pdf", b"%PDF"),
+                                           (".svg", b"<?xml")])
+def test_figures_take_the_format_of_their_suffix(tmp_path, suffix, magic):
+    from motionlatent.plotting import plot_loss_curves
+
+    rows = [{"fit": f, "step": s, "train/nll": 10.0 / s + f} for f in (1, 2) for s in (1, 2, 3)]
+    path = plot_loss_curves(rows, tmp_path / f"loss{suffix}")
+    assert path.read_bytes().startswith(magic)

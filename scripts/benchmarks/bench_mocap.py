@@ -1,7 +1,7 @@
 """Benchmark the motion-capture path: BVH parsing, skeleton FK of a whole take, punch loading.
 
-Runs on the real captures (``$MOTIONLATENT_MOCAP_DIR`` or ``../shared/data/mocap``) and
-prints one JSON object with the median wall time of ``--runs`` runs per step.
+Runs on the shipped CMU excerpt and, when ``$MOTIONLATENT_MOCAP_DIR`` holds it, the Bandai
+take, and prints one JSON object with the median wall time of ``--runs`` runs per step.
 
     python scripts/benchmarks/bench_mocap.py --runs 5
 """
@@ -16,7 +16,7 @@ import torch
 
 from _timing import median_seconds
 
-from motionlatent.data import Skeleton, load_punches, mocap_dir, read_bvh
+from motionlatent.data import Skeleton, load_punches, mocap_file, read_bvh
 from motionlatent.threads import set_num_threads
 
 CAPTURES = {"cmu": "cmu_14_03_excerpt.bvh", "bandai": "dataset-1_punch_normal_002.bvh"}
@@ -30,9 +30,10 @@ def main() -> None:
     set_num_threads(2)
     result: dict[str, object] = {"runs": args.runs, "threads": torch.get_num_threads()}
     for key, name in CAPTURES.items():
-        path = mocap_dir() / name
-        if not path.is_file():
-            result[key] = f"skipped: {path} not found"
+        try:
+            path = mocap_file(name)
+        except FileNotFoundError as err:
+            result[key] = f"skipped: {err}"
             continue
         bvh = read_bvh(path)
         skeleton = Skeleton(bvh)

@@ -1,9 +1,9 @@
 """Benchmark the punch experiment on the CMU excerpt: one GPLVM fit per variant, and the whole
 ``run_punch`` (every variant, the pipeline runs and the held-out check).
 
-Runs on ``$MOTIONLATENT_MOCAP_DIR`` (or ``../shared/data/mocap``) and prints one JSON object
-with median wall times over ``--runs`` runs, at ``--threads`` torch threads (1 by default,
-as in the app: see ``motionlatent.threads``).
+Runs on the shipped excerpt (or its copy in ``$MOTIONLATENT_MOCAP_DIR``) and prints one JSON
+object with median wall times over ``--runs`` runs, at ``--threads`` torch threads (1 by
+default, as in the app: see ``motionlatent.threads``).
 
     python scripts/benchmarks/bench_punch.py --runs 3
 """
