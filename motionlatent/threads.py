@@ -46,8 +46,11 @@ def recommended_threads(num_data: int) -> int:
 
     The factorisations of a few hundred to a few thousand points take milliseconds; a
     second thread gains little there and, on a busy machine, costs far more: on a loaded
-    2-core machine the README's API example took 748 s with torch's default threads and
-    45 s on one (the pipeline's IK and DMP steps are small batched tensor work too).
+    2-core machine the README's API example (500 points) took 52 s with torch's default
+    of two threads and 20 s on one (``scripts/benchmarks/bench_api.py``; the pipeline's IK
+    and DMP steps are small batched tensor work too). The threshold itself is a judgement,
+    not a measurement: at 4096 points a factorisation is ~1 GFLOP, where threads start to
+    pay on an idle machine; pass ``num_threads`` explicitly to decide otherwise.
     """
     if num_data < SERIAL_BELOW:
         return 1
