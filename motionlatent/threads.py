@@ -9,8 +9,9 @@ Why one thread is the default everywhere (the app's ``threads`` key, ``run_punch
 dense (a few hundred points), too small to share between threads, and on a loaded machine
 threads that wait for each other stall it (the Cholesky ran 6x slower with two threads on a
 busy 2-core machine, and small LAPACK calls 10-100x slower under oversubscription). Sweeps
-parallelise over jobs instead (the joblib launcher, one job per core). This is the one place
-that says so; the others refer here.
+parallelise over jobs instead (the joblib launcher, one job per core). The Python API's
+``num_threads="auto"`` (:func:`recommended_threads`) keeps one thread below 4096 points for
+the same reason. This is the one place that says so; the others refer here.
 """
 
 from __future__ import annotations
