@@ -3,12 +3,16 @@
 One set, one argument order: the value first, then the name the error message uses, then
 any bound (``check_positive(dt, "dt")``, ``check_count(rows, "rows", 2)``). Each returns the
 validated value and raises ``ValueError`` (or ``TypeError`` for the wrong kind of value)
-naming the argument, what was expected and what came.
+naming the argument, what was expected and what came. :func:`recursion_headroom` lets a
+dependency that recurses once per joint (pytorch-kinematics) walk a deep chain.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -17,10 +21,12 @@ import torch
 __all__ = [
     "as_float_tensor",
     "as_matrix",
+    "check_broadcastable",
     "check_count",
     "check_finite",
     "check_latent_dim",
     "check_positive",
+    "recursion_headroom",
 ]
 
 
@@ -122,9 +128,68 @@ def as_float_tensor(value: object, name: str, dtype: torch.dtype = torch.float64
         TypeError: if a tensor is not floating point.
         ValueError: if it holds NaN or inf.
     """
-    tensor = value if isinstance(value, torch.Tensor) else torch.as_tensor(value, dtype=dtype)
+    try:
+        tensor = value if isinstance(value, torch.Tensor) else torch.as_tensor(value, dtype=dtype)
+    except (TypeError, ValueError, RuntimeError) as err:
+        raise TypeError(f"{name} must be a number or an array of numbers, got "
+                        f"{type(value).__name__}") from err
     if not tensor.is_floating_point():
         raise TypeError(f"{name} must be a floating-point tensor, got {tensor.dtype}")
     if not torch.isfinite(tensor).all():
         raise ValueError(f"{name} contains NaN or inf")
     return tensor
+
+
+def check_broadcastable(value: torch.Tensor, shape: tuple[int, ...] | torch.Size, name: str,
+                        meaning: str = "") -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` broadcasts to exactly ``shape``.
+
+    Args:
+        value: the tensor.
+        shape: the shape it is added to.
+        name: the argument's name.
+        meaning: what the dimensions of ``shape`` are, for the message (``"(B, D)"``).
+    """
+    try:
+        result = torch.broadcast_shapes(tuple(value.shape), tuple(shape))
+    except RuntimeError:
+        result = None
+    if result != tuple(shape):
+        what = f" {meaning}" if meaning else ""
+        raise ValueError(f"{name} has shape {tuple(value.shape)}, which does not broadcast to "
+                         f"{tuple(shape)}{what}")
+
+
+#: Python frames a dependency may use per level of a joint tree (pytorch-kinematics' tree
+#: walks take one; ``copy.deepcopy`` of a frame tree about five), with room to spare.
+_FRAMES_PER_LEVEL = 8
+#: Deepest tree :func:`recursion_headroom` allows: beyond it the error says so, instead of
+#: risking the interpreter's own stack.
+MAX_TREE_DEPTH = 20_000
+
+
+@contextlib.contextmanager
+def recursion_headroom(depth: int, what: str) -> Iterator[None]:
+    """Raise Python's recursion limit for a dependency that recurses once per tree level.
+
+    pytorch-kinematics walks its frame tree recursively (``find_frame``, joint lists,
+    ``to``, ``deepcopy``), so a chain deeper than about 150 joints exceeds the default limit
+    of 1000. Python-to-Python calls do not grow the C stack (CPython 3.11+), so a higher
+    limit is safe; it is restored on exit.
+
+    Args:
+        depth: depth of the tree about to be walked.
+        what: the tree, for the message (``"URDF robot.urdf"``).
+
+    Raises:
+        ValueError: if ``depth`` exceeds :data:`MAX_TREE_DEPTH`.
+    """
+    if depth > MAX_TREE_DEPTH:
+        raise ValueError(f"{what} is {depth} levels deep; motionlatent supports at most "
+                         f"{MAX_TREE_DEPTH}")
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(old + _FRAMES_PER_LEVEL * depth)
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(old)

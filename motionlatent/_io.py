@@ -5,10 +5,17 @@ goes through :func:`atomic_write`: the bytes go to a temporary file in the desti
 own folder, are flushed and fsynced, and only then replace the destination with
 ``os.replace`` (atomic on POSIX and Windows). An interrupted write (an exception, a full
 disk, a kill) therefore leaves either the old file or the new one, never a fragment; the
-temporary file is removed on any exception.
+temporary file is removed on any exception, and a full disk is reported as an ``OSError``
+(``ENOSPC``) naming the file, whichever library was writing (:func:`save_torch` turns
+torch's zip-writer ``RuntimeError`` back into it). A SIGKILL runs no handler: the
+interrupted write's temporary file stays, hidden beside its target as
+``.<name>.<random>.tmp``; nothing here reads such files, and nothing deletes them later
+either, since another process may be writing that very file (delete them by hand once no
+run is active).
 
 Names derived from data or config (punch labels, experiment names) become file names only
-through :func:`safe_filename`, and a file meant to stay inside a run folder is placed with
+through :func:`safe_filename` (several at once: :func:`unique_filenames`, which refuses two
+labels that give one name), and a file meant to stay inside a run folder is placed with
 :func:`path_within`, which refuses any path that resolves outside it.
 
 This module imports nothing from motionlatent, so every layer may import it.
@@ -21,7 +28,7 @@ import json
 import os
 import re
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO, Any
 
@@ -31,9 +38,12 @@ __all__ = [
     "LATENT_SPACE_FORMAT",
     "LATENT_SPACE_VERSION",
     "atomic_write",
+    "decode_text",
     "load_versioned",
     "path_within",
+    "read_text",
     "safe_filename",
+    "unique_filenames",
     "save_figure",
     "save_torch",
     "write_bytes",
@@ -48,7 +58,7 @@ CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "motionlatent.checkpoint", 1
 LATENT_SPACE_FORMAT, LATENT_SPACE_VERSION = "motionlatent.latent_space", 1
 
 #: Characters kept by :func:`safe_filename`; every other run of characters becomes ``_``.
-_UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")
+_UNSAFE = re.compile(r"[^A-Za-z0-9._+=,-]+")
 #: File-name length limit of common file systems (ext4, APFS, NTFS), in bytes.
 _MAX_NAME_BYTES = 255
 
@@ -106,11 +116,47 @@ def write_json(path: str | os.PathLike, data: Any, indent: int | None = 2) -> Pa
     return write_text(path, json.dumps(data, indent=indent) + "\n")
 
 
+class _RememberWriteError:
+    """A binary handle that remembers the ``OSError`` its ``write`` raised.
+
+    ``torch.save`` reports a failed write (a full disk) as its zip writer's
+    ``RuntimeError`` ("enforce fail at inline_container.cc"), which names neither the file
+    nor the cause; :func:`save_torch` re-raises the remembered ``OSError`` instead.
+    """
+
+    def __init__(self, handle: IO[bytes]) -> None:
+        self._handle = handle
+        self.error: OSError | None = None
+
+    def write(self, data: bytes) -> int:
+        try:
+            return self._handle.write(data)
+        except OSError as err:
+            self.error = err
+            raise
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._handle, name)
+
+
 def save_torch(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save(obj)`` to ``path`` atomically."""
+    """``torch.save(obj)`` to ``path`` atomically.
+
+    Raises:
+        OSError: if writing fails (a full disk names the file), not torch's ``RuntimeError``.
+    """
     import torch  # the one writer that needs torch; imported here so this module stays light
 
-    return atomic_write(path, lambda handle: torch.save(obj, handle))
+    def write(handle: IO[bytes]) -> None:
+        tracked = _RememberWriteError(handle)
+        try:
+            torch.save(obj, tracked)
+        except RuntimeError as err:
+            if tracked.error is None:
+                raise
+            raise tracked.error from err
+
+    return atomic_write(path, write)
 
 
 def save_figure(fig: Any, path: str | os.PathLike, *, dpi: int = 150, close: bool = True,
@@ -145,9 +191,9 @@ def save_figure(fig: Any, path: str | os.PathLike, *, dpi: int = 150, close: boo
 def safe_filename(name: object, what: str = "name") -> str:
     """A file name made from ``name`` (a label from data or config) that cannot escape.
 
-    Letters, digits and ``. _ + -`` are kept, every other run of characters (path
+    Letters, digits and ``. _ + = , -`` are kept, every other run of characters (path
     separators, spaces, control characters) becomes one ``_``, and leading dots are
-    dropped, so ``"../../x"`` becomes ``"_x"`` and ``"left hook"`` ``"left_hook"``.
+    dropped, so ``"../../x"`` becomes ``"_.._x"`` and ``"left hook"`` ``"left_hook"``.
 
     Args:
         name: the label.
@@ -166,6 +212,27 @@ def safe_filename(name: object, what: str = "name") -> str:
     return safe
 
 
+def unique_filenames(names: Iterable[object], what: str = "name") -> list[str]:
+    """:func:`safe_filename` of every name, refusing two names that give the same file.
+
+    ``"a/b"`` and ``"a_b"`` are different labels but one file name: writing both would
+    silently replace the first file with the second.
+
+    Raises:
+        ValueError: naming the labels that collide (or the one that is unusable).
+    """
+    out: list[str] = []
+    first: dict[str, object] = {}
+    for name in names:
+        safe = safe_filename(name, what)
+        if safe in first:
+            raise ValueError(f"{what}s {first[safe]!r} and {name!r} both become the file name "
+                             f"{safe!r}; rename one")
+        first[safe] = name
+        out.append(safe)
+    return out
+
+
 def path_within(root: str | os.PathLike, *parts: str | os.PathLike) -> Path:
     """``root / parts...``, refused if it resolves (links included) outside ``root``.
 
@@ -177,6 +244,34 @@ def path_within(root: str | os.PathLike, *parts: str | os.PathLike) -> Path:
     if target != base and base not in target.parents:
         raise ValueError(f"{Path(root).joinpath(*parts)} lies outside its folder {base}")
     return target
+
+
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """The UTF-8 text of ``path``; a byte that is not UTF-8 is named by line and column.
+
+    Args:
+        path: the file.
+        what: the kind of file, for the message (``"BVH"``, ``"URDF"``).
+
+    Raises:
+        ValueError: naming the file, line, column and byte (instead of Python's
+            ``UnicodeDecodeError``, which gives a byte offset only).
+    """
+    return decode_text(Path(path).read_bytes(), path, what)
+
+
+def decode_text(data: bytes, source: str | os.PathLike, what: str) -> str:
+    """``data`` decoded as UTF-8; see :func:`read_text` (``source`` names it in errors)."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise ValueError(
+            f"{source}, line {line}, column {column}: byte 0x{data[err.start]:02x} is not "
+            f"UTF-8 text ({what} files are ASCII or UTF-8; a Latin-1 name? re-save the file "
+            "as UTF-8)"
+        ) from None
 
 
 def load_versioned(path: str | os.PathLike, file_format: str, version: int, what: str,

@@ -44,12 +44,17 @@ from motionlatent._io import save_torch as save_atomic
 from motionlatent.gplvm.back_constraints import BackConstraint
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import LatentPrior
-from motionlatent.gplvm.serialization import checksum, latent_space_payload
+from motionlatent.gplvm.serialization import (
+    MAX_METADATA_DEPTH,
+    checksum,
+    latent_space_payload,
+)
 from motionlatent.kinematics import Robot
 
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
+    "MAX_METADATA_DEPTH",
     "TaskSpace",
     "load_robot",
     "robot_metadata",
@@ -147,7 +152,14 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
         if key not in data:
             raise ValueError(f"latent space file {path} lacks its {key!r} entry")
     settings, state_dict = data["model"], data["state_dict"]
-    if checksum(settings, state_dict) != data["checksum"]:
+    try:
+        intact = checksum(settings, state_dict) == data["checksum"]
+    except (TypeError, ValueError, AttributeError, RecursionError) as err:
+        # Settings that are not JSON (or nested beyond any config) or state entries that
+        # are not tensors: not a file this library wrote.
+        raise ValueError(f"latent space file {path} is corrupt: its settings and state do "
+                         f"not checksum ({type(err).__name__})") from None
+    if not intact:
         raise ValueError(f"latent space file {path} is corrupt: its checksum does not match")
     try:
         dtype = _DTYPES[settings["dtype"]]

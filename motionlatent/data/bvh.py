@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motionlatent._io import write_text
+from motionlatent._io import decode_text, read_text, write_text
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +47,9 @@ __all__ = ["BVH", "BVHJoint", "read_bvh", "write_bvh", "parse_bvh", "format_bvh"
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_BY_LOWER = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+#: A frame count longer than this cannot match the frame lines of any file that fits in
+#: memory (and Python refuses to convert integers of more than 4300 digits).
+_MAX_FRAME_DIGITS = 12
 
 
 @dataclass(frozen=True)
@@ -269,39 +272,32 @@ class _Tokens:
         return self.items[self.pos][0] if self.pos < len(self.items) else None
 
 
-def _parse_joint(tokens: _Tokens, name: str, parent: int, joints: list[BVHJoint]) -> None:
-    tokens.expect("{", f"after joint {name!r}")
-    tokens.expect("OFFSET", f"joint {name!r}")
-    offset = np.array([tokens.number(f"OFFSET of joint {name!r}") for _ in range(3)])
-    channels: tuple[str, ...] = ()
-    if (tokens.peek() or "").upper() == "CHANNELS":
-        tokens.next("CHANNELS")
-        count_tok, line = tokens.next(f"channel count of joint {name!r}")
-        if not count_tok.isdigit():
-            raise tokens.error(f"joint {name!r}: CHANNELS count must be a whole number, "
-                               f"got {count_tok!r}", line)
-        names = []
-        for _ in range(int(count_tok)):
-            tok, line = tokens.next(f"a channel name of joint {name!r}")
-            if tok.lower() not in _CHANNEL_BY_LOWER:
-                raise tokens.error(
-                    f"joint {name!r}: CHANNELS {count_tok} lists {tok!r}, which is not a channel "
-                    f"name (expected {count_tok} of {POSITION_CHANNELS + ROTATION_CHANNELS})",
-                    line)
-            names.append(_CHANNEL_BY_LOWER[tok.lower()])
-        if len(set(names)) != len(names):
-            raise tokens.error(f"joint {name!r}: repeated channel in {names}", line)
-        channels = tuple(names)
-    index = len(joints)
-    joints.append(BVHJoint(name, parent, offset, channels))
-    while True:
+def _parse_hierarchy(tokens: _Tokens, root: str) -> list[BVHJoint]:
+    """The joints below ``ROOT <root>``, depth first, read with an explicit stack.
+
+    No recursion: a hierarchy thousands of joints deep parses like a shallow one.
+    """
+    joints: list[BVHJoint] = []
+    open_joints: list[int] = []  # indices of the joints whose '}' is still to come
+
+    def begin(name: str, parent: int) -> None:
+        tokens.expect("{", f"after joint {name!r}")
+        tokens.expect("OFFSET", f"joint {name!r}")
+        offset = np.array([tokens.number(f"OFFSET of joint {name!r}") for _ in range(3)])
+        joints.append(BVHJoint(name, parent, offset, _parse_channels(tokens, name)))
+        open_joints.append(len(joints) - 1)
+
+    begin(root, -1)
+    while open_joints:
+        index = open_joints[-1]
+        name = joints[index].name
         tok, line = tokens.next(f"JOINT, End Site or '}}' in joint {name!r}")
         upper = tok.upper()
         if upper == "}":
-            return
-        if upper == "JOINT":
+            open_joints.pop()
+        elif upper == "JOINT":
             child, _ = tokens.next("a joint name after JOINT")
-            _parse_joint(tokens, child, index, joints)
+            begin(child, index)
         elif upper == "END":
             tokens.expect("Site", f"End Site of joint {name!r}")
             tokens.expect("{", f"End Site of joint {name!r}")
@@ -315,6 +311,30 @@ def _parse_joint(tokens: _Tokens, name: str, parent: int, joints: list[BVHJoint]
         else:
             raise tokens.error(f"joint {name!r}: expected JOINT, End Site or '}}', got {tok!r}",
                                line)
+    return joints
+
+
+def _parse_channels(tokens: _Tokens, name: str) -> tuple[str, ...]:
+    """The optional ``CHANNELS n name...`` line of joint ``name``."""
+    if (tokens.peek() or "").upper() != "CHANNELS":
+        return ()
+    tokens.next("CHANNELS")
+    count_tok, line = tokens.next(f"channel count of joint {name!r}")
+    if not count_tok.isdigit() or len(count_tok) > 1 or int(count_tok) > 6:
+        raise tokens.error(f"joint {name!r}: CHANNELS count must be a whole number from 0 "
+                           f"to 6, got {count_tok!r}", line)
+    names = []
+    for _ in range(int(count_tok)):
+        tok, line = tokens.next(f"a channel name of joint {name!r}")
+        if tok.lower() not in _CHANNEL_BY_LOWER:
+            raise tokens.error(
+                f"joint {name!r}: CHANNELS {count_tok} lists {tok!r}, which is not a channel "
+                f"name (expected {count_tok} of {POSITION_CHANNELS + ROTATION_CHANNELS})",
+                line)
+        names.append(_CHANNEL_BY_LOWER[tok.lower()])
+    if len(set(names)) != len(names):
+        raise tokens.error(f"joint {name!r}: repeated channel in {names}", line)
+    return tuple(names)
 
 
 def _header_value(line: str, key: str, source: str, number: int) -> str:
@@ -350,8 +370,7 @@ def parse_bvh(text: str, *, unwrap: bool = True, source: str = "<string>") -> BV
     tokens.expect("HIERARCHY", "the file must start with HIERARCHY")
     tokens.expect("ROOT", "the hierarchy must start with ROOT")
     root, _ = tokens.next("the root joint's name")
-    joints: list[BVHJoint] = []
-    _parse_joint(tokens, root, -1, joints)
+    joints = _parse_hierarchy(tokens, root)
     if tokens.peek() is not None:
         tok, line = tokens.next("end of hierarchy")
         raise tokens.error(f"unexpected {tok!r} after the root joint {root!r} (only one ROOT "
@@ -361,9 +380,11 @@ def parse_bvh(text: str, *, unwrap: bool = True, source: str = "<string>") -> BV
     if len(rest) < 2:
         raise ValueError(f"{source}: MOTION needs 'Frames:' and 'Frame Time:' lines")
     num_frames_text = _header_value(rest[0][1], "Frames", source, rest[0][0])
-    if not num_frames_text.isdigit():
-        raise ValueError(f"{source}, line {rest[0][0]}: Frames must be a whole number, got "
-                         f"{num_frames_text!r}")
+    if not num_frames_text.isdigit() or len(num_frames_text) > _MAX_FRAME_DIGITS:
+        shown = (num_frames_text if len(num_frames_text) <= 40
+                 else f"{num_frames_text[:20]}... ({len(num_frames_text)} characters)")
+        raise ValueError(f"{source}, line {rest[0][0]}: Frames must be a whole number of at "
+                         f"most {_MAX_FRAME_DIGITS} digits, got {shown!r}")
     num_frames = int(num_frames_text)
     frame_time_text = _header_value(rest[1][1], "Frame Time", source, rest[1][0])
     try:
@@ -418,18 +439,20 @@ def read_bvh(path: str | os.PathLike, *, unwrap: bool = True) -> BVH:
 
     Raises:
         FileNotFoundError: if ``path`` does not exist.
-        ValueError: on a malformed file (the message names the file, line and joint).
+        ValueError: on a malformed file or one that is not UTF-8 text (the message names
+            the file, line and joint).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"BVH file not found: {path}")
     if path.suffix == ".gz":
         try:
-            text = gzip.decompress(path.read_bytes()).decode("utf-8")
-        except (OSError, EOFError, UnicodeDecodeError) as err:
+            data = gzip.decompress(path.read_bytes())
+        except (OSError, EOFError) as err:
             raise ValueError(f"{path}: not a readable gzip-compressed BVH file ({err})") from err
+        text = decode_text(data, path, "BVH")
     else:
-        text = path.read_text()
+        text = read_text(path, "BVH")
     return parse_bvh(text, unwrap=unwrap, source=str(path))
 
 
@@ -448,27 +471,33 @@ def format_bvh(bvh: BVH) -> str:
     """
     out = ["HIERARCHY"]
     children: dict[int, list[int]] = {}
+    depths: list[int] = []  # parents precede their children
     for i, joint in enumerate(bvh.joints):
         children.setdefault(joint.parent, []).append(i)
+        depths.append(0 if joint.parent < 0 else depths[joint.parent] + 1)
 
-    def emit(index: int, depth: int) -> None:
-        joint = bvh.joints[index]
-        pad = "\t" * depth
+    # Depth first with an explicit stack (no recursion on the hierarchy's depth): an entry
+    # is a joint to open, or (as ~index) a joint to close after its children.
+    stack = [0]
+    while stack:
+        index = stack.pop()
+        joint = bvh.joints[~index if index < 0 else index]
+        pad = "\t" * depths[~index if index < 0 else index]
+        if index < 0:
+            if joint.end_site is not None:
+                out.append(f"{pad}\tEnd Site")
+                out.append(f"{pad}\t{{")
+                out.append(f"{pad}\t\tOFFSET {' '.join(_num(v) for v in joint.end_site)}")
+                out.append(f"{pad}\t}}")
+            out.append(f"{pad}}}")
+            continue
         out.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
         out.append(f"{pad}{{")
         out.append(f"{pad}\tOFFSET {' '.join(_num(v) for v in joint.offset)}")
         if joint.channels:
             out.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
-        for child in children.get(index, []):
-            emit(child, depth + 1)
-        if joint.end_site is not None:
-            out.append(f"{pad}\tEnd Site")
-            out.append(f"{pad}\t{{")
-            out.append(f"{pad}\t\tOFFSET {' '.join(_num(v) for v in joint.end_site)}")
-            out.append(f"{pad}\t}}")
-        out.append(f"{pad}}}")
-
-    emit(0, 0)
+        stack.append(~index)
+        stack.extend(reversed(children.get(index, [])))
     out.append("MOTION")
     out.append(f"Frames: {bvh.num_frames}")
     out.append(f"Frame Time: {_num(bvh.frame_time)}")

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from motionlatent._io import unique_filenames
 from motionlatent.data.bvh import BVH, read_bvh, write_bvh
 from motionlatent.data.captures import MOCAP_DIR_ENV, mocap_dir, mocap_file  # re-exported
 from motionlatent.data.skeleton import ArmJoints, Skeleton, arm_joints, find_hand
@@ -39,6 +40,9 @@ logger = logging.getLogger(__name__)
 __all__ = ["Punch", "PunchDetector", "PunchSet", "load_punches", "select_punches",
            "punch_features", "PunchFeatures", "height_labels", "mocap_dir", "mocap_file",
            "align_turns", "MOCAP_DIR_ENV"]
+
+#: Fewest frames a take may have: hand speeds and accelerations are frame differences.
+_MIN_TAKE_FRAMES = 3
 
 
 def align_turns(
@@ -423,6 +427,9 @@ def _parse_frame_ranges(frame_ranges: Mapping[str, Sequence[int]] | Sequence[Seq
                         num_frames: int) -> tuple[list[tuple[int, int]], list[str] | None]:
     if isinstance(frame_ranges, Mapping):
         labels: list[str] | None = [str(k) for k in frame_ranges]
+        # Labels name the exported files (captured_<label>.bvh): refuse, before any work,
+        # labels that give no file name or that two punches would share.
+        unique_filenames(labels, "punch label")
         ranges = list(frame_ranges.values())
     else:
         labels, ranges = None, list(frame_ranges)
@@ -598,12 +605,17 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         The :class:`PunchSet`.
 
     Raises:
-        ValueError: on a bad ``hand`` or frame range, or when fewer than ``select`` punches
-            are detected (the message lists the peaks found).
+        ValueError: on a bad ``hand``, frame range or label (labels must give distinct
+            file names), a take of fewer than 3 frames, or when fewer than ``select``
+            punches are detected (the message lists the peaks found).
     """
     if hand not in ("right", "left"):
         raise ValueError(f"hand must be 'right' or 'left', got {hand!r}")
     bvh = path if isinstance(path, BVH) else read_bvh(path)
+    if bvh.num_frames < _MIN_TAKE_FRAMES:
+        raise ValueError(f"motion capture {'<BVH>' if isinstance(path, BVH) else path} has "
+                         f"{bvh.num_frames} frame(s); finding punches needs at least "
+                         f"{_MIN_TAKE_FRAMES} (hand speeds are differences of frames)")
     ranges, labels = (_parse_frame_ranges(frame_ranges, bvh.num_frames)
                       if frame_ranges is not None else (None, None))
     hand_name = hand_joint or find_hand(bvh, hand)

@@ -35,6 +35,7 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
+from motionlatent._checks import recursion_headroom
 from motionlatent.data.bvh import BVH, ROTATION_CHANNELS, format_bvh, parse_bvh
 from motionlatent.kinematics import Robot
 
@@ -460,12 +461,15 @@ class Skeleton:
     # ------------------------------------------------------------------------------- FK
     def _chain(self, dtype: torch.dtype, device: torch.device) -> pk.Chain:
         exact_key = (torch.float64, torch.device("cpu"))
-        if exact_key not in self._chains:
-            self._chains[exact_key] = _exact_chain(self.urdf, self._origins)
         key = (dtype, torch.device(device))
-        if key not in self._chains:
-            self._chains[key] = copy.deepcopy(self._chains[exact_key]).to(dtype=dtype,
-                                                                          device=device)
+        # pytorch-kinematics builds, copies and converts its tree recursively, once per level.
+        depth = len(self.bvh.joints) + self.bvh.num_channels  # a URDF joint per channel
+        with recursion_headroom(depth, f"skeleton {self.name!r}"):
+            if exact_key not in self._chains:
+                self._chains[exact_key] = _exact_chain(self.urdf, self._origins)
+            if key not in self._chains:
+                self._chains[key] = copy.deepcopy(self._chains[exact_key]).to(dtype=dtype,
+                                                                              device=device)
         return self._chains[key]
 
     def joint_positions(self, q: torch.Tensor) -> torch.Tensor:

@@ -17,7 +17,7 @@ from typing import Any, Union
 import torch
 from torch import nn
 
-from motionlatent._checks import check_positive
+from motionlatent._checks import as_float_tensor, check_broadcastable, check_positive
 from motionlatent.dmp.functional import INTEGRATORS, Integrator, discretise, propagate
 
 
@@ -372,11 +372,19 @@ def _perturbation_hook(
                     f"perturbation[{step}] must be a pair (delta_z, delta_v), got {kick!r}"
                 )
 
+        # Kicks are checked here, before the rollout: a NaN would silently poison every
+        # later sample, and a wrong shape would surface as a torch broadcast error.
+        kicks = {
+            step: tuple(_check_kick(value, f"perturbation[{step}][{i}] ({part})", anchor)
+                        for i, (part, value) in enumerate(zip(("delta_z", "delta_v"), kick)))
+            for step, kick in schedule.items()
+        }
+
         def apply(step: int, z: torch.Tensor, v: torch.Tensor):
-            if step not in schedule:
+            if step not in kicks:
                 return z, v
-            delta_z, delta_v = schedule[step]
-            return z + torch.as_tensor(delta_z).to(z), v + torch.as_tensor(delta_v).to(v)
+            delta_z, delta_v = kicks[step]
+            return z + delta_z, v + delta_v
 
         function = apply
     elif callable(perturbation):
@@ -389,6 +397,18 @@ def _perturbation_hook(
 
     def hook(step: int, x: torch.Tensor) -> torch.Tensor:
         z, v = function(step, anchor + x[..., 0], x[..., 1])
+        if function is not perturbation:
+            return torch.stack((z - anchor, v), dim=-1)
+        # A user callable: its output is checked like a kick, naming the step.
+        z = _check_kick(z, f"perturbation({step}, z, v)[0] (z)", anchor)
+        v = _check_kick(v, f"perturbation({step}, z, v)[1] (v)", anchor)
         return torch.stack(torch.broadcast_tensors(z - anchor, v), dim=-1)
 
     return hook
+
+
+def _check_kick(value: Any, name: str, anchor: torch.Tensor) -> torch.Tensor:
+    """A kick or perturbed state: finite, broadcastable to the (B, D) state."""
+    tensor = as_float_tensor(value, name).to(anchor)
+    check_broadcastable(tensor, anchor.shape, name, "(trajectories, dims)")
+    return tensor

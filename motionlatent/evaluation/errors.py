@@ -64,7 +64,8 @@ def nmse(
         Dimensionless nMSE per leading index (a scalar for ``(T, D)`` inputs).
 
     Raises:
-        ValueError: if shapes differ or ``normaliser`` is not ``(D,)`` and positive.
+        ValueError: if shapes differ, ``T`` or ``D`` is 0, or ``normaliser`` is not
+            ``(D,)`` and positive.
 
     Example:
         >>> y = torch.tensor([[0.0], [2.0]])
@@ -76,6 +77,9 @@ def nmse(
             f"pred and target must have one shape (..., T, D); got {tuple(pred.shape)} and "
             f"{tuple(target.shape)}"
         )
+    if pred.shape[-2] == 0 or pred.shape[-1] == 0:  # the mean over no samples would be NaN
+        raise ValueError(f"nMSE of movements with no samples or dimensions: pred has shape "
+                         f"{tuple(pred.shape)} (..., T, D)")
     if normaliser is None:
         normaliser = nmse_normaliser(target)
     if normaliser.shape != pred.shape[-1:] or not bool((normaliser > 0).all()):

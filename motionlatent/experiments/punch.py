@@ -50,6 +50,7 @@ import numpy as np
 import torch
 
 from motionlatent import threads
+from motionlatent._io import path_within, unique_filenames
 from motionlatent.data.punches import PunchSet, align_turns, mocap_file
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation import (
@@ -386,14 +387,22 @@ class PunchResult:
 
     def export_bvh(self, directory: str | os.PathLike) -> list[Path]:
         """Write the generated punches (``generated_<name>.bvh``) and the captured ones
-        (``captured_<label>.bvh``) with the take's skeleton; returns the paths."""
+        (``captured_<label>.bvh``) with the take's skeleton; returns the paths.
+
+        Labels come from the data (keys of ``frame_ranges``): each becomes a file name only
+        through :func:`~motionlatent._io.safe_filename` (``captured_../../x`` ->
+        ``captured_.._.._x``), every
+        file is placed with :func:`~motionlatent._io.path_within` ``directory``, and labels
+        that would share a file name are refused (``ValueError``) before anything is written.
+        """
         directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        paths = [self.punches.to_bvh(Y, directory / f"generated_{name}.bvh")
-                 for name, Y in self.generated().items()]
-        paths += [self.punches.to_bvh(Y, directory / f"captured_{label}.bvh")
-                  for label, Y in zip(self.labels, self.Y)]
-        return paths
+        generated = self.generated()
+        names = unique_filenames(
+            [f"generated_{name}" for name in generated]
+            + [f"captured_{label}" for label in self.labels], "punch file name")
+        targets = [path_within(directory, f"{name}.bvh") for name in names]
+        movements = [*generated.values(), *self.Y]
+        return [self.punches.to_bvh(Y, path) for Y, path in zip(movements, targets)]
 
 
 def _cell(run: PipelineResult, column: str, space: str) -> dict[str, float | None]:

@@ -29,6 +29,14 @@ __all__ = ["GPLVM"]
 
 log = logging.getLogger(__name__)
 
+#: Band of the mean per-dimension data variance the kernel hyperparameters are fitted in
+#: without rescaling. Outside it the data are divided by one power of two (exact in floating
+#: point) that brings the variance to [0.5, 2): at a variance of 1e-30 the signal variance
+#: sits on the positivity floor (1e-30) and the fit returns the mean (nMSE 0.05 instead of
+#: 5e-8 on a 60-point test curve); at 1e16 the fit stopped 1000x short of the unit-scale
+#: optimum.
+SAFE_DATA_VARIANCE = (1e-6, 1e6)
+
 InitFunction = Callable[[torch.Tensor, int], torch.Tensor]
 
 
@@ -71,8 +79,12 @@ class GPLVM(nn.Module):
 
     The data are normalised once, here: centred per dimension (the zero-mean GP of the
     paper) and, with ``scale_data=True``, divided by each dimension's standard deviation
-    (constant dimensions keep scale 1). ``Y`` holds the normalised data; ``data_mean`` and
-    ``data_scale`` map back to data units, in which ``predict`` and ``reconstruct`` answer.
+    (constant dimensions keep scale 1). Without ``scale_data``, data whose mean variance
+    lies outside :data:`SAFE_DATA_VARIANCE` (a capture in kilometres, a simulation in 1e-10
+    units) are divided by one power of two, so that the positivity floors of the
+    hyperparameters never bite. ``Y`` holds the normalised data; ``data_mean`` and
+    ``data_scale`` map back to data units, in which ``predict`` and ``reconstruct`` answer;
+    the hyperparameters are in normalised units.
 
     The module knows nothing of optimizers: train it with ``motionlatent.training``.
     ``metadata`` (a plain dict, empty here) travels with latent-space exports.
@@ -152,6 +164,8 @@ class GPLVM(nn.Module):
         mean = Y.mean(dim=0)
         scale = Y.std(dim=0, correction=0) if self.scale_data else torch.ones_like(mean)
         scale = torch.where(scale > 0, scale, torch.ones_like(scale))
+        if not self.scale_data:
+            scale = scale * _unit_power_of_two(Y - mean)
         self.register_buffer("data_mean", mean)
         self.register_buffer("data_scale", scale)
         self.register_buffer("Y", (Y - mean) / scale)
@@ -386,8 +400,8 @@ class GPLVM(nn.Module):
 
         ``mean = data_mean + data_scale * k*^T K^-1 Y`` in data units; the variance
         ``k** - k*^T K^-1 k*`` of the noise-free function, shared by all dimensions, is in
-        *normalised* units (data units when ``scale_data=False``; multiply by
-        ``data_scale**2`` for dimension ``d`` otherwise). Differentiable w.r.t. ``Z_new``.
+        *normalised* units (multiply by ``data_scale[d]**2`` for dimension ``d``; data
+        units when ``data_scale`` is 1). Differentiable w.r.t. ``Z_new``.
         Outputs follow ``Z_new``'s dtype and device.
 
         Returns:
@@ -446,6 +460,8 @@ class GPLVM(nn.Module):
             ValueError: if ``Y_new`` is not ``(M, D)`` or holds NaN/inf.
         """
         Y_target = self.normalise(Y_new)
+        if Y_target.shape[0] == 0:  # nothing to project (L-BFGS cannot start on no points)
+            return Y_target.new_zeros(0, self.latent_dim)
         with torch.no_grad():
             posterior = self._posterior()
             nearest = squared_distances(Y_target, self.Y).argmin(dim=1)
@@ -474,3 +490,16 @@ class GPLVM(nn.Module):
         with torch.enable_grad():
             optimizer.step(closure)
         return Z_star.detach()
+
+
+def _unit_power_of_two(Y: torch.Tensor) -> float:
+    """1, or the power of two that brings the mean variance of centred ``Y`` near 1 when it
+    lies outside :data:`SAFE_DATA_VARIANCE` (see the class docstring)."""
+    variance = float(Y.pow(2).mean())
+    low, high = SAFE_DATA_VARIANCE
+    if variance == 0.0 or low <= variance <= high:
+        return 1.0
+    exponent = round(math.log2(variance) / 2)
+    log.info("GPLVM data variance %.3g lies outside %s: scaled by 2^%d internally "
+             "(predictions stay in data units)", variance, SAFE_DATA_VARIANCE, exponent)
+    return math.ldexp(1.0, exponent)

@@ -18,7 +18,7 @@ from motionlatent._io import LATENT_SPACE_FORMAT, LATENT_SPACE_VERSION
 from motionlatent._version import __version__
 from motionlatent.gplvm.model import GPLVM
 
-__all__ = ["checksum", "latent_space_payload"]
+__all__ = ["MAX_METADATA_DEPTH", "checksum", "latent_space_payload"]
 
 _PLAIN = (str, int, float, bool, type(None))
 
@@ -33,23 +33,39 @@ def checksum(settings: dict[str, Any], state_dict: dict[str, torch.Tensor]) -> s
     return digest.hexdigest()
 
 
+#: Deepest nesting of lists and dicts in ``metadata``. A resolved Hydra config is about 5
+#: deep; pickle (``torch.save``/``torch.load``) recurses once per level and fails near the
+#: interpreter's recursion limit (1000), so the limit is checked before writing.
+MAX_METADATA_DEPTH = 100
+
+
 def _check_plain(value: Any, where: str) -> None:
-    if isinstance(value, _PLAIN):
-        return
-    if isinstance(value, (list, tuple)):
-        for i, item in enumerate(value):
-            _check_plain(item, f"{where}[{i}]")
-        return
-    if isinstance(value, dict):
-        for key, item in value.items():
-            if not isinstance(key, str):
-                raise TypeError(f"{where} has a non-string key {key!r}")
-            _check_plain(item, f"{where}[{key!r}]")
-        return
-    raise TypeError(
-        f"{where} is a {type(value).__name__}; metadata must be plain data (str, int, float, "
-        "bool, None, lists and dicts), e.g. OmegaConf.to_container(cfg, resolve=True)"
-    )
+    """Raise unless ``value`` is plain data nested at most :data:`MAX_METADATA_DEPTH` deep.
+
+    Walks with an explicit stack (no recursion on the user's nesting).
+    """
+    stack = [(value, where, 0)]
+    while stack:
+        item, path, depth = stack.pop()
+        if isinstance(item, _PLAIN):
+            continue
+        if not isinstance(item, (list, tuple, dict)):
+            raise TypeError(
+                f"{path} is a {type(item).__name__}; metadata must be plain data (str, int, "
+                "float, bool, None, lists and dicts), e.g. OmegaConf.to_container(cfg, "
+                "resolve=True)"
+            )
+        if depth >= MAX_METADATA_DEPTH:
+            shown = path if len(path) <= 80 else f"{path[:60]}...{path[-15:]}"
+            raise ValueError(f"{shown} is nested more than {MAX_METADATA_DEPTH} levels deep; "
+                             "metadata must be flatter (it is pickled, which recurses per level)")
+        if isinstance(item, dict):
+            for key, child in item.items():
+                if not isinstance(key, str):
+                    raise TypeError(f"{path} has a non-string key {key!r}")
+                stack.append((child, f"{path}[{key!r}]", depth + 1))
+        else:
+            stack.extend((child, f"{path}[{i}]", depth + 1) for i, child in enumerate(item))
 
 
 def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -58,6 +74,7 @@ def latent_space_payload(model: GPLVM, metadata: dict[str, Any] | None = None) -
 
     Raises:
         TypeError: if ``model`` is not a GPLVM or ``metadata`` is not plain data.
+        ValueError: if ``metadata`` is nested deeper than :data:`MAX_METADATA_DEPTH`.
     """
     if not isinstance(model, GPLVM):
         raise TypeError(f"model must be a GPLVM, got {type(model).__name__}")

@@ -9,9 +9,11 @@ Jacobian; :mod:`motionlatent.kinematics.serial_fk` multiplies the same matrices 
 
 from __future__ import annotations
 
+import copy
 import io
 import math
 import re
+import threading
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
@@ -19,6 +21,8 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 import yourdfpy
+
+from motionlatent._checks import recursion_headroom
 
 METADATA_TAG = "motionlatent"
 
@@ -79,8 +83,13 @@ def parse_urdf(text: str, source: str, end_effector: str | None) -> URDFDescript
     if xml_root.tag != "robot":
         raise ValueError(f"malformed URDF {source}: root element is <{xml_root.tag}>, "
                          "expected <robot>")
-    model = yourdfpy.URDF.load(io.BytesIO(text.encode()), build_scene_graph=False,
-                               load_meshes=False)
+    _check_joint_elements(xml_root, source)
+    try:
+        model = yourdfpy.URDF.load(io.BytesIO(text.encode()), build_scene_graph=False,
+                                   load_meshes=False)
+    except Exception as err:  # noqa: BLE001  whatever yourdfpy raises, say which file
+        raise ValueError(f"invalid URDF {source}: yourdfpy cannot read it: "
+                         f"{type(err).__name__}: {err}") from err
     # Missing <limit> on revolute joints is allowed (generated skeletons): unlimited.
     model.validate(lambda errors: True)
     errors = [str(e) for e in model.errors if "<limit>" not in str(e)]
@@ -130,6 +139,44 @@ def parse_urdf(text: str, source: str, end_effector: str | None) -> URDFDescript
                            movable_joints=[j.name for j in model.robot.joints
                                            if j.type != "fixed"],
                            metadata=_parse_metadata(xml_root, source))
+
+
+#: Attributes of a <joint>'s children that must be numbers, and how many.
+_NUMERIC_ATTRIBUTES = {("origin", "xyz"): 3, ("origin", "rpy"): 3, ("axis", "xyz"): 3,
+                       ("limit", "lower"): 1, ("limit", "upper"): 1, ("limit", "effort"): 1,
+                       ("limit", "velocity"): 1}
+
+
+def _check_joint_elements(xml_root: ET.Element, source: str) -> None:
+    """Check every ``<joint>`` before yourdfpy reads it, naming the joint and the field.
+
+    yourdfpy answers a joint without ``<parent>`` with an ``AttributeError`` and an ``xyz``
+    of two numbers with a numpy broadcast error, neither naming the joint.
+    """
+    for number, joint in enumerate(xml_root.findall("joint"), start=1):
+        name = joint.get("name")
+        where = f"URDF {source}: joint {name!r}" if name else f"URDF {source}: joint {number}"
+        if not name:
+            raise ValueError(f"{where} has no name attribute")
+        if not joint.get("type"):
+            raise ValueError(f"{where} has no type attribute")
+        for tag in ("parent", "child"):
+            elements = joint.findall(tag)
+            if len(elements) != 1 or not elements[0].get("link"):
+                raise ValueError(f"{where} needs exactly one <{tag} link=\"...\"/>, found "
+                                 f"{len(elements)}{'' if not elements else ' without link='}")
+        for (tag, attribute), count in _NUMERIC_ATTRIBUTES.items():
+            element = joint.find(tag)
+            text = None if element is None else element.get(attribute)
+            if text is None:
+                continue
+            try:
+                values = [float(v) for v in text.split()]
+            except ValueError:
+                values = []
+            if len(values) != count or not all(math.isfinite(v) for v in values):
+                raise ValueError(f"{where}: <{tag} {attribute}=\"{text}\"> must hold {count} "
+                                 f"finite number{'s' if count > 1 else ''}")
 
 
 def _joint_spec(joint: yourdfpy.Joint, source: str) -> JointSpec:
@@ -187,28 +234,79 @@ def _parse_metadata(xml_root: ET.Element, source: str) -> dict[str, dict[str, ob
     return metadata
 
 
+#: Set while pytorch-kinematics' ``SerialChain`` copies and relinks frames (per thread).
+_RELINKING = threading.local()
+
+
+class _PathFrame(pk.Frame):
+    """A pytorch-kinematics frame of a serial path, copied and converted without recursion.
+
+    pytorch-kinematics' ``SerialChain`` deep-copies every ancestor of the end frame *with
+    its subtree* and then relinks the copies (``children`` reassigned): O(n^2) frame copies
+    and a recursion about five Python frames per joint deep, so a 200-joint chain took 17 s
+    and a 170-joint one exceeded the recursion limit. While ``SerialChain`` is built
+    (``_RELINKING.active``, per thread), a copy leaves the children out, which the
+    relinking replaces anyway; otherwise the path below is copied iteratively (a path: one
+    child at most). ``to`` converts the path iteratively too.
+    """
+
+    def _path(self) -> list[pk.Frame]:
+        frames = [self]
+        while frames[-1].children:
+            if len(frames[-1].children) != 1:
+                raise ValueError(f"frame {frames[-1].name!r} branches; a serial path has one "
+                                 "child per frame")
+            frames.append(frames[-1].children[0])
+        return frames
+
+    def __deepcopy__(self, memo: dict[int, object]) -> _PathFrame:
+        frames = [self] if getattr(_RELINKING, "active", False) else self._path()
+        copies = []
+        for frame in frames:
+            clone = _PathFrame(frame.name, link=copy.deepcopy(frame.link, memo),
+                               joint=copy.deepcopy(frame.joint, memo))
+            memo[id(frame)] = clone
+            copies.append(clone)
+        for parent, child in zip(copies, copies[1:]):
+            parent.children = [child]
+        return copies[0]
+
+    def to(self, *args: object, **kwargs: object) -> _PathFrame:
+        for frame in self._path():
+            frame.joint = frame.joint.to(*args, **kwargs)
+            frame.link = frame.link.to(*args, **kwargs)
+        return self
+
+
 def build_serial_chain(description: URDFDescription) -> tuple[pk.SerialChain, np.ndarray]:
     """Assemble the float64 pytorch-kinematics chain of the root -> end-effector path.
 
     Fixed joints after the last movable joint are not part of the chain (one frame fewer to
     propagate per configuration); their product is returned as the constant (4, 4) transform
-    from the last movable joint's link to the end effector.
+    from the last movable joint's link to the end effector. Chains of any length build in
+    O(n^2) cheap steps (no O(n^2) deep copies, see :class:`_PathFrame`); pytorch-kinematics'
+    tree walks recurse once per joint, so they run with :func:`recursion_headroom`.
     """
     dtype = torch.float64
     last = max(i for i, spec in enumerate(description.path) if spec.joint_type != "fixed")
     tail = np.eye(4)
     for spec in description.path[last + 1:]:
         tail = tail @ spec.origin
-    root = pk.Frame(description.root_link, link=pk.Link(description.root_link),
-                    joint=pk.Joint(dtype=dtype))
+    root = _PathFrame(description.root_link, link=pk.Link(description.root_link),
+                      joint=pk.Joint(dtype=dtype))
     parent = root
     for spec in description.path[:last + 1]:
         joint = pk.Joint(spec.name,
                          offset=pk.Transform3d(matrix=torch.tensor(spec.origin, dtype=dtype)),
                          joint_type=spec.joint_type, axis=torch.tensor(spec.axis, dtype=dtype),
                          dtype=dtype, limits=(spec.lower, spec.upper))
-        frame = pk.Frame(spec.child, link=pk.Link(spec.child), joint=joint)
+        frame = _PathFrame(spec.child, link=pk.Link(spec.child), joint=joint)
         parent.add_child(frame)
         parent = frame
-    chain = pk.SerialChain(pk.Chain(root, dtype=dtype), parent.name, dtype=dtype)
+    with recursion_headroom(last + 2, f"the chain of URDF {description.source}"):
+        _RELINKING.active = True
+        try:
+            chain = pk.SerialChain(pk.Chain(root, dtype=dtype), parent.name, dtype=dtype)
+        finally:
+            _RELINKING.active = False
     return chain, tail

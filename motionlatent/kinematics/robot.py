@@ -11,6 +11,7 @@ from typing import Any
 import pytorch_kinematics as pk
 import torch
 
+from motionlatent._io import read_text
 from motionlatent._paths import urdf_dir
 from motionlatent.kinematics._urdf import URDFDescription, build_serial_chain, parse_urdf
 from motionlatent.kinematics.branch import ArmBranch
@@ -135,12 +136,13 @@ class Robot:
 
         Raises:
             FileNotFoundError: the file does not exist.
-            ValueError: the URDF is malformed or invalid, or ``end_effector`` is unknown.
+            ValueError: the URDF is malformed, invalid or not UTF-8 (naming the line), or
+                ``end_effector`` is unknown.
         """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, "URDF")
         return cls(parse_urdf(text, str(path), end_effector), text)
 
     @classmethod

@@ -11,7 +11,7 @@ import torch
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.serialization import latent_space_payload
 from motionlatent.training.lbfgs import CompactLBFGS
-from motionlatent.training.module import LitModule
+from motionlatent.training.module import LitModule, digest
 
 __all__ = ["GPLVMLitModule", "default_optimizer"]
 
@@ -120,6 +120,16 @@ class GPLVMLitModule(LitModule):
         self.log("train/signal_variance", self.model.signal_variance)
         self.log("train/lengthscale", self.model.lengthscale)
         self.log("train/noise_variance", self.model.noise_variance)
+
+    def fingerprint(self, batch: Any) -> dict[str, Any]:
+        """The GPLVM's training data (normalised ``Y``, ``data_mean``, ``data_scale``), the
+        state shapes and the model settings (``GPLVM.config``: sizes, priors,
+        back-constraint, sequences; and the noise floor): a checkpoint of another model or
+        other data cannot be resumed."""
+        model = self.model
+        return {**super().fingerprint(None),
+                "data": digest(model.Y, model.data_mean, model.data_scale),
+                "settings": digest(model.config, model.min_noise_variance)}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Store the model's export payload, so a checkpoint can be exported directly."""

@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from motionlatent._io import write_text
+from motionlatent._io import safe_filename, write_text
 
 __all__ = ["CSVLogger", "JSONLogger", "Logger", "TensorBoardLogger"]
 
@@ -30,6 +30,9 @@ class Logger:
     """
 
     def __init__(self, save_dir: str | Path = ".", filename: str = "metrics") -> None:
+        if not isinstance(filename, str) or safe_filename(filename, "logger filename") != filename:
+            raise ValueError(f"logger filename must be a plain file name (letters, digits, "
+                             f"'._+-'; the folder is save_dir), got {filename!r}")
         self.save_dir = Path(save_dir)
         self.filename = filename
         self.rows: list[dict[str, float | int]] = []

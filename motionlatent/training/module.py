@@ -7,6 +7,8 @@ against this module reads like Lightning code; ``lightning`` is not a dependency
 
 from __future__ import annotations
 
+import hashlib
+import json
 from typing import TYPE_CHECKING, Any
 
 import torch
@@ -15,7 +17,7 @@ from torch import nn
 if TYPE_CHECKING:
     from motionlatent.training.trainer import Trainer
 
-__all__ = ["LitModule", "plain_hyperparameters"]
+__all__ = ["LitModule", "digest", "plain_hyperparameters"]
 
 _PLAIN = (str, int, float, bool, type(None))
 
@@ -37,6 +39,35 @@ def plain_hyperparameters(values: dict[str, Any]) -> dict[str, Any]:
         return repr(value)
 
     return {k: plain(v) for k, v in values.items() if not isinstance(v, nn.Module)}
+
+
+def digest(*items: Any) -> str:
+    """SHA-256 (hex) of tensors and plain data: names, dtypes, shapes and every byte.
+
+    Tensors nested in lists, tuples and dicts are hashed in order (dict keys sorted), plain
+    values through their JSON text, other objects by their type only (their ``repr`` may
+    hold a memory address). Equal inputs give equal digests on any machine.
+    """
+    hasher = hashlib.sha256()
+    stack: list[Any] = list(reversed(items))
+    while stack:
+        item = stack.pop()
+        if isinstance(item, torch.Tensor):
+            tensor = item.detach().cpu().contiguous()
+            hasher.update(f"tensor:{tensor.dtype}:{tuple(tensor.shape)};".encode())
+            hasher.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
+        elif isinstance(item, dict):
+            hasher.update(b"dict;")
+            for key in sorted(item, key=str, reverse=True):
+                stack.extend((item[key], f"key:{key}"))
+        elif isinstance(item, (list, tuple)):
+            hasher.update(f"seq:{len(item)};".encode())
+            stack.extend(reversed(item))
+        elif isinstance(item, _PLAIN):
+            hasher.update(json.dumps(item).encode() + b";")
+        else:  # an object without a stable byte form (a loader, a sampler): its type
+            hasher.update(f"object:{type(item).__qualname__};".encode())
+    return hasher.hexdigest()
 
 
 class LitModule(nn.Module):
@@ -118,3 +149,15 @@ class LitModule(nn.Module):
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Read entries of a checkpoint dict after the state was restored."""
+
+    def fingerprint(self, batch: Any) -> dict[str, Any]:
+        """What a checkpoint must match to resume this module (``Trainer.fit(ckpt_path=)``).
+
+        ``data``: digest of the training batch; ``shape``: every state entry's shape;
+        ``settings``: digest of what defines the model beyond its state (``None`` here:
+        a subclass that knows its model's settings overrides this). Training options (the
+        optimizer, its schedule) are no part of it: a fit may resume with another optimizer.
+        """
+        return {"data": digest(batch),
+                "shape": {name: list(value.shape) for name, value in self.state_dict().items()},
+                "settings": None}

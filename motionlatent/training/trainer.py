@@ -47,6 +47,33 @@ def _first_batch(data: Any) -> Any:
     return data
 
 
+def _check_fingerprint(path: Path, stored: Any, current: dict[str, Any], what: str) -> None:
+    """Refuse to resume from a checkpoint of another model or other data, naming what differs.
+
+    Loading it would silently replace this model's data and settings with the checkpoint's.
+    """
+    if not isinstance(stored, dict):
+        raise ValueError(f"checkpoint {path} has no fingerprint (written before motionlatent "
+                         "checked them): it cannot be shown to belong to this model and data; "
+                         "start the fit afresh")
+    problems = []
+    if stored.get("shape") != current["shape"]:
+        old, new = stored.get("shape") or {}, current["shape"]
+        entries = [f"{name} {tuple(old[name]) if name in old else 'absent'} vs "
+                   f"{tuple(new[name]) if name in new else 'absent'}"
+                   for name in sorted(set(old) | set(new)) if old.get(name) != new.get(name)]
+        problems.append("the state shapes differ (checkpoint vs this module: "
+                        + "; ".join(entries[:5]) + ("; ..." if len(entries) > 5 else "") + ")")
+    for key, meaning in (("data", "the training data differ"),
+                         ("settings", "the model settings differ")):
+        if current.get(key) is not None and stored.get(key) != current[key]:
+            problems.append(f"{meaning} (fingerprint {str(stored.get(key))[:12]} vs "
+                            f"{current[key][:12]})")
+    if problems:
+        raise ValueError(f"checkpoint {path} does not belong to this {what}: "
+                         + "; ".join(problems))
+
+
 class Trainer:
     """Runs a ``LitModule``'s optimisation with callbacks, loggers and checkpoints.
 
@@ -133,6 +160,7 @@ class Trainer:
         self.should_stop = False
         self.callback_metrics: dict[str, float] = {}
         self._step_metrics: dict[str, float] = {}
+        self._batch: Any = None
 
     @property
     def logger(self) -> Logger | None:
@@ -208,10 +236,11 @@ class Trainer:
         self.num_evaluations = 0
         self.global_step = 0
         batch = _first_batch(data)
+        self._batch = batch
         module.train()
         self._configure_optimizers(module)
         if ckpt_path is not None:
-            self._restore(module, ckpt_path)
+            self._restore(module, ckpt_path, batch)
         for item in self.loggers:
             item.begin_fit()
             item.log_hyperparams(module.hparams)
@@ -299,14 +328,17 @@ class Trainer:
             "lr_schedulers": [s.state_dict() for s in self.lr_schedulers],
             "callbacks": {c.state_key: c.state_dict() for c in self.callbacks},
             "hyper_parameters": module.hparams,
+            "fingerprint": module.fingerprint(self._batch),
         }
         module.on_save_checkpoint(checkpoint)
         self._call("on_save_checkpoint", checkpoint)
         save_torch(checkpoint, path)
 
-    def _restore(self, module: LitModule, ckpt_path: str | Path) -> None:
+    def _restore(self, module: LitModule, ckpt_path: str | Path, batch: Any) -> None:
         path = Path(ckpt_path)
         checkpoint = load_versioned(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
+        _check_fingerprint(path, checkpoint.get("fingerprint"), module.fingerprint(batch),
+                           type(module).__name__)
         try:
             module.load_state_dict(checkpoint["state_dict"])
         except RuntimeError as err:

@@ -69,6 +69,8 @@ def main() -> None:
     if args.out:
         import matplotlib.pyplot as plt
 
+        from motionlatent._io import save_figure
+
         fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
         for q in standard.q[::9]:
             angles = torch.cumsum(q, 0)
@@ -86,7 +88,7 @@ def main() -> None:
                   ylabel="joint angle [rad]")
         right.legend(puma.joint_names, fontsize=7)
         fig.tight_layout()
-        fig.savefig(args.out, dpi=120)
+        save_figure(fig, args.out, dpi=120)
         print(f"saved {args.out}")
 
 

@@ -75,6 +75,8 @@ def main() -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from motionlatent._io import save_figure
+
         fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.5))
         left.plot(*reach[0].T, "k", lw=4, alpha=0.3, label="demonstration")
         for z in z_mod:
@@ -88,7 +90,7 @@ def main() -> None:
         right.set(title="periodic DMP: amplitude/baseline modulation", aspect="equal")
         right.legend()
         fig.tight_layout()
-        fig.savefig(args.out, dpi=120)
+        save_figure(fig, args.out, dpi=120)
         print(f"saved {args.out}")
 
 

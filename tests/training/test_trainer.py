@@ -148,7 +148,8 @@ def test_checkpoint_errors_are_clear(make_model, tmp_path) -> None:
     fresh = Trainer(max_steps=2, enable_progress_bar=False)
     with pytest.raises(FileNotFoundError, match="missing.ckpt"):
         fresh.fit(GPLVMLitModule(make_model()), ckpt_path=tmp_path / "missing.ckpt")
-    with pytest.raises(ValueError, match="does not match"):
+    with pytest.raises(ValueError, match=r"does not belong.*shapes differ.*latents \(30, 2\) "
+                                         r"vs \(30, 1\)"):
         fresh.fit(GPLVMLitModule(make_model(latent_dim=1)), ckpt_path=tmp_path / "one.ckpt")
     truncated = tmp_path / "truncated.ckpt"
     truncated.write_bytes((tmp_path / "one.ckpt").read_bytes()[:200])

@@ -554,7 +554,8 @@ class InverseKinematics:
         Returns:
             :class:`IKResult` (``q``, ``converged``, ``residual`` in metres = position error,
             ``orientation_residual`` in rad, ``on_branch``) in the targets' dtype/device.
-            Unreachable or off-branch targets come back with ``converged=False``.
+            Unreachable or off-branch targets come back with ``converged=False``. An empty
+            batch (``(0, 3)``, or trajectories of ``T = 0`` points) gives empty results.
 
         Raises:
             TypeError: non-floating inputs.
@@ -599,6 +600,14 @@ class InverseKinematics:
         lead_shape = tuple(batch_shape[:-1]) if trajectory else tuple(batch_shape)
         if q0 is not None:
             q0 = _broadcast_q(robot, q0, "q0", lead_shape, device)
+        if x.numel() == 0:  # an empty batch, or trajectories of no points: nothing to solve
+            zeros = torch.zeros(batch_shape, dtype=targets.dtype, device=device)
+            flags = torch.zeros(batch_shape, dtype=torch.bool, device=device)
+            return IKResult(
+                q=torch.zeros(*batch_shape, robot.dof, dtype=targets.dtype, device=device),
+                converged=flags, residual=zeros,
+                orientation_residual=None if rotation is None else zeros.clone(),
+                on_branch=None if branch is None else flags.clone())
 
         task_rows = 3 if rotation is None else 6
         problem = _Problem(
