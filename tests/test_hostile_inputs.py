@@ -162,8 +162,8 @@ def test_bad_names_are_refused_before_anything_is_written(call, error, words, tm
 
 @pytest.mark.slow
 def test_a_sweep_override_with_dotdot_stays_in_the_sweep_folder(tmp_path) -> None:
-    """Hydra names a sweep job's folder after its overrides; ``/`` and ``..`` in a value
-    made it ``multirun/ESCAPED,...``, outside the sweep folder."""
+    """Hydra named a sweep job's folder after its overrides, so ``/`` and ``..`` in a value
+    made it ``multirun/ESCAPED,...``, outside the sweep folder; jobs are numbered now."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1]),
            "MPLBACKEND": "Agg"}
     # The job itself fails (x is no IK option) after Hydra made its folder.
@@ -174,7 +174,7 @@ def test_a_sweep_override_with_dotdot_stays_in_the_sweep_folder(tmp_path) -> Non
     assert [p.name for p in tmp_path.iterdir()] == ["multirun"]
     assert [p.name for p in (tmp_path / "multirun").iterdir()] == [sweep.name]
     jobs = [p.name for p in sweep.iterdir() if p.is_dir()]
-    assert jobs == ["0_+ik.x=.._.._.._ESCAPED,experiment=puma_parallel"]
+    assert jobs == ["0"]
 
 
 # ----------------------------------------------------------- 2. silent wrong answers
@@ -259,6 +259,7 @@ def unit_scale_nmse() -> float:
     return _reconstruction_nmse(1.0)
 
 
+@pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
 @pytest.mark.parametrize("scale", [1e-15, 1e-10, 1e8, 1e15])
 def test_data_far_from_unit_scale_fit_as_well_as_unit_data(scale, unit_scale_nmse) -> None:
     """Below the positivity floors (variance 1e-30) the fit used to return the mean (nMSE
