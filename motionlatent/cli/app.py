@@ -46,6 +46,7 @@ SUBCOMMANDS = {
     "generate": "motionlatent.cli.generate:main",
     "reproduce-paper": "motionlatent.cli.reproduce:main",
     "aggregate-sweep": "motionlatent.cli.aggregate:main",
+    "explore": "motionlatent.cli.explore:main",
 }
 
 
