@@ -143,9 +143,13 @@ def skeleton_metadata(punches: PunchSet) -> dict[str, Any]:
 def _skeleton_from_metadata(entry: dict[str, Any]) -> SkeletonBody:
     bvh = parse_bvh(entry["bvh"], source="metadata['skeleton']['bvh']")
     channels = torch.as_tensor(entry["channels"])
-    # constant_tol < 0: every channel of the one-frame template stays a joint of q.
-    skeleton = Skeleton(bvh, units_to_metres=entry["units_to_metres"], constant_tol=-1.0)
-    template = torch.as_tensor(np.asarray(bvh.motion[0]), dtype=torch.float64)
+    # The skeleton finds its moving channels on a reference motion: the template and a copy
+    # with Y's channels moved, so those stay joints of q and only the others are folded.
+    moved = np.array(bvh.motion[:1])
+    moved[0, entry["channels"]] += 1.0
+    skeleton = Skeleton(bvh.with_motion(np.concatenate([bvh.motion[:1], moved])),
+                        units_to_metres=entry["units_to_metres"])
+    template = torch.as_tensor(np.array(bvh.motion[0]), dtype=torch.float64)
     scale = torch.where(torch.as_tensor(bvh.position_mask[entry["channels"]]),
                         1.0 / entry["units_to_metres"], 1.0).to(torch.float64)
 

@@ -95,3 +95,28 @@ def test_a_grid_space_has_nothing_to_synthesise(planar_space):
     assert session.demonstrations == []
     (u0, u1), (v0, v1) = session.bounds()
     assert u1 - u0 == pytest.approx(v1 - v0)  # square: equal aspect
+
+
+@pytest.mark.mocap
+def test_skeleton_from_an_export_poses_like_the_punch_set(tmp_path):
+    from motionlatent.data import load_punches, mocap_dir
+    from motionlatent.viewer import SkeletonBody, skeleton_metadata
+
+    path = mocap_dir() / "cmu_14_03_excerpt.bvh"
+    if not path.is_file():
+        pytest.skip(f"real capture {path} not found (set MOTIONLATENT_MOCAP_DIR)")
+    punches = load_punches(path)
+    model = GPLVM(torch.cat(punches.Y_list), 2, Z_init=init_pca,
+                  sequence_lengths=[len(y) for y in punches.Y_list])
+    export_latent_space(model, tmp_path / "p.pt",
+                        metadata={"skeleton": skeleton_metadata(punches)})
+    space = load_latent_space(tmp_path / "p.pt")
+    body = body_from_metadata(space.metadata, space.Y.shape[-1])
+    Y = punches.Y_list[1]
+    # BVH text keeps about 9 digits: the rebuilt skeleton agrees to well under a micrometre.
+    torch.testing.assert_close(body.points(Y), punches.joint_positions(Y), atol=1e-6, rtol=0)
+    assert body.tip == punches.skeleton.bvh.joint_index(punches.hand)
+    direct = SkeletonBody.from_punches(punches)
+    # A tree: one segment per joint but the root.
+    assert body.segments == direct.segments
+    assert len(body.segments) == len(punches.skeleton.bvh.joint_names) - 1
