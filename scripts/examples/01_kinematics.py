@@ -67,6 +67,9 @@ def main() -> None:
           f"step {path.q.diff(dim=0).abs().max():.3f} rad")
 
     if args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         from motionlatent._io import save_figure
@@ -80,13 +83,17 @@ def main() -> None:
             ys = torch.cat([torch.zeros(1, dtype=torch.float64),
                             torch.cumsum(lengths * angles.sin(), 0)])
             left.plot(xs, ys, color="0.6", lw=0.8)
-        left.plot(grid[:, 0], grid[:, 1], ".", ms=3)
-        left.set(aspect="equal", title="planar3: IK of the task grid (W = I)", xlabel="x [m]",
-                 ylabel="y [m]")
-        right.plot(t, path.q)
-        right.set(title="puma560: figure-8 joint trajectories", xlabel="t",
-                  ylabel="joint angle [rad]")
-        right.legend(puma.joint_names, fontsize=7)
+        left.plot([], [], color="0.6", lw=0.8, label="arm at every 9th IK solution")
+        left.plot(grid[:, 0], grid[:, 1], ".", ms=3, color="#d95f02", label="task grid")
+        left.set(aspect="equal", title="planar3: IK of the task grid (W = I)", xlabel="x (m)",
+                 ylabel="y (m)")
+        left.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        styles = ("-", "--", "-.", ":", "-", "--")
+        for j, name in enumerate(puma.joint_names):
+            right.plot(t, path.q[:, j], styles[j], lw=1.4 if j < 4 else 2.4, label=name)
+        right.set(title="puma560: figure-8 joint trajectories", xlabel="time t (s)",
+                  ylabel="joint angle (rad)")
+        right.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         fig.tight_layout()
         save_figure(fig, args.out, dpi=120)
         print(f"saved {args.out}")

@@ -77,18 +77,25 @@ def main() -> None:
 
         from motionlatent._io import save_figure
 
-        fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.5))
+        fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5))
         left.plot(*reach[0].T, "k", lw=4, alpha=0.3, label="demonstration")
-        for z in z_mod:
-            left.plot(*z.T, lw=1.5)
-        left.plot(*z_push[0].T, "r--", label="pushed at t = 1 s")
-        left.set(title="discrete DMP: start/goal modulation", aspect="equal")
-        left.legend()
-        right.plot(*figure8(0.3)[0].T, "k", lw=4, alpha=0.3, label="A = 0.3 demo")
-        right.plot(*target[0].T, "b", lw=3, alpha=0.3, label="A = 0.1 target")
-        right.plot(*z_small[0].T, "b--", label="modulated policy")
-        right.set(title="periodic DMP: amplitude/baseline modulation", aspect="equal")
-        right.legend()
+        for k, z in enumerate(z_mod):
+            left.plot(*z.T, "-", lw=1.2, color="#1b9e77",
+                      label="modulated (new goals)" if k == 0 else None)
+            left.plot(*z[-1], "s", ms=4, color="#1b9e77")
+        left.plot(*reach[0, 0], "o", ms=6, mfc="white", color="black", label="start")
+        left.plot(*z_push[0].T, "--", lw=1.6, color="#d95f02", label="pushed at t = 1 s")
+        left.set(title="discrete DMP: start/goal modulation", aspect="equal",
+                 xlabel="$z_1$ (arbitrary units)", ylabel="$z_2$ (arbitrary units)")
+        left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2,
+                    frameon=False)
+        right.plot(*figure8(0.3)[0].T, "k", lw=4, alpha=0.3, label="A = 0.3 demonstration")
+        right.plot(*target[0].T, "-", lw=3, alpha=0.35, color="#7570b3", label="A = 0.1 target")
+        right.plot(*z_small[0].T, "--", lw=1.4, color="#7570b3", label="modulated policy")
+        right.set(title="periodic DMP: amplitude/baseline modulation", aspect="equal",
+                  xlabel="$z_1$ (arbitrary units)", ylabel="$z_2$ (arbitrary units)")
+        right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2,
+                     frameon=False)
         fig.tight_layout()
         save_figure(fig, args.out, dpi=120)
         print(f"saved {args.out}")
