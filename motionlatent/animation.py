@@ -2,8 +2,9 @@
 
 :func:`animate_movements` draws, side by side, the demonstrations (the joint data), the
 fitted CP, the modulated CPs and the interpolated movement, each posed frame by frame on
-the body's stick figure (:mod:`motionlatent.viewer.bodies`) with the tip's trail, seen along
-the axis in which the tips move least (the task plane of the paper's data sets). Matplotlib
+the body's stick figure (:mod:`motionlatent.viewer.bodies`) with the tip's trail, in side
+view: the body's up axis vertical, horizontal the axis along which the tips move most (a
+planar arm in its own plane). Matplotlib
 Agg canvas, blitted; a GIF through Pillow (a Matplotlib dependency) always, an MP4 through
 ffmpeg where it is on the PATH. Every file goes through :func:`motionlatent._io.atomic_write`.
 """
@@ -56,10 +57,17 @@ def pipeline_movements(result: PipelineResult, labels: Sequence[str] | None = No
     }
 
 
-def _view_axes(points: torch.Tensor) -> list[int]:
-    # The two coordinate axes along which the tips move most, in increasing order.
+def _view_axes(body: Body, points: torch.Tensor, tips: torch.Tensor) -> list[int]:
+    """The two data axes shown (horizontal, vertical): a planar body's own plane; otherwise
+    the body's up axis vertical and, horizontal, the other axis along which the tips move
+    most (a side view of a person, not a top view)."""
     variance = points.reshape(-1, 3).var(dim=0)
-    return sorted(variance.argsort(descending=True)[:2].tolist())
+    if float(variance.min()) <= 1e-12 * float(variance.max()):
+        return sorted(variance.argsort(descending=True)[:2].tolist())
+    up = body.display_axes[2]
+    others = [a for a in range(3) if a != up]
+    tip_variance = tips.reshape(-1, 3).var(dim=0)
+    return [max(others, key=lambda a: float(tip_variance[a])), up]
 
 
 def animate_movements(body: Body, movements: Mapping[str, Mapping[str, torch.Tensor]],
@@ -95,10 +103,10 @@ def animate_movements(body: Body, movements: Mapping[str, Mapping[str, torch.Ten
         points = {k: {n: body.points(y) for n, y in v.items()} for k, v in panels.items()}
     every = torch.cat([p.reshape(-1, p.shape[-2], 3)[:, body.tip] for v in points.values()
                        for p in v.values()])
-    axes_xy = _view_axes(every)
+    allpts = torch.cat([p.reshape(-1, 3) for v in points.values() for p in v.values()])
+    axes_xy = _view_axes(body, allpts, every)
     length = max(p.shape[0] for v in points.values() for p in v.values())
     frames = torch.linspace(0, length - 1, min(length, max_frames)).round().long().tolist()
-    allpts = torch.cat([p.reshape(-1, 3) for v in points.values() for p in v.values()])
     lo, hi = allpts.min(dim=0).values, allpts.max(dim=0).values
     centre, half = (lo + hi) / 2, float((hi - lo)[axes_xy].max()) * 0.55 + 1e-9
 

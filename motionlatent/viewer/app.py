@@ -75,12 +75,20 @@ def _latent_figure(session: ExplorerSession) -> go.Figure:
                                          line=dict(width=3, color="#d62728"))))
     fig.add_trace(go.Scatter(x=[], y=[], mode="lines", name="synthesised", hoverinfo="skip",
                              line=dict(color="#d62728", width=3, dash="dash")))
-    fig.add_trace(go.Heatmap(x=shading["u"], y=shading["v"], z=shading["confidence"],
-                             colorscale="gray", zmin=0.0, zmax=1.0, name="confidence",
-                             colorbar=dict(title=dict(text="confidence", side="right"),
-                                           thickness=12),
+    # As in the static figures (motionlatent.plotting): white where the GPLVM is unsure,
+    # grey where it is confident, on a square-root scale whose colorbar shows true values.
+    ticks = [0.0, 0.05, 0.2, 0.5, 1.0]
+    fig.add_trace(go.Heatmap(x=shading["u"], y=shading["v"],
+                             z=[[max(c, 0.0) ** 0.5 for c in row]
+                                for row in shading["confidence"]],
+                             customdata=shading["confidence"],
+                             colorscale=[[0.0, "#ffffff"], [1.0, "#949494"]], zmin=0.0,
+                             zmax=1.0, name="confidence",
+                             colorbar=dict(title=dict(text="GPLVM confidence", side="right"),
+                                           thickness=12, tickvals=[t ** 0.5 for t in ticks],
+                                           ticktext=[f"{t:g}" for t in ticks]),
                              hovertemplate="z = (%{x:.3f}, %{y:.3f})<br>"
-                                           "confidence %{z:.2f}<extra></extra>"))
+                                           "confidence %{customdata:.2f}<extra></extra>"))
     if session.demonstrations:
         for m, (Z, name) in enumerate(zip(session.demonstrations,
                                           session.demonstration_names)):
