@@ -24,7 +24,7 @@ LAYERS = {
     "gplvm": 1, "dmp": 1, "kinematics": 1, "data": 1,
     "training": 2, "export": 2,
     "evaluation": 3, "pipeline": 3, "plotting": 3, "paper": 3, "experiments": 3, "cli": 3,
-    "generation": 3,
+    "generation": 3, "animation": 3, "viewer": 3,
     "__init__": 4, "__main__": 4,
 }
 NAMES = {0: "ground floor", 1: "math", 2: "training", 3: "orchestration", 4: "package root"}

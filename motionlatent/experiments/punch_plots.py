@@ -79,7 +79,7 @@ def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
 
 def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
     """One panel per variant (two rows): its latent punches as lines through the frames,
-    start circled, end squared, titled with its :mod:`~motionlatent.experiments.topology`
+    start circled, end squared, titled with its :mod:`~motionlatent.evaluation.topology`
     figures ``max_stretch``, ``tears`` and ``order``; the last panel explains the marks."""
     names = list(result.runs)
     cols = 3
