@@ -37,7 +37,7 @@ ROLE_STYLES = {
     "held out": dict(ls="none", marker="x", ms=3, mew=0.8, color="#d95f02"),
     "fitted": dict(ls="-", lw=2.8, color="black"),
     "modulated": dict(ls="-", lw=1.0, color="#1b9e77"),
-    "interpolated": dict(ls="--", lw=1.6, color="#7570b3"),
+    "interpolated": dict(ls="--", lw=1.6, color="#e7298a"),
 }
 _START = dict(marker="o", ms=5, mfc="white", mew=1.2, ls="none")
 _END = dict(marker="s", ms=4.5, mew=1.0, ls="none")

@@ -26,7 +26,7 @@ __all__ = ["plot_hand_paths", "plot_latent_topology", "plot_punches"]
 
 #: One colour and marker per punch (lowest first): distinct in grayscale by marker.
 _PUNCH_STYLES = (dict(color="#1b9e77", marker="v"), dict(color="#d95f02", marker="o"),
-                 dict(color="#7570b3", marker="^"), dict(color="#e7298a", marker="s"),
+                 dict(color="#7570b3", marker="^"), dict(color="#a6761d", marker="s"),
                  dict(color="#66a61e", marker="D"))
 _START = dict(marker="o", ms=6, mfc="white", mew=1.3, ls="none")
 _END = dict(marker="s", ms=5, mew=1.0, ls="none")
