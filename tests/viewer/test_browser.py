@@ -13,7 +13,6 @@ Skips, with the reason, where Chromium, chromedriver, Selenium or Dash are missi
 from __future__ import annotations
 
 import json
-import logging
 import os
 import shutil
 import time
@@ -23,8 +22,6 @@ import pytest
 import torch
 
 pytestmark = pytest.mark.browser
-
-log = logging.getLogger(__name__)
 
 _CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 _DRIVER = shutil.which("chromedriver")
@@ -97,7 +94,7 @@ def _shown_points(driver) -> torch.Tensor:
                         dtype=torch.float64)
 
 
-def test_explorer_poses_and_plays_in_a_real_browser(page, planar_space):
+def test_explorer_poses_and_plays_in_a_real_browser(page, planar_space, capsys):
     driver, server = page
     model, robot = planar_space
     # Both plots render: the latent plot's SVG with its heat map, the 3-D view's WebGL canvas.
@@ -183,7 +180,8 @@ def test_explorer_poses_and_plays_in_a_real_browser(page, planar_space):
     folder.mkdir(parents=True, exist_ok=True)
     shot = folder / "explorer.png"
     assert driver.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
-    log.warning("explorer screenshot: %s", shot)
+    with capsys.disabled():  # the artefact's path in the test log, also when it passes
+        print(f"\nexplorer screenshot: {shot}")
 
 
 def server_tmp() -> Path:
