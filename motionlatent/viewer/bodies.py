@@ -124,42 +124,57 @@ class SkeletonBody(Body):
 
 
 def skeleton_metadata(punches: PunchSet) -> dict[str, Any]:
-    """Plain data that rebuild :meth:`SkeletonBody.from_punches` from an export.
+    """Plain data that rebuild the skeleton of a punch data set and its map from ``Y``.
 
-    ``{"bvh": hierarchy with one frame (the values of the channels outside Y),
-    "channels": Y's BVH motion columns, "units_to_metres", "hand"}``: store it as
-    ``metadata["skeleton"]`` of :func:`~motionlatent.export.export_latent_space`.
+    The layout the exports use for ``metadata["skeleton"]`` (also written by the install
+    work's ``robot_metadata``): ``bvh`` (the hierarchy with two frames: the take's first
+    frame, which fixes the folded channels, and a copy with one unit added to every position
+    channel that is not folded, so that rebuilding folds the same channels),
+    ``end_effector`` (the punching hand), ``units_to_metres``, ``name``, and the joint map:
+    the skeleton's ``q`` is ``q_template`` with the entries ``q_index`` replaced by ``Y``'s
+    columns (``channel_names``).
     """
     skeleton = punches.skeleton
-    template = skeleton.q_to_bvh_motion(punches.to_skeleton_q(punches.Y_list[0][:1]))
+    bvh = skeleton.bvh
+    first = np.array(bvh.motion[:1])
+    marked = first.copy()
+    kept = np.asarray(skeleton.q_channels)
+    marked[0, kept[bvh.position_mask[kept]]] += 1.0
+    q_of_channel = {int(c): k for k, c in enumerate(kept)}
+    template = punches.to_skeleton_q(punches.Y_list[0][:1])[0]
     return {
-        "bvh": format_bvh(skeleton.bvh.with_motion(np.asarray(template))),
-        "channels": [int(c) for c in punches.channels],
+        "bvh": format_bvh(bvh.with_motion(np.concatenate([first, marked]))),
+        "end_effector": skeleton.end_effector,
         "units_to_metres": float(skeleton.units_to_metres),
-        "hand": punches.hand,
+        "name": skeleton.name,
+        "q_index": [q_of_channel[int(c)] for c in punches.channels],
+        "q_template": template.tolist(),
+        "channel_names": list(punches.channel_names),
     }
 
 
 def _skeleton_from_metadata(entry: dict[str, Any]) -> SkeletonBody:
-    bvh = parse_bvh(entry["bvh"], source="metadata['skeleton']['bvh']")
-    channels = torch.as_tensor(entry["channels"])
-    # The skeleton finds its moving channels on a reference motion: the template and a copy
-    # with Y's channels moved, so those stay joints of q and only the others are folded.
-    moved = np.array(bvh.motion[:1])
-    moved[0, entry["channels"]] += 1.0
-    skeleton = Skeleton(bvh.with_motion(np.concatenate([bvh.motion[:1], moved])),
-                        units_to_metres=entry["units_to_metres"])
-    template = torch.as_tensor(np.array(bvh.motion[0]), dtype=torch.float64)
-    scale = torch.where(torch.as_tensor(bvh.position_mask[entry["channels"]]),
-                        1.0 / entry["units_to_metres"], 1.0).to(torch.float64)
+    missing = {"bvh", "end_effector", "units_to_metres", "name", "q_index",
+               "q_template"} - set(entry)
+    if missing:
+        raise ValueError(f"metadata['skeleton'] lacks {sorted(missing)}")
+    bvh = parse_bvh(entry["bvh"], unwrap=False, source="metadata['skeleton']['bvh']")
+    skeleton = Skeleton(bvh, end_effector=entry["end_effector"],
+                        units_to_metres=float(entry["units_to_metres"]), name=entry["name"])
+    index = torch.as_tensor(entry["q_index"], dtype=torch.long)
+    template = torch.as_tensor(entry["q_template"], dtype=torch.float64)
+    if template.shape != (skeleton.dof,):
+        raise ValueError(f"metadata['skeleton']: q_template has {template.numel()} entries, "
+                         f"the rebuilt skeleton {skeleton.dof} joints")
 
     def to_skeleton_q(Y: torch.Tensor) -> torch.Tensor:
-        motion = template.to(Y.dtype).expand(*Y.shape[:-1], -1).clone()
-        motion[..., channels] = Y * scale.to(Y.dtype)
-        flat = motion.reshape(-1, motion.shape[-1])
-        return skeleton.bvh_to_q(flat).reshape(*Y.shape[:-1], -1)
+        if Y.shape[-1] != index.numel():
+            raise ValueError(f"Y must have {index.numel()} columns (metadata['skeleton']"
+                             f"['q_index']), got shape {tuple(Y.shape)}")
+        q = template.to(Y.dtype).expand(*Y.shape[:-1], -1)
+        return q.scatter(-1, index.expand(*Y.shape[:-1], -1), Y)
 
-    return SkeletonBody(to_skeleton_q, skeleton, entry["hand"])
+    return SkeletonBody(to_skeleton_q, skeleton, entry["end_effector"])
 
 
 def body_from_metadata(metadata: dict[str, Any], data_dim: int) -> Body:

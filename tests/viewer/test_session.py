@@ -113,7 +113,7 @@ def test_skeleton_from_an_export_poses_like_the_punch_set(tmp_path):
     space = load_latent_space(tmp_path / "p.pt")
     body = body_from_metadata(space.metadata, space.Y.shape[-1])
     Y = punches.Y_list[1]
-    # BVH text keeps about 9 digits: the rebuilt skeleton agrees to well under a micrometre.
+    # Rebuilt from the BVH text and the joint map: the same skeleton (to BVH text precision).
     torch.testing.assert_close(body.points(Y), punches.joint_positions(Y), atol=1e-6, rtol=0)
     assert body.tip == punches.skeleton.bvh.joint_index(punches.hand)
     direct = SkeletonBody.from_punches(punches)
