@@ -28,8 +28,8 @@ from motionlatent._io import save_figure  # noqa: E402
 from motionlatent.gplvm import GPLVM  # noqa: E402
 from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
 
-__all__ = ["ROLE_STYLES", "plot_grids", "plot_loss_curve", "plot_trajectories",
-           "shade_confidence"]
+__all__ = ["ROLE_STYLES", "plot_grids", "plot_loss_curve", "plot_loss_curves",
+           "plot_trajectories", "shade_confidence"]
 
 #: Line styles of the roles: colour, width, dash and marker all differ (grayscale-safe).
 ROLE_STYLES = {
@@ -233,7 +233,7 @@ def plot_loss_curve(losses: Sequence[float] | Mapping[str, Sequence[float]],
     """The training loss per step, one line per named run (e.g. the punch variants).
 
     Args:
-        losses: the values, or ``{name: values}``.
+        losses: the values (one per step), or ``{name: values}``.
         path: the figure (suffix picks the format).
         xlabel, ylabel, title: the labels; the defaults suit GPLVM fits.
 
@@ -241,23 +241,41 @@ def plot_loss_curve(losses: Sequence[float] | Mapping[str, Sequence[float]],
         ValueError: no values, or a non-finite one (named with its run and step).
     """
     curves = dict(losses) if isinstance(losses, Mapping) else {"": losses}
-    curves = {k: [float(x) for x in v] for k, v in curves.items()}
-    if not curves or not any(curves.values()):
+    return _loss_figure({name: (list(range(len(values))), [float(x) for x in values])
+                         for name, values in curves.items()}, path, xlabel, ylabel, title)
+
+
+def plot_loss_curves(rows: Sequence[Mapping[str, float]], path: str | Path,
+                     metric: str = "train/nll") -> Path:
+    """:func:`plot_loss_curve` of a logger's rows (``Logger.rows``: ``step``, metrics and,
+    when a run fits several models, ``fit``): one line per fit against its logged step."""
+    fits: dict[int, tuple[list[float], list[float]]] = {}
+    for row in rows:
+        if metric in row:
+            steps, values = fits.setdefault(int(row.get("fit", 1)), ([], []))
+            steps.append(float(row["step"]))
+            values.append(float(row[metric]))
+    curves = {(f"fit {k}" if len(fits) > 1 else ""): v for k, v in sorted(fits.items())}
+    return _loss_figure(curves, path, "optimizer step", f"{metric} (nats)", "training loss")
+
+
+def _loss_figure(curves: dict[str, tuple[list[float], list[float]]], path: str | Path,
+                 xlabel: str, ylabel: str, title: str) -> Path:
+    if not curves or not any(values for _, values in curves.values()):
         raise ValueError("plot_loss_curve: no loss values")
-    for name, values in curves.items():
+    for name, (_, values) in curves.items():
         bad = [i for i, x in enumerate(values) if x != x or x in (float("inf"), float("-inf"))]
         if bad:
             raise ValueError(f"plot_loss_curve: run {name or '<unnamed>'!r} has a non-finite "
                              f"loss at step {bad[0]}")
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     styles = ("-", "--", "-.", ":")
-    for k, (name, values) in enumerate(curves.items()):
-        ax.plot(range(len(values)), values, styles[k % 4], lw=1.4, label=name or None,
+    for k, (name, (steps, values)) in enumerate(curves.items()):
+        ax.plot(steps, values, styles[k % 4], lw=1.4, label=name or None,
                 color=plt.get_cmap("tab10").colors[k % 10])
-    if all(x > 0 for values in curves.values() for x in values):
-        ax.set_yscale("log")
-    else:  # a log scale of loss - min + 1 would hide the units: keep it linear
-        ax.set_yscale("linear")
+    # A log scale where every loss is positive; a GPLVM's NLL is often negative, and a log
+    # of "loss - min + 1" would hide its units, so that stays linear.
+    ax.set_yscale("log" if all(x > 0 for _, v in curves.values() for x in v) else "linear")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)

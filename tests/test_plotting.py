@@ -115,3 +115,14 @@ def test_vector_output_when_the_suffix_asks(suffix, magic, tmp_path):
     path = plotting.plot_loss_curve([3.0, 2.0], tmp_path / f"loss{suffix}")
     assert path.read_bytes()[: len(magic)] == magic
     assert matplotlib.get_backend().lower() == "agg"
+
+
+def test_loss_curves_from_logger_rows_one_line_per_fit(captured, tmp_path):
+    rows = [{"fit": 1, "step": 0, "train/nll": 5.0}, {"fit": 1, "step": 20, "train/nll": 2.0},
+            {"fit": 2, "step": 0, "train/nll": 9.0}, {"fit": 2, "step": 20, "other": 1.0},
+            {"fit": 2, "step": 40, "train/nll": 3.0}]
+    plotting.plot_loss_curves(rows, tmp_path / "l.png")
+    (ax,) = captured[0].axes
+    lines = {line.get_label(): line.get_xydata().tolist() for line in ax.lines}
+    assert lines == {"fit 1": [[0, 5], [20, 2]], "fit 2": [[0, 9], [40, 3]]}
+    assert ax.get_ylabel() == "train/nll (nats)"
