@@ -210,8 +210,10 @@ def build_app(session: ExplorerSession) -> dash.Dash:
         prevent_initial_call=True,
     )
     def point(hover: dict | None, click: dict | None) -> tuple[Any, Any, str]:
-        data = click if ctx.triggered_id == "latent" and "clickData" in (
-            ctx.triggered[0]["prop_id"]) else hover
+        # A click also moves the mouse: when both arrive in one update, the click is where
+        # the pointer came to rest (Plotly throttles hover events on the way).
+        clicked = any(t["prop_id"] == "latent.clickData" for t in ctx.triggered)
+        data = click if clicked else hover
         if not data or not data.get("points"):
             raise dash.exceptions.PreventUpdate
         z = [float(data["points"][0]["x"]), float(data["points"][0]["y"])]

@@ -120,12 +120,11 @@ def test_explorer_poses_and_plays_in_a_real_browser(page, planar_space, capsys):
         _point_at(driver, float(u), float(v))
 
         def pointed() -> bool:
-            # The mouse passes other cells on its way (each a hover); the heat map reports
-            # cell centres (Plotly's hit test near trace lines can pick a neighbour), so the
-            # pose settles within two cells of the target.
+            # The mouse passes other cells on its way (each a hover); the click poses the
+            # body at the heat-map cell (its centre) under the pointer.
             readout = _readout(driver, "pose-json")
             return bool(readout) and bool(
-                ((torch.tensor(readout["z"]) - torch.stack([u, v])).abs() <= 2 * cell).all())
+                ((torch.tensor(readout["z"]) - torch.stack([u, v])).abs() <= 0.6 * cell).all())
 
         _wait(driver, pointed)
         readout = _readout(driver, "pose-json")
