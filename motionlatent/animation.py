@@ -19,17 +19,15 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from motionlatent._io import write_bytes  # noqa: E402
-from motionlatent.pipeline import PipelineResult  # noqa: E402
-from motionlatent.viewer.bodies import Body  # noqa: E402
+from motionlatent._io import write_bytes
+from motionlatent.pipeline import PipelineResult
+from motionlatent.viewer.bodies import Body
 
 __all__ = ["animate_movements", "animate_run", "pipeline_movements"]
 
@@ -110,7 +108,10 @@ def animate_movements(body: Body, movements: Mapping[str, Mapping[str, torch.Ten
     lo, hi = allpts.min(dim=0).values, allpts.max(dim=0).values
     centre, half = (lo + hi) / 2, float((hi - lo)[axes_xy].max()) * 0.55 + 1e-9
 
-    fig, axs = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3.6), squeeze=False)
+    # An Agg canvas of its own (no pyplot): the user's Matplotlib backend is left alone.
+    fig = Figure(figsize=(3.2 * len(panels), 3.6), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    axs = fig.subplots(1, len(panels), squeeze=False)
     artists = []
     for ax, (panel, bodies) in zip(axs[0], points.items()):
         for k, (name, p) in enumerate(bodies.items()):
@@ -146,11 +147,9 @@ def animate_movements(body: Body, movements: Mapping[str, Mapping[str, torch.Ten
     # Blitting: the axes, ticks and dotted paths are rendered once; each frame restores that
     # background and draws only the moving artists (a full redraw per frame, as
     # matplotlib.animation's writers do, costs 10x more: mostly tick labels).
-    fig.set_dpi(dpi)
     for arm, trail, _, _ in artists:
         arm.set_animated(True)
         trail.set_animated(True)
-    canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     images = []
@@ -161,7 +160,6 @@ def animate_movements(body: Body, movements: Mapping[str, Mapping[str, torch.Ten
             arm.axes.draw_artist(trail)
             arm.axes.draw_artist(arm)
         images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-    plt.close(fig)
     written = [_write_gif(images, path, fps)]
     if mp4 and shutil.which("ffmpeg"):
         written.append(_write_mp4(images, path.with_suffix(".mp4"), fps))

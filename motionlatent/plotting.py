@@ -1,8 +1,9 @@
 """Figures like the paper's: latent grids with confidence shading (Fig. 2), latent, task and
 joint-space trajectories (Figs. 3-5: data dots, fitted bold, modulated thin, interpolated
-dashed) and training loss curves. Matplotlib with the non-interactive Agg backend; every
-function writes one figure in the format its path's suffix names (``.png``, ``.pdf``,
-``.svg``: vector output) through :func:`motionlatent._io.save_figure`.
+dashed) and training loss curves. Every function writes one figure in the format its
+path's suffix names (``.png``, ``.pdf``, ``.svg``: vector output) through
+:func:`motionlatent._io.save_figure`. Figures are built without pyplot, so Matplotlib's
+backend (a user's interactive one included) is left alone.
 
 Conventions shared by all figures: latent panels have equal aspect (a latent distance reads
 the same along both axes), axes labelled with units (latents are dimensionless), the
@@ -17,16 +18,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
+import torch
+from matplotlib.axes import Axes
+from matplotlib.colors import LinearSegmentedColormap, PowerNorm
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
-from matplotlib.colors import LinearSegmentedColormap, PowerNorm  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from motionlatent._io import save_figure  # noqa: E402
-from motionlatent.gplvm import GPLVM  # noqa: E402
-from motionlatent.pipeline import GridResult, PipelineResult  # noqa: E402
+from motionlatent._io import save_figure
+from motionlatent.gplvm import GPLVM
+from motionlatent.pipeline import GridResult, PipelineResult
 
 __all__ = ["ROLE_STYLES", "plot_grids", "plot_loss_curve", "plot_loss_curves",
            "plot_trajectories", "shade_confidence"]
@@ -56,18 +56,18 @@ def _plane_axes(reference: torch.Tensor) -> list[int]:
     return sorted(variance.argsort(descending=True)[:2].tolist())
 
 
-def _label_axes(ax: plt.Axes, axes: list[int]) -> None:
+def _label_axes(ax: Axes, axes: list[int]) -> None:
     ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
     ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
 
 
-def _label_latent(ax: plt.Axes) -> None:
+def _label_latent(ax: Axes) -> None:
     ax.set_xlabel("latent $z_1$ (dimensionless)")
     ax.set_ylabel("latent $z_2$")
     ax.set_aspect("equal", adjustable="box")
 
 
-def shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 100,
+def shade_confidence(ax: Axes, model: GPLVM, Z: torch.Tensor, resolution: int = 100,
                      colorbar: bool = True, pad: float = 0.12):
     """Shade ``ax`` with the GPLVM's confidence (``model.confidence``: 1 at the data, 0
     where the prediction falls back to the prior) over the square around latents ``Z``.
@@ -94,7 +94,7 @@ def shade_confidence(ax: plt.Axes, model: GPLVM, Z: torch.Tensor, resolution: in
     return image
 
 
-def _draw_grid(ax: plt.Axes, points: torch.Tensor, shape: tuple[int, int], **style) -> None:
+def _draw_grid(ax: Axes, points: torch.Tensor, shape: tuple[int, int], **style) -> None:
     """Grid lines through ``points (rows * cols, 2)``; the first row and column are drawn
     bold and dashed and the first point is circled, so the orientation of a task grid and
     of its latent image can be matched."""
@@ -115,7 +115,8 @@ def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str |
     grid sits under the PUMA's task grid, not the planar arm's.
     """
     n = len(results)
-    fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 8.2), squeeze=False)
+    fig = Figure(figsize=(4.2 * n, 8.2))
+    axes = fig.subplots(2, n, squeeze=False)
     grid_style = dict(color="#377eb8", lw=0.7)
     for k, (result, title) in enumerate(zip(results, titles)):
         task, latent = axes[0][k], axes[1][k]
@@ -141,7 +142,7 @@ def plot_grids(results: Sequence[GridResult], titles: Sequence[str], path: str |
     return save_figure(fig, path, dpi=110)
 
 
-def _trajectory(ax: plt.Axes, xy: torch.Tensor, role: str, marks: bool = True) -> None:
+def _trajectory(ax: Axes, xy: torch.Tensor, role: str, marks: bool = True) -> None:
     style = ROLE_STYLES[role]
     ax.plot(xy[:, 0], xy[:, 1], **style)
     if marks:
@@ -161,8 +162,8 @@ def plot_trajectories(result: PipelineResult, path: str | Path,
     squared. ``labels`` names the movements (e.g. punch heights), written beside each
     movement's start; ``joint_label`` is the joint panel's axis label (units).
     """
-    fig, (ax_z, ax_x, ax_q) = plt.subplots(1, 3, figsize=(15, 5.2),
-                                           gridspec_kw={"width_ratios": [1.15, 1, 1.1]})
+    fig = Figure(figsize=(15, 5.2))
+    ax_z, ax_x, ax_q = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.15, 1, 1.1]})
     shade_confidence(ax_z, result.model, torch.cat([result.Z[m] for m in result.train]))
     axes = _plane_axes(torch.cat(result.x))
 
@@ -195,7 +196,7 @@ def plot_trajectories(result: PipelineResult, path: str | Path,
 
     # Joint space: the fitted CP against its demonstration, one colour per joint.
     q_data, q_fit = result.q[result.representative], result.q_fitted
-    joint_colours = plt.get_cmap("tab10").colors
+    joint_colours = matplotlib.colormaps["tab10"].colors
     shown = range(min(q_fit.shape[-1], 10))
     for j in shown:
         colour = joint_colours[j % 10]
@@ -268,11 +269,12 @@ def _loss_figure(curves: dict[str, tuple[list[float], list[float]]], path: str |
         if bad:
             raise ValueError(f"plot_loss_curve: run {name or '<unnamed>'!r} has a non-finite "
                              f"loss at step {bad[0]}")
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = Figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
     styles = ("-", "--", "-.", ":")
     for k, (name, (steps, values)) in enumerate(curves.items()):
         ax.plot(steps, values, styles[k % 4], lw=1.4, label=name or None,
-                color=plt.get_cmap("tab10").colors[k % 10])
+                color=matplotlib.colormaps["tab10"].colors[k % 10])
     # A log scale where every loss is positive; a GPLVM's NLL is often negative, and a log
     # of "loss - min + 1" would hide its units, so that stays linear.
     ax.set_yscale("log" if all(x > 0 for _, v in curves.values() for x in v) else "linear")

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from functools import partial
 
-import matplotlib
 import pytest
 import torch
 
@@ -114,7 +113,6 @@ def test_loss_curve_labels_runs_and_refuses_non_finite(captured, tmp_path):
 def test_vector_output_when_the_suffix_asks(suffix, magic, tmp_path):
     path = plotting.plot_loss_curve([3.0, 2.0], tmp_path / f"loss{suffix}")
     assert path.read_bytes()[: len(magic)] == magic
-    assert matplotlib.get_backend().lower() == "agg"
 
 
 def test_loss_curves_from_logger_rows_one_line_per_fit(captured, tmp_path):

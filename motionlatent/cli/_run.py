@@ -91,6 +91,8 @@ def run(
                             policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
     runner = instantiate(cfg.runner)
     result, robot = runner(setup, out, plots=cfg.plots, title=experiment)
+    if cfg.animation:
+        _animate(result, robot, out)
     if loggers and cfg.plots:
         plot_loss_curves(loggers[0].rows, out / "loss.png")
     metrics = result.metrics()
@@ -123,7 +125,27 @@ def _export_metadata(robot: Any, dataset: Any, result: Any) -> dict[str, Any]:
         metadata["movement_lengths"] = [cols] * rows
     else:
         metadata["movement_lengths"] = list(result.model.sequence_lengths or [])
+        # The training movements' names, for motionlatent explore.
+        labels = getattr(result, "labels", None)
+        train = (result.pipeline if labels is not None else result).train
+        metadata["demonstration_names"] = [
+            labels[m] if labels is not None else f"movement {m}" for m in train]
     return metadata
+
+
+def _animate(result: Any, robot: Any, out: Path) -> None:
+    """``movements.gif`` (+ ``.mp4`` with ffmpeg) of a run's movements (``animation=true``);
+    a grid has none."""
+    from motionlatent.animation import animate_run
+    from motionlatent.viewer.bodies import RobotBody, SkeletonBody
+
+    if isinstance(result, PunchResult):
+        animate_run(SkeletonBody.from_punches(result.punches), result.pipeline,
+                    out / "movements.gif", labels=result.labels)
+    elif isinstance(result, PipelineResult):
+        animate_run(RobotBody(robot), result, out / "movements.gif")
+    else:
+        log.info("animation=true: a %s has no movements to animate", type(result).__name__)
 
 
 def _paper_key(experiment: str | None) -> str | None:

@@ -12,15 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from motionlatent._io import save_figure  # noqa: E402
-from motionlatent.experiments.punch import PunchResult  # noqa: E402
-from motionlatent.plotting import ROLE_STYLES, plot_trajectories  # noqa: E402
+from motionlatent._io import save_figure
+from motionlatent.experiments.punch import PunchResult
+from motionlatent.plotting import ROLE_STYLES, plot_trajectories
 
 __all__ = ["plot_hand_paths", "plot_latent_topology", "plot_punches"]
 
@@ -41,7 +38,7 @@ def plot_hand_paths(result: PunchResult, path: str | Path) -> Path:
     markers in the punch's colour, the fitted CP bold, the modulated ones thin in their
     target's colour, the interpolated dashed; every CP's start circled, end squared."""
     run = result.pipeline
-    fig = plt.figure(figsize=(8.2, 6))
+    fig = Figure(figsize=(8.2, 6))
     ax = fig.add_subplot(projection="3d")
 
     def line(x, **style) -> None:
@@ -84,7 +81,8 @@ def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
     names = list(result.runs)
     cols = 3
     rows = (len(names) + 1 + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.3 * rows), squeeze=False)
+    fig = Figure(figsize=(3.4 * cols, 3.3 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     flat = [ax for row in axes for ax in row]
     for ax, name in zip(flat, names):
         run = result.runs[name]
