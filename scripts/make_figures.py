@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import shutil
 import tempfile
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import motionlatent.cli  # noqa: F401  (registers the app schema)
+from motionlatent._io import write_bytes
 from motionlatent._paths import conf_dir
 from motionlatent.animation import animate_run
 from motionlatent.cli.app import run
@@ -65,7 +65,7 @@ def main() -> None:
                 robot = Robot.load("puma560")
                 animate_run(RobotBody(robot), results[preset], Path(tmp) / "parallel.gif",
                             mp4=False)
-                shutil.copy(Path(tmp) / "parallel.gif", out / "parallel.gif")
+                write_bytes(out / "parallel.gif", (Path(tmp) / "parallel.gif").read_bytes())
     grids = ["grid_planar", "grid_planar_weighted", "grid_puma"]
     plot_grids([results[k] for k in grids],
                ["planar arm", "planar arm, weighted IK", "PUMA 560"],
@@ -84,9 +84,10 @@ def main() -> None:
                     xlabel="logged step (L-BFGS)", title="GPLVM training loss")
     if "punch" in results:
         punch = results["punch"]
-        for path in plot_punches(punch, Path(tempfile.mkdtemp())):
-            shutil.copy(path, out / f"fig5_{path.stem.replace('trajectories', 'punch')}"
-                                    f"{path.suffix}")
+        with tempfile.TemporaryDirectory() as folder:
+            for path in plot_punches(punch, Path(folder)):
+                name = f"fig5_{path.stem.replace('trajectories', 'punch')}{path.suffix}"
+                write_bytes(out / name, path.read_bytes())
         animate_run(SkeletonBody.from_punches(punch.punches), punch.pipeline,
                     out / "punch.gif", labels=punch.labels, mp4=False)
     log.info("figures in %s", out)
