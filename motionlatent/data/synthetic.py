@@ -9,7 +9,10 @@ in-plane axis, rotation ``rotation_jitter`` rad) and optional measurement noise,
 results can be reported over several seeds of the same geometry.
 
 Trajectories are sampled at ``num_steps`` equally spaced times ``t`` (s) including both
-ends; minimum-jerk reaches follow ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``.
+ends; minimum-jerk reaches follow ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``. A reach may
+have its own velocity profile ``s(tau)^p`` (``profile_powers``, one ``p`` per reach: ``p > 1``
+shifts the speed peak later; still monotone from 0 to 1) and, via :func:`reach_path`, its
+own duration at a common sample spacing: the generalisation benchmark's variations.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ __all__ = [
     "grid",
     "minimum_jerk",
     "parallel_reaches",
+    "reach_path",
     "star",
 ]
 
@@ -119,9 +123,15 @@ class _Placement:
         self.axis_v = -s * e_u + c * e_v
         self.centre = centre_t + placement_jitter * (jitter[0] * e_u + jitter[1] * e_v)
 
-    def __call__(self, uv: torch.Tensor, noise_std: float) -> torch.Tensor:
+    def __call__(self, uv: torch.Tensor, noise_std: float, in_plane: bool = False
+                 ) -> torch.Tensor:
+        if noise_std > 0 and in_plane:
+            # Noise along the plane's axes only: the task stays planar (a constant normal
+            # coordinate), as a planar tracker would measure it.
+            uv = uv + noise_std * torch.randn(uv.shape, generator=self.generator,
+                                              dtype=uv.dtype)
         x = self.centre + uv[..., :1] * self.axis_u + uv[..., 1:] * self.axis_v
-        if noise_std > 0:
+        if noise_std > 0 and not in_plane:
             noise = torch.randn(x.shape, generator=self.generator, dtype=x.dtype)
             x = x + noise_std * noise
         return x
@@ -155,6 +165,42 @@ def grid(
     return GridDataset(x=place(uv, noise_std), shape=(rows, cols), spacing=spacing)
 
 
+def reach_path(
+    start: torch.Tensor,
+    goal: torch.Tensor,
+    duration: float = 1.0,
+    dt: float = 0.01,
+    power: float = 1.0,
+    num_steps: int | None = None,
+) -> torch.Tensor:
+    """A straight reach ``start + s(t / duration)^power (goal - start)``, ``(T, 3)`` metres.
+
+    Sampled every ``dt`` s from 0 to ``duration`` (``T = round(duration / dt) + 1``), or on
+    ``num_steps`` samples when given: the exact path of a generated reach replayed with
+    another duration or velocity profile (no resampling error).
+    """
+    _check_positive("duration", duration)
+    _check_positive("dt", dt)
+    _check_positive("power", power)
+    steps = round(duration / dt) + 1 if num_steps is None else num_steps
+    s = minimum_jerk(steps, dtype=torch.float64) ** power
+    start = torch.as_tensor(start, dtype=torch.float64)
+    goal = torch.as_tensor(goal, dtype=torch.float64)
+    return start + s[:, None] * (goal - start)
+
+
+def _powers(profile_powers: Sequence[float] | None, num: int) -> torch.Tensor:
+    if profile_powers is None:
+        return torch.ones(num, dtype=torch.float64)
+    powers = torch.as_tensor(list(profile_powers), dtype=torch.float64)
+    if powers.shape != (num,) or not bool((powers > 0).all()):
+        raise ValueError(
+            f"profile_powers must hold {num} positive numbers (one per reach), got "
+            f"{list(profile_powers)}"
+        )
+    return powers
+
+
 def _reaches(
     starts_uv: torch.Tensor,
     goals_uv: torch.Tensor,
@@ -163,17 +209,23 @@ def _reaches(
     place: _Placement,
     noise_std: float,
     name: str,
+    profile_powers: Sequence[float] | None = None,
+    noise_in_plane: bool = False,
 ) -> TrajectoryDataset:
-    s = minimum_jerk(num_steps)[None, :, None]
+    powers = _powers(profile_powers, len(starts_uv))
+    s = minimum_jerk(num_steps)[None, :, None] ** powers[:, None, None]
     uv = starts_uv[:, None] + s * (goals_uv - starts_uv)[:, None]
-    x = place(uv, noise_std)
+    x = place(uv, noise_std, noise_in_plane)
+    clean_ends = place(torch.stack([starts_uv, goals_uv], dim=1), 0.0)  # (M, 2, 3)
     return TrajectoryDataset(
         x=x,
         t=torch.linspace(0.0, duration, num_steps, dtype=torch.float64),
         labels=[f"reach {i}" for i in range(len(starts_uv))],
         periodic=False,
         name=name,
-        params={"start": x[:, 0].clone(), "goal": x[:, -1].clone()},
+        params={"start": x[:, 0].clone(), "goal": x[:, -1].clone(),
+                "target_start": clean_ends[:, 0], "target_goal": clean_ends[:, 1],
+                "profile_power": powers, "plane": torch.stack([place.axis_u, place.axis_v])},
     )
 
 
@@ -190,21 +242,37 @@ def parallel_reaches(
     rotation_jitter: float = 0.0,
     noise_std: float = 0.0,
     seed: int = 0,
+    offsets: Sequence[float] | None = None,
+    profile_powers: Sequence[float] | None = None,
+    noise_in_plane: bool = False,
 ) -> TrajectoryDataset:
     """Straight, parallel minimum-jerk reaches of ``length`` m along the plane's u axis.
 
     The reaches are ``spacing`` m apart along v, so they spread over
-    ``(num_reaches - 1) * spacing``; all take ``duration`` s.
+    ``(num_reaches - 1) * spacing``; all take ``duration`` s. ``offsets`` (m along v, one
+    per reach) replace the equal spacing, e.g. to hold out a reach that is not midway
+    between its neighbours; ``profile_powers`` give each reach its velocity profile
+    ``s^p`` (module docstring). ``params`` holds each reach's ``start``/``goal`` (first and
+    last samples, noisy if ``noise_std > 0``), the noise-free ``target_start``/
+    ``target_goal``, ``profile_power`` and the task ``plane`` axes ``(2, 3)``.
+    ``noise_in_plane`` draws the noise along the plane's two axes only (default: 3-D).
     """
     check_count(num_reaches, "num_reaches", 3)
     check_positive(spacing, "spacing")
     check_positive(length, "length")
     check_positive(duration, "duration")
     place = _Placement(centre, plane_axes, rotation, placement_jitter, rotation_jitter, seed)
-    offsets = (torch.arange(num_reaches, dtype=torch.float64) - (num_reaches - 1) / 2) * spacing
-    starts = torch.stack([torch.full_like(offsets, -length / 2), offsets], dim=-1)
-    goals = torch.stack([torch.full_like(offsets, length / 2), offsets], dim=-1)
-    return _reaches(starts, goals, duration, num_steps, place, noise_std, "parallel")
+    if offsets is None:
+        v = (torch.arange(num_reaches, dtype=torch.float64) - (num_reaches - 1) / 2) * spacing
+    else:
+        v = torch.as_tensor(list(offsets), dtype=torch.float64)
+        if v.shape != (num_reaches,):
+            raise ValueError(f"offsets must hold num_reaches = {num_reaches} numbers, got "
+                             f"{list(offsets)}")
+    starts = torch.stack([torch.full_like(v, -length / 2), v], dim=-1)
+    goals = torch.stack([torch.full_like(v, length / 2), v], dim=-1)
+    return _reaches(starts, goals, duration, num_steps, place, noise_std, "parallel",
+                    profile_powers, noise_in_plane)
 
 
 def star(
@@ -221,13 +289,18 @@ def star(
     rotation_jitter: float = 0.0,
     noise_std: float = 0.0,
     seed: int = 0,
+    angles: Sequence[float] | None = None,
+    profile_powers: Sequence[float] | None = None,
+    noise_in_plane: bool = False,
 ) -> TrajectoryDataset:
     """Minimum-jerk reaches from a quarter circle of ``inner_radius`` to one of ``outer_radius``.
 
     Reach i starts at angle ``theta_i`` on the inner quarter circle and ends at the same angle
     on the outer one (``theta_i`` evenly spaced over [0, pi/2]); the paper's radii 0.5 and 2 are
     in arbitrary units, multiplied by ``scale`` (m per unit) to fit the workspace. The circles'
-    common centre is at ``centre``.
+    common centre is at ``centre``. ``angles`` (rad, one per reach) replace the even quarter
+    circle (e.g. a radial fan about the robot's base, or a held-out reach off the middle);
+    ``profile_powers``, ``noise_in_plane`` and ``params`` as in :func:`parallel_reaches`.
     """
     check_count(num_reaches, "num_reaches", 3)
     check_positive(scale, "scale")
@@ -236,11 +309,18 @@ def star(
             f"need 0 < inner_radius < outer_radius, got {inner_radius} and {outer_radius}"
         )
     place = _Placement(centre, plane_axes, rotation, placement_jitter, rotation_jitter, seed)
-    theta = torch.linspace(0.0, math.pi / 2, num_reaches, dtype=torch.float64)
+    if angles is None:
+        theta = torch.linspace(0.0, math.pi / 2, num_reaches, dtype=torch.float64)
+    else:
+        theta = torch.as_tensor(list(angles), dtype=torch.float64)
+        if theta.shape != (num_reaches,):
+            raise ValueError(f"angles must hold num_reaches = {num_reaches} numbers, got "
+                             f"{list(angles)}")
     direction = torch.stack([theta.cos(), theta.sin()], dim=-1)
     starts = scale * inner_radius * direction
     goals = scale * outer_radius * direction
-    return _reaches(starts, goals, duration, num_steps, place, noise_std, "star")
+    return _reaches(starts, goals, duration, num_steps, place, noise_std, "star",
+                    profile_powers, noise_in_plane)
 
 
 def figure8(
@@ -255,13 +335,15 @@ def figure8(
     rotation_jitter: float = 0.0,
     noise_std: float = 0.0,
     seed: int = 0,
+    noise_in_plane: bool = False,
 ) -> TrajectoryDataset:
     """Figure-8s ``u = A sin(pi t), v = A sin(2 pi t)`` for each amplitude ``A``.
 
     The paper's amplitudes (0.1, 0.2, 0.3 m) are multiplied by one factor ``scale`` so that
     they fit the PUMA's workspace at a fixed end-effector orientation, keeping their ratios.
     One period lasts 2 s; ``num_steps`` samples cover ``num_periods`` periods without
-    repeating the first sample at the end.
+    repeating the first sample at the end. ``noise_in_plane``: noise along the plane's
+    axes only.
     """
     check_count(num_steps, "num_steps", 8)
     check_positive(scale, "scale")
@@ -273,12 +355,13 @@ def figure8(
     duration = 2.0 * num_periods
     t = torch.arange(num_steps, dtype=torch.float64) * (duration / num_steps)
     uv = torch.stack([torch.sin(math.pi * t), torch.sin(2 * math.pi * t)], dim=-1)
-    x = place(amps[:, None, None] * uv, noise_std)
+    x = place(amps[:, None, None] * uv, noise_std, noise_in_plane)
     return TrajectoryDataset(
         x=x,
         t=t,
         labels=[f"A={a:g}" for a in amplitudes],
         periodic=True,
         name="figure8",
-        params={"amplitude": amps, "centre": place.centre.expand(len(amps), 3).clone()},
+        params={"amplitude": amps, "centre": place.centre.expand(len(amps), 3).clone(),
+                "plane": torch.stack([place.axis_u, place.axis_v])},
     )

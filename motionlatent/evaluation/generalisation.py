@@ -1,0 +1,1012 @@
+"""The generalisation benchmark: movements nobody demonstrated, scored against ground truth.
+
+Each *case* is one seeded data set of a *family* (a class of movements in one placement)
+under one *variation* (noise, per-demonstration velocity profiles or durations, a held-out
+movement off the middle of its neighbours). One movement is held out of everything a method
+sees; the method gets the other demonstrations and the held-out movement's *task
+parameters* (start and goal of a reach; amplitude and centre of a figure-8; its duration)
+and synthesises it. The generator knows the ground truth.
+
+Methods (:data:`METHODS`; all run on the same cases by the same code):
+
+========================  ==================================================================
+``paper``                 GPLVM, discrete/periodic CP fitted to the representative's latent
+                          path, start/goal (amplitude/baseline) of the new movement *averaged
+                          in latent space* from its two neighbours, weighted by where its
+                          task parameters lie between theirs (the paper's reading; the
+                          plain average when it is midway)
+``default``               the library's default (``run_pipeline``): as ``paper``, but start
+                          and goal from the *task-space endpoints* (IK, then
+                          ``GPLVM.project``); periodic families have no endpoints (n/a)
+``conditioned``           GPLVM; the CP is fitted to the time-normalised blend of the two
+                          neighbours' latent paths (the policy is conditioned on the task
+                          parameters instead of one representative) and modulated to the
+                          task-space endpoints (discrete) or rolled out as fitted (periodic)
+``pca``                   ``conditioned`` with a 2-D PCA instead of the GPLVM
+``task_dmp_ik``           a DMP in task space fitted to the representative, modulated to the
+                          new start/goal (amplitude/centre), then IK
+``joint_dmp``             a DMP in joint space fitted to the representative, modulated to the
+                          IK of the new start/goal (periodic: amplitude ratio, baseline
+                          averaged from the neighbours)
+``blend``                 the time-normalised weighted blend of the two neighbours (joint)
+``nearest``               the neighbour with the larger weight, resampled to the duration
+========================  ==================================================================
+
+Scores (nMSE in 1e-3, ``motionlatent.evaluation.errors``; normalisers from the whole data
+set of the case, every movement): ``interpolated`` is the held-out movement (joint, task,
+and ``task_plane``: task error over the two in-plane coordinates the task varies in);
+``modulated`` the other training movements reproduced from the representative's CP
+(:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
+``paper``, ``default`` and ``conditioned`` have the same modulated column). Noise cells also score against the noise-free movement
+(``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
+the timing a method can know: the representative's, or the neighbours' blended progress)
+and a *registered* nMSE (after a monotone time alignment, DTW, to the ground truth).
+
+``run_generalisation`` runs a grid of cells x seeds and returns a
+:class:`GeneralisationReport` (records, summary with mean, std, 95 % t-interval, winners,
+targets of issue 12 with pass/miss, Markdown tables, one PNG per family).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from motionlatent._io import save_figure, write_json, write_text
+from motionlatent.data.synthetic import (
+    TrajectoryDataset,
+    figure8,
+    minimum_jerk,
+    parallel_reaches,
+    reach_path,
+    star,
+)
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.evaluation.baselines import (
+    blend,
+    dmp_transfer,
+    nearest,
+    periodic_transfer,
+    resample,
+)
+from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
+from motionlatent.gplvm import PCA
+from motionlatent.kinematics import Robot
+from motionlatent.pipeline import decode, solve_ik
+from motionlatent.threads import set_num_threads
+from motionlatent.training import fit_latent_space
+
+__all__ = [
+    "FAMILIES",
+    "METHODS",
+    "METHOD_LABELS",
+    "VARIATIONS",
+    "Case",
+    "Family",
+    "GeneralisationReport",
+    "Variation",
+    "dtw_path",
+    "load_report",
+    "main",
+    "make_case",
+    "registered_nmse",
+    "run_generalisation",
+]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Family:
+    """A class of movements in one placement.
+
+    Attributes:
+        name: key of :data:`FAMILIES`.
+        generator: a ``motionlatent.data.synthetic`` generator.
+        options: its keyword arguments (without ``seed`` and ``noise_std``).
+        representative: the movement the single-demonstration CPs are fitted to.
+        held_out: the movement synthesised from the others (an interior one).
+        off_midway: generator options that move ``held_out`` off the middle of its
+            neighbours (weight 0.3 towards the upper neighbour).
+        description: one line for reports.
+    """
+
+    name: str
+    generator: Callable[..., TrajectoryDataset]
+    options: dict[str, Any]
+    representative: int
+    held_out: int
+    off_midway: dict[str, Any]
+    description: str
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the family's movements are rhythmic."""
+        return self.generator is figure8
+
+
+@dataclass(frozen=True)
+class Variation:
+    """How a family's demonstrations deviate from identical, equally spaced, clean ones.
+
+    Attributes:
+        name: key of :data:`VARIATIONS`.
+        noise_std: in-plane measurement noise (m, per in-plane axis and sample).
+        profile_powers: ``(low, high)``: each reach gets a velocity profile ``s^p`` with
+            ``p`` drawn uniformly from the range (discrete families only).
+        durations: ``(low, high)`` s: each reach gets its own duration, same ``dt``.
+        off_midway: hold out a movement that is not midway between its neighbours.
+        description: one line for reports.
+    """
+
+    name: str
+    noise_std: float = 0.0
+    profile_powers: tuple[float, float] | None = None
+    durations: tuple[float, float] | None = None
+    off_midway: bool = False
+    description: str = ""
+
+    def applies_to(self, family: Family) -> bool:
+        """Timing variations are defined for reaches only (a figure-8 has no profile)."""
+        return not (family.periodic and (self.profile_powers or self.durations))
+
+
+_DT = 0.02  # 51 samples per 1 s reach: small GPLVM fits (4 x 51 training points)
+_JITTER = dict(placement_jitter=0.02, rotation_jitter=0.1)
+_VERTICAL = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+FAMILIES: dict[str, Family] = {
+    family.name: family for family in (
+        Family("parallel_vertical", parallel_reaches,
+               dict(num_reaches=5, spacing=0.075, length=0.3, num_steps=51,
+                    centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, **_JITTER),
+               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               "today's preset: 0.3 m lateral reaches stacked vertically in the plane x = 0.62"),
+        Family("parallel_radial", parallel_reaches,
+               dict(num_reaches=5, spacing=0.075, length=0.25, num_steps=51,
+                    centre=(0.625, 0.0, 0.0), plane_axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+                    **_JITTER),
+               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               "horizontal plane z = 0: 0.25 m reaches radially away from the base (along "
+               "x), 0.075 m apart along y"),
+        Family("parallel_long", parallel_reaches,
+               dict(num_reaches=5, spacing=0.075, length=0.5, num_steps=51,
+                    centre=(0.62, 0.0, -0.1), plane_axes=_VERTICAL, **_JITTER),
+               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               "long 0.5 m lateral reaches in the plane x = 0.62"),
+        Family("star", star,
+               dict(num_reaches=5, num_steps=51, centre=(0.62, -0.15, -0.15),
+                    plane_axes=_VERTICAL, **_JITTER),
+               0, 2, dict(angles=(0.0, math.pi / 8, 0.2 * math.pi, 3 * math.pi / 8,
+                                  math.pi / 2)),
+               "the paper's star: 5 reaches from a quarter circle of 0.075 m to one of 0.3 m"),
+        Family("figure8", figure8,
+               dict(amplitudes=(0.1, 0.2, 0.3), scale=0.6, num_steps=100,
+                    centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, **_JITTER),
+               2, 1, dict(amplitudes=(0.1, 0.16, 0.3)),
+               "figure-8s of amplitude 0.06, 0.12, 0.18 m (one 2 s period, 100 samples)"),
+    )
+}
+
+VARIATIONS: dict[str, Variation] = {
+    v.name: v for v in (
+        Variation("clean", description="identical timing, equally spaced, no noise"),
+        Variation("noise_1mm", noise_std=0.001, description="1 mm in-plane noise"),
+        Variation("noise_3mm", noise_std=0.003, description="3 mm in-plane noise"),
+        Variation("velocity_profiles", profile_powers=(0.8, 1.25),
+                  description="each reach its own velocity profile s^p, p in [0.8, 1.25]"),
+        Variation("durations", durations=(0.8, 1.2),
+                  description="each reach its own duration, 0.8-1.2 s"),
+        Variation("off_midway", off_midway=True,
+                  description="held-out movement at 0.3 of the way between its neighbours"),
+    )
+}
+
+METHODS = ("paper", "default", "conditioned", "pca", "task_dmp_ik", "joint_dmp", "blend",
+           "nearest")
+#: Report labels; every table names the interpolation reading of the latent methods.
+METHOD_LABELS = {
+    "paper": "GPLVM+CP, latent averaging (paper)",
+    "default": "GPLVM+CP, task-space endpoints (library default)",
+    "conditioned": "GPLVM, neighbour-conditioned CP, task-space endpoints",
+    "pca": "PCA, neighbour-conditioned CP, task-space endpoints",
+    "task_dmp_ik": "DMP in task space + IK",
+    "joint_dmp": "DMP in joint space",
+    "blend": "time-normalised blend of neighbours",
+    "nearest": "nearest demonstration",
+}
+BASELINES = ("pca", "task_dmp_ik", "joint_dmp", "blend", "nearest")
+CANDIDATES = ("default", "conditioned")
+#: Methods with a modulated column: the representative's CP modulated to the other training
+#: movements (the latent ones share it within one latent space).
+MODULATED_METHODS = ("paper", "default", "conditioned", "pca", "joint_dmp")
+
+
+@dataclass
+class Case:
+    """One seeded data set with a held-out movement and everything needed to score it.
+
+    Lists hold one tensor per movement (``T_m`` may differ). ``x``/``q`` are what the
+    methods may see (noisy if the variation adds noise); ``x_clean``/``q_clean`` the
+    noise-free movements (the same tensors without noise). ``weight`` is where the held-out
+    task parameters lie between the neighbours' (0: the first, 1: the second).
+    ``target``: discrete ``start``/``goal`` (3,) and their IK ``q_ends`` (2, J); periodic
+    ``amplitude`` (relative to the representative's) and ``centre`` (3,).
+    """
+
+    family: Family
+    variation: Variation
+    seed: int
+    dt: float
+    x: list[torch.Tensor]
+    q: list[torch.Tensor]
+    x_clean: list[torch.Tensor]
+    q_clean: list[torch.Tensor]
+    representative: int
+    held_out: int
+    neighbours: tuple[int, int]
+    weight: float
+    target: dict[str, torch.Tensor]
+    plane: torch.Tensor  # (2, 3) in-plane axes of the task
+    floors: dict[str, tuple[torch.Tensor, torch.Tensor]] = field(default_factory=dict)
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the movements are rhythmic."""
+        return self.family.periodic
+
+    @property
+    def train(self) -> list[int]:
+        """Movements a method may see."""
+        return [m for m in range(len(self.x)) if m != self.held_out]
+
+    @property
+    def num_steps(self) -> int:
+        """Samples of the held-out movement (its duration is a task parameter)."""
+        return len(self.x[self.held_out])
+
+    def normalisers(self) -> dict[str, torch.Tensor]:
+        """Per-dimension variances over the whole data set (every movement, as seen)."""
+        x_all = torch.cat(self.x)
+        return {"joint": nmse_normaliser(torch.cat(self.q)), "task": nmse_normaliser(x_all),
+                "task_plane": nmse_normaliser(self.in_plane(x_all))}
+
+    def in_plane(self, x: torch.Tensor) -> torch.Tensor:
+        """In-plane coordinates ``(..., 2)`` (m) of task positions ``x (..., 3)``."""
+        return x @ self.plane.T
+
+
+def _draw(generator: torch.Generator, bounds: tuple[float, float], num: int) -> list[float]:
+    low, high = bounds
+    return (low + (high - low) * torch.rand(num, generator=generator, dtype=torch.float64)
+            ).tolist()
+
+
+def _weight(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> float:
+    """Where ``p`` lies on the segment ``a -> b`` (least squares), in [0, 1]."""
+    d = (b - a).reshape(-1)
+    return float(((p - a).reshape(-1) @ d / (d @ d)).clamp(0.0, 1.0))
+
+
+def make_case(family: Family | str, variation: Variation | str, seed: int, robot: Robot,
+              ik_options: dict[str, Any] | None = None) -> Case:
+    """Generate, solve IK for and describe one case (no method has run yet).
+
+    Raises:
+        ValueError: if the variation does not apply to the family.
+        RuntimeError: if IK fails (``solve_ik``).
+    """
+    family = FAMILIES[family] if isinstance(family, str) else family
+    variation = VARIATIONS[variation] if isinstance(variation, str) else variation
+    if not variation.applies_to(family):
+        raise ValueError(f"variation {variation.name!r} does not apply to {family.name!r}")
+    ik_options = dict(ik_options or {})
+    draws = torch.Generator().manual_seed(10_007 * int(seed) + 17)
+    options = dict(family.options, seed=int(seed))
+    if variation.off_midway:
+        options.update(family.off_midway)
+    num = (len(options["amplitudes"]) if family.periodic else options["num_reaches"])
+    powers = (_draw(draws, variation.profile_powers, num) if variation.profile_powers
+              else [1.0] * num)
+    if variation.profile_powers:
+        options["profile_powers"] = powers
+    clean = family.generator(**options, noise_std=0.0)
+    data = family.generator(**options, noise_std=variation.noise_std,
+                            noise_in_plane=True) if variation.noise_std > 0 else clean
+    dt = clean.dt
+    if variation.durations:
+        durations = _draw(draws, variation.durations, num)
+        x_clean = [reach_path(clean.params["target_start"][m], clean.params["target_goal"][m],
+                              duration=d, dt=dt, power=powers[m])
+                   for m, d in enumerate(durations)]
+        x = x_clean
+    else:
+        x_clean, x = list(clean.x), list(data.x)
+
+    def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
+        if len({len(p) for p in paths}) == 1:
+            return list(solve_ik(robot, torch.stack(paths), trajectory=True, **ik_options))
+        return [solve_ik(robot, p, trajectory=True, **ik_options) for p in paths]
+
+    q = ik(x)
+    q_clean = ik(x_clean) if variation.noise_std > 0 else q
+    h = family.held_out
+    a, b = h - 1, h + 1
+    if family.periodic:
+        amps = clean.params["amplitude"]
+        weight = _weight(amps[h:h + 1], amps[a:a + 1], amps[b:b + 1])
+        target = {"amplitude": amps[h] / amps[family.representative],
+                  "centre": clean.params["centre"][h]}
+    else:
+        ends = torch.stack([clean.params["target_start"], clean.params["target_goal"]], 1)
+        weight = _weight(ends[h], ends[a], ends[b])
+        q_guess = (1 - weight) * torch.stack([q[a][0], q[a][-1]]) + weight * torch.stack(
+            [q[b][0], q[b][-1]])
+        q_ends = solve_ik(robot, ends[h], trajectory=False, q0=q_guess, **ik_options)
+        target = {"start": ends[h, 0], "goal": ends[h, 1], "q_ends": q_ends}
+    case = Case(family=family, variation=variation, seed=int(seed), dt=dt, x=x, q=q,
+                x_clean=x_clean, q_clean=q_clean, representative=family.representative,
+                held_out=h, neighbours=(a, b), weight=weight, target=target,
+                plane=clean.params["plane"])
+    if variation.profile_powers:
+        steps = case.num_steps
+        s = minimum_jerk(steps)
+        known = {"rep_timing": s ** powers[family.representative],
+                 "neighbour_timing": (1 - weight) * s ** powers[a] + weight * s ** powers[b]}
+        for name, progress in known.items():
+            path = target["start"] + progress[:, None] * (target["goal"] - target["start"])
+            case.floors[name] = (path, ik([path])[0])
+    return case
+
+
+# -- latent spaces ------------------------------------------------------------------------
+
+
+@dataclass
+class _Space:
+    """A fitted latent space: training latents per movement, projection and decoding."""
+
+    Z: dict[int, torch.Tensor]
+    project: Callable[[torch.Tensor], torch.Tensor]
+    decode: Callable[[torch.Tensor], torch.Tensor]
+
+
+def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
+    train = case.train
+    lengths = [len(case.q[m]) for m in train]
+    Y = torch.cat([case.q[m] for m in train])
+    if kind == "gplvm":
+        model = fit_latent_space(Y, 2, sequence_lengths=lengths, seed=case.seed,
+                                 max_steps=max_steps)
+        Z = model.Z.detach()
+        return _Space(dict(zip(train, Z.split(lengths))),
+                      lambda q: model.project(q).detach(),
+                      lambda Z_new: decode(model, Z_new).detach())
+    pca = PCA(2).fit(Y)
+    return _Space(dict(zip(train, pca.Z.split(lengths))), pca.project, pca.predict)
+
+
+def _policy(case: Case) -> DiscreteDMP | PeriodicDMP:
+    return PeriodicDMP() if case.periodic else DiscreteDMP()
+
+
+def _tau(case: Case, length: int, demo_length: int) -> float:
+    return (length - 1) / (demo_length - 1)
+
+
+def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
+    """Joint paths of the training movements from the representative's latent CP."""
+    rep = case.representative
+    policy = _policy(case).fit(space.Z[rep][None], dt=case.dt)
+    out = {}
+    for m in case.train:
+        if m == rep:
+            continue
+        est = policy.estimate_modulation(space.Z[m][None])
+        Z, _ = policy.modulate(**est).rollout(num_steps=len(space.Z[m]))
+        out[m] = space.decode(Z[0].detach())
+    return out
+
+
+def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | None:
+    """Joint path of the held-out movement; ``reading``: ``latent_average``,
+    ``task_ends`` (representative CP) or ``conditioned`` (neighbour-blend CP)."""
+    rep, (a, b), w, steps = case.representative, case.neighbours, case.weight, case.num_steps
+    if case.periodic:
+        if reading == "task_ends":
+            return None  # no endpoints to ask for
+        if reading == "conditioned":
+            Z_blend = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
+            policy = PeriodicDMP().fit(Z_blend[None], dt=case.dt)
+            return space.decode(policy.rollout(num_steps=steps)[0][0].detach())
+        policy = PeriodicDMP().fit(space.Z[rep][None], dt=case.dt)
+        ea, eb = (policy.estimate_modulation(space.Z[m][None]) for m in (a, b))
+        mixed = {k: (1 - w) * ea[k] + w * eb[k] for k in ea}
+        return space.decode(policy.modulate(**mixed).rollout(num_steps=steps)[0][0].detach())
+    if reading == "conditioned":
+        demo = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
+    else:
+        demo = space.Z[rep]
+    policy = DiscreteDMP().fit(demo[None], dt=case.dt)
+    if reading == "latent_average":
+        z0 = (1 - w) * space.Z[a][0] + w * space.Z[b][0]
+        g = (1 - w) * space.Z[a][-1] + w * space.Z[b][-1]
+    else:
+        z0, g = space.project(case.target["q_ends"])
+    tau = _tau(case, steps, len(demo))
+    Z, _ = policy.modulate(z0=z0[None], g=g[None], tau=tau).rollout(num_steps=steps)
+    return space.decode(Z[0].detach())
+
+
+# -- methods -------------------------------------------------------------------------------
+
+
+@dataclass
+class Prediction:
+    """A method's joint paths: the held-out movement and the modulated training ones."""
+
+    held_out: torch.Tensor | None  # (T_h, J) or None where the method does not apply
+    modulated: dict[int, torch.Tensor] | None = None
+
+
+class _Runner:
+    """Runs every method on one case, sharing the fitted latent spaces."""
+
+    def __init__(self, case: Case, robot: Robot, ik_options: dict[str, Any], max_steps: int):
+        self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
+        self._spaces: dict[str, _Space] = {}
+        self._modulated: dict[str, dict[int, torch.Tensor]] = {}
+
+    def space(self, kind: str) -> _Space:
+        if kind not in self._spaces:
+            self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
+        return self._spaces[kind]
+
+    def modulated(self, kind: str) -> dict[int, torch.Tensor]:
+        if kind not in self._modulated:
+            self._modulated[kind] = _modulated(self.case, self.space(kind))
+        return self._modulated[kind]
+
+    def ik_path(self, x: torch.Tensor) -> torch.Tensor:
+        return solve_ik(self.robot, x, trajectory=True, **self.ik_options)
+
+    def __call__(self, method: str) -> Prediction:
+        c = self.case
+        rep, (a, b), w, steps = c.representative, c.neighbours, c.weight, c.num_steps
+        if method in ("paper", "default", "conditioned", "pca"):
+            kind = "pca" if method == "pca" else "gplvm"
+            reading = {"paper": "latent_average", "default": "task_ends"}.get(
+                method, "conditioned")
+            held = _latent_held_out(c, self.space(kind), reading)
+            return Prediction(held, self.modulated(kind))
+        if method == "blend":
+            return Prediction(blend([c.q[a], c.q[b]], [1 - w, w], steps))
+        if method == "nearest":
+            return Prediction(nearest([c.q[a], c.q[b]], [1 - w, w], steps))
+        if method == "task_dmp_ik":
+            if c.periodic:
+                x_new = periodic_transfer(c.x[rep], c.dt, c.target["amplitude"],
+                                          c.target["centre"], steps)
+            else:
+                x_new = dmp_transfer(c.x[rep], c.dt, c.target["start"], c.target["goal"], steps)
+            return Prediction(self.ik_path(x_new))
+        if method == "joint_dmp":
+            if c.periodic:
+                policy = PeriodicDMP().fit(c.q[rep][None], dt=c.dt)
+                ea, eb = (policy.estimate_modulation(c.q[m][None]) for m in (a, b))
+                baseline = ((1 - w) * ea["z_m"] + w * eb["z_m"])[0]
+                return Prediction(periodic_transfer(c.q[rep], c.dt, c.target["amplitude"],
+                                                    baseline, steps))
+            modulated = {m: dmp_transfer(c.q[rep], c.dt, c.q[m][0], c.q[m][-1], len(c.q[m]))
+                         for m in c.train if m != rep}
+            q_ends = c.target["q_ends"]
+            return Prediction(dmp_transfer(c.q[rep], c.dt, q_ends[0], q_ends[1], steps),
+                              modulated)
+        raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
+
+
+# -- scores --------------------------------------------------------------------------------
+
+
+def dtw_path(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Monotone alignment (dynamic time warping, squared Euclidean cost) of ``a (T, D)``
+    and ``b (S, D)``: index arrays ``(i, j)`` of equal length, from ``(0, 0)`` to
+    ``(T-1, S-1)``, each step advancing ``i``, ``j`` or both by one."""
+    cost = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+    T, S = cost.shape
+    acc = np.full((T + 1, S + 1), np.inf)
+    acc[0, 0] = 0.0
+    for i in range(1, T + 1):
+        row, prev = acc[i], acc[i - 1]
+        for j in range(1, S + 1):
+            row[j] = cost[i - 1, j - 1] + min(prev[j - 1], prev[j], row[j - 1])
+    i, j = T, S
+    path = [(T - 1, S - 1)]
+    while (i, j) != (1, 1):
+        steps = ((acc[i - 1, j - 1], i - 1, j - 1), (acc[i - 1, j], i - 1, j),
+                 (acc[i, j - 1], i, j - 1))
+        _, i, j = min(steps, key=lambda s: s[0])
+        path.append((i - 1, j - 1))
+    ii, jj = np.array(path[::-1]).T
+    return ii, jj
+
+
+def registered_nmse(pred: torch.Tensor, target: torch.Tensor, normaliser: torch.Tensor,
+                    align: tuple[np.ndarray, np.ndarray]) -> torch.Tensor:
+    """nMSE of ``pred`` against ``target`` along a monotone alignment ``(i, j)`` of their
+    samples (``dtw_path``): timing differences do not count, path differences do."""
+    i, j = (torch.as_tensor(k) for k in align)
+    return nmse(pred[i], target[j], normaliser)
+
+
+def _score(case: Case, q_pred: torch.Tensor, m: int, robot: Robot,
+           norm: dict[str, torch.Tensor], extra: bool) -> dict[str, float]:
+    x_pred = robot.fk(q_pred)
+    out = {}
+    truths = {"": (case.q[m], case.x[m])}
+    if case.variation.noise_std > 0:
+        truths["_clean"] = (case.q_clean[m], case.x_clean[m])
+    for suffix, (q_true, x_true) in truths.items():
+        out["joint" + suffix] = float(nmse(q_pred, q_true, norm["joint"])) / NMSE_UNITS
+        out["task" + suffix] = float(nmse(x_pred, x_true, norm["task"])) / NMSE_UNITS
+        out["task_plane" + suffix] = float(nmse(case.in_plane(x_pred), case.in_plane(x_true),
+                                                norm["task_plane"])) / NMSE_UNITS
+    if extra and case.variation.profile_powers:
+        scale = norm["task_plane"].sqrt()
+        align = dtw_path((case.in_plane(x_pred) / scale).numpy(),
+                         (case.in_plane(case.x[m]) / scale).numpy())
+        out["joint_registered"] = float(registered_nmse(q_pred, case.q[m], norm["joint"],
+                                                        align)) / NMSE_UNITS
+        out["task_registered"] = float(registered_nmse(x_pred, case.x[m], norm["task"],
+                                                       align)) / NMSE_UNITS
+    return out
+
+
+def evaluate_case(case: Case, robot: Robot, methods: Sequence[str] = METHODS, *,
+                  ik_options: dict[str, Any] | None = None, max_steps: int = 30
+                  ) -> list[dict[str, Any]]:
+    """Run ``methods`` on ``case``; one record per method with its scores (1e-3 nMSE).
+
+    A record: ``family``, ``variation``, ``seed``, ``method``, ``weight``, ``interpolated``
+    (``{space: value}`` or None where the method does not apply), ``modulated`` (mean over
+    the modulated movements, or None), ``floor`` (velocity cells: ``{timing: {space}}``).
+    """
+    ik_options = dict(ik_options or {})
+    runner = _Runner(case, robot, ik_options, max_steps)
+    norm = case.normalisers()
+    floors = {name: {"joint": float(nmse(q, case.q[case.held_out], norm["joint"])) / NMSE_UNITS,
+                     "task": float(nmse(x, case.x[case.held_out], norm["task"])) / NMSE_UNITS}
+              for name, (x, q) in case.floors.items()}
+    records = []
+    for method in methods:
+        pred = runner(method)
+        held = None if pred.held_out is None else _score(case, pred.held_out, case.held_out,
+                                                         robot, norm, extra=True)
+        modulated = None
+        if pred.modulated:
+            per = [_score(case, q_m, m, robot, norm, extra=False)
+                   for m, q_m in pred.modulated.items()]
+            modulated = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
+        records.append({"family": case.family.name, "variation": case.variation.name,
+                        "seed": case.seed, "method": method, "weight": case.weight,
+                        "interpolated": held, "modulated": modulated, "floor": floors})
+    return records
+
+
+# -- report --------------------------------------------------------------------------------
+
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    """Mean, sample std, 95 % t-interval half-width, max, n."""
+    v = np.asarray(values, dtype=np.float64)
+    n = len(v)
+    std = float(v.std(ddof=1)) if n > 1 else 0.0
+    half = float(_t975(n - 1) * std / math.sqrt(n)) if n > 1 else float("nan")
+    return {"mean": float(v.mean()), "std": std, "ci95": half, "max": float(v.max()), "n": n}
+
+
+def _t975(dof: int) -> float:
+    """Two-sided 95 % quantile of Student's t (table to 30 dof, then the normal's 1.96)."""
+    table = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
+             2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
+             2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+    return table[dof - 1] if 1 <= dof <= len(table) else 1.96
+
+
+@dataclass
+class GeneralisationReport:
+    """Records of a benchmark run and everything derived from them.
+
+    Attributes:
+        records: one dict per (family, variation, seed, method), see :func:`evaluate_case`.
+        settings: what was run (families, variations, seeds, methods, max_steps).
+    """
+
+    records: list[dict[str, Any]]
+    settings: dict[str, Any]
+
+    def cells(self) -> list[tuple[str, str]]:
+        """(family, variation) pairs in run order."""
+        seen: dict[tuple[str, str], None] = {}
+        for r in self.records:
+            seen[(r["family"], r["variation"])] = None
+        return list(seen)
+
+    def values(self, family: str, variation: str, method: str, column: str, space: str
+               ) -> list[float]:
+        """Per-seed values of one score (empty where the method does not apply)."""
+        out = []
+        for r in self.records:
+            if (r["family"], r["variation"], r["method"]) == (family, variation, method):
+                scores = r[column]
+                if scores is not None and space in scores:
+                    out.append(scores[space])
+        return out
+
+    def floor_values(self, family: str, variation: str, timing: str, space: str
+                     ) -> list[float]:
+        """Per-seed timing floors of a velocity-profile cell."""
+        return [r["floor"][timing][space] for r in self.records
+                if (r["family"], r["variation"]) == (family, variation)
+                and r["method"] == self.settings["methods"][0] and timing in r["floor"]]
+
+    def summary(self) -> dict[str, Any]:
+        """``{family/variation: {method: {column: {space: stats}}}}`` plus winners."""
+        out: dict[str, Any] = {}
+        for family, variation in self.cells():
+            cell: dict[str, Any] = {"methods": {}, "winner": {}}
+            for method in self.settings["methods"]:
+                cols = {}
+                for column in ("interpolated", "modulated"):
+                    spaces = {}
+                    for space in _spaces_of(self.records, family, variation, column):
+                        vals = self.values(family, variation, method, column, space)
+                        if vals:
+                            spaces[space] = _stats(vals)
+                    cols[column] = spaces
+                cell["methods"][method] = cols
+            for space in ("joint", "task"):
+                means = {m: s["interpolated"][space]["mean"]
+                         for m, s in cell["methods"].items() if space in s["interpolated"]}
+                cell["winner"][space] = min(means, key=means.get) if means else None
+            floors = {}
+            for timing in ("rep_timing", "neighbour_timing"):
+                for space in ("joint", "task"):
+                    vals = self.floor_values(family, variation, timing, space)
+                    if vals:
+                        floors.setdefault(timing, {})[space] = _stats(vals)
+            if floors:
+                cell["floor"] = floors
+            out[f"{family}/{variation}"] = cell
+        return out
+
+    def targets(self, candidate: str = "conditioned") -> list[dict[str, Any]]:
+        """Issue 12's targets for one candidate method, each with ``passed`` True/False."""
+        summary = self.summary()
+        checks = []
+        for key, cell in summary.items():
+            family, variation = key.split("/")
+            mine = cell["methods"].get(candidate, {}).get("interpolated", {})
+            for space in ("joint", "task"):
+                base = {b: cell["methods"][b]["interpolated"][space]["mean"]
+                        for b in BASELINES if b in cell["methods"]
+                        and space in cell["methods"][b]["interpolated"]}
+                if space not in mine or not base:
+                    continue
+                best = min(base, key=base.get)
+                checks.append({
+                    "target": f"{key}: mean {space} nMSE <= best baseline's",
+                    "value": f"{mine[space]['mean']:.3g} vs {best} {base[best]:.3g}",
+                    "passed": mine[space]["mean"] <= base[best]})
+            if family in ("parallel_radial", "parallel_long") and variation == "clean":
+                for column in ("modulated", "interpolated"):
+                    for space in ("joint", "task"):
+                        vals = self.values(family, variation, candidate, column, space)
+                        if not vals:
+                            continue
+                        mean = float(np.mean(vals))
+                        checks.append({
+                            "target": f"{key}: {column} {space} <= 1.0 on every seed, none "
+                                      "above 2x the mean",
+                            "value": f"max {max(vals):.3g}, mean {mean:.3g}",
+                            "passed": max(vals) <= 1.0 and max(vals) <= 2 * mean})
+            if variation == "velocity_profiles" and "floor" in cell:
+                timing = "neighbour_timing" if candidate in ("conditioned",) else "rep_timing"
+                for space in ("joint", "task"):
+                    reg = self.values(family, variation, candidate, "interpolated",
+                                      f"{space}_registered")
+                    raw = mine.get(space, {}).get("mean")
+                    floor = cell["floor"].get(timing, {}).get(space, {}).get("mean")
+                    if reg:
+                        checks.append({"target": f"{key}: registered {space} nMSE <= 2.0",
+                                       "value": f"{np.mean(reg):.3g}",
+                                       "passed": float(np.mean(reg)) <= 2.0})
+                    if raw is not None and floor is not None:
+                        checks.append({
+                            "target": f"{key}: raw {space} nMSE within 1.2x the timing floor "
+                                      f"({timing})",
+                            "value": f"{raw:.3g} vs floor {floor:.3g}",
+                            "passed": raw <= 1.2 * floor})
+        return checks
+
+    def markdown(self) -> str:
+        """Tables per family (interpolated and modulated, both readings labelled),
+        winners, and the targets with pass/miss marks."""
+        summary = self.summary()
+        lines = [
+            "# Generalisation benchmark",
+            "",
+            f"nMSE in units of 1e-3 ({NMSE_NORMALISER}). Each entry: mean +- std [95 % "
+            "t-interval half-width] over seeds "
+            f"({len(self.settings['seeds'])} per cell). *interpolated*: the held-out "
+            "movement, synthesised from the other demonstrations and its own task "
+            "parameters; *task (plane)*: task error over the two coordinates the task "
+            "varies in; *modulated*: the other training movements from the representative's "
+            "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: L-BFGS, at most "
+            f"{self.settings['max_steps']} steps.",
+            "",
+        ]
+        by_family: dict[str, list[str]] = {}
+        for key in summary:
+            by_family.setdefault(key.split("/")[0], []).append(key)
+        for family, keys in by_family.items():
+            lines += [f"## {family}", "", FAMILIES[family].description, ""]
+            lines += ["| variation | method | interp. joint | interp. task | interp. task "
+                      "(plane) | modulated joint | modulated task |",
+                      "| --- | --- | --- | --- | --- | --- | --- |"]
+            for key in keys:
+                cell = summary[key]
+                variation = key.split("/")[1]
+                for method, cols in cell["methods"].items():
+                    entries = []
+                    for column, space in (("interpolated", "joint"), ("interpolated", "task"),
+                                          ("interpolated", "task_plane"),
+                                          ("modulated", "joint"), ("modulated", "task")):
+                        s = cols[column].get(space)
+                        text = "n/a" if s is None else _fmt(s)
+                        if column == "interpolated" and space != "task_plane" and (
+                                cell["winner"].get(space) == method):
+                            text = f"**{text}**"
+                        entries.append(text)
+                    lines.append(f"| {variation} | {METHOD_LABELS[method]} | "
+                                 + " | ".join(entries) + " |")
+            lines.append("")
+            extra = _extra_lines(summary, keys)
+            if extra:
+                lines += extra + [""]
+        lines += ["## Winners (lowest mean interpolated nMSE)", "",
+                  "| cell | joint | task |", "| --- | --- | --- |"]
+        for key, cell in summary.items():
+            lines.append(f"| {key} | {cell['winner']['joint']} | {cell['winner']['task']} |")
+        lines.append("")
+        for candidate in CANDIDATES:
+            checks = self.targets(candidate)
+            passed = sum(c["passed"] for c in checks)
+            lines += [f"## Targets (issue 12) for `{candidate}`: {passed} of {len(checks)} "
+                      "pass", "", "| target | value | mark |", "| --- | --- | --- |"]
+            lines += [f"| {c['target']} | {c['value']} | {'pass' if c['passed'] else 'MISS'} |"
+                      for c in checks]
+            lines.append("")
+        return "\n".join(lines)
+
+    def plot(self, directory: str | Path) -> list[Path]:
+        """One PNG per family: interpolated joint and task nMSE per variation and method
+        (mean, 95 % interval), log scale."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        summary = self.summary()
+        paths = []
+        families = sorted({k.split("/")[0] for k in summary}, key=list(FAMILIES).index)
+        methods = self.settings["methods"]
+        for family in families:
+            keys = [k for k in summary if k.startswith(family + "/")]
+            fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=False)
+            for ax, space in zip(axes, ("joint", "task")):
+                for k, method in enumerate(methods):
+                    xs, ys, lo, hi = [], [], [], []
+                    for i, key in enumerate(keys):
+                        s = summary[key]["methods"][method]["interpolated"].get(space)
+                        if s is None:
+                            continue
+                        half = 0.0 if math.isnan(s["ci95"]) else s["ci95"]
+                        xs.append(i + (k - (len(methods) - 1) / 2) * 0.09)
+                        ys.append(s["mean"])
+                        lo.append(s["mean"] - max(s["mean"] - half, s["mean"] * 1e-2))
+                        hi.append(half)
+                    ax.errorbar(xs, ys, yerr=[lo, hi], fmt="o", ms=4, capsize=2,
+                                label=METHOD_LABELS[method])
+                ax.set_yscale("log")
+                ax.set_xticks(range(len(keys)), [k.split("/")[1] for k in keys], rotation=20)
+                ax.set_xlabel("variation")
+                ax.set_ylabel(f"held-out {space} nMSE (1e-3, log scale)")
+                ax.set_title(f"{family}: {space} space")
+                ax.grid(True, which="both", alpha=0.3)
+            axes[1].legend(fontsize=7, loc="best")
+            fig.suptitle(f"{family}: mean and 95 % interval over seeds")
+            fig.tight_layout()
+            paths.append(save_figure(fig, Path(directory) / f"generalisation_{family}.png",
+                                     dpi=110))
+        return paths
+
+    def save(self, directory: str | Path) -> list[Path]:
+        """Write ``generalisation.json`` (records, summary, targets), ``generalisation.md``
+        and the PNGs into ``directory``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        data = {"settings": self.settings, "units": "1e-3 (nMSE)",
+                "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
+                "targets": {c: self.targets(c) for c in CANDIDATES}, "records": self.records}
+        paths = [write_json(directory / "generalisation.json", data),
+                 write_text(directory / "generalisation.md", self.markdown() + "\n")]
+        return paths + self.plot(directory)
+
+
+def load_report(*paths: str | Path) -> GeneralisationReport:
+    """A report from one or more ``generalisation.json`` files (runs split over processes
+    are merged: records concatenated, settings' families/variations united)."""
+    import json
+
+    records: list[dict[str, Any]] = []
+    settings: dict[str, Any] | None = None
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        records += data["records"]
+        if settings is None:
+            settings = dict(data["settings"])
+        else:
+            for key in ("families", "variations"):
+                settings[key] = list(dict.fromkeys(settings[key] + data["settings"][key]))
+    if settings is None:
+        raise ValueError("load_report needs at least one generalisation.json")
+    return GeneralisationReport(records, settings)
+
+
+def _spaces_of(records: list[dict[str, Any]], family: str, variation: str, column: str
+               ) -> list[str]:
+    spaces: dict[str, None] = {}
+    for r in records:
+        if (r["family"], r["variation"]) == (family, variation) and r[column]:
+            spaces.update(dict.fromkeys(r[column]))
+    return list(spaces)
+
+
+def _fmt(s: dict[str, float]) -> str:
+    ci = "" if math.isnan(s["ci95"]) else f" [{s['ci95']:.2g}]"
+    return f"{s['mean']:.3g} +- {s['std']:.2g}{ci}"
+
+
+def _extra_lines(summary: dict[str, Any], keys: list[str]) -> list[str]:
+    """Noise cells against the clean movement; velocity cells: registered nMSE and floors."""
+    lines = []
+    for key in keys:
+        cell = summary[key]
+        extra = {}
+        for method, cols in cell["methods"].items():
+            for space in ("joint_clean", "task_clean", "joint_registered", "task_registered"):
+                if space in cols["interpolated"]:
+                    extra.setdefault(space, {})[method] = cols["interpolated"][space]
+        if not extra and "floor" not in cell:
+            continue
+        lines += [f"{key}, interpolated, further scores:", "",
+                  "| score | " + " | ".join(cell["methods"]) + " |",
+                  "| --- |" + " --- |" * len(cell["methods"])]
+        for space, per in extra.items():
+            label = space.replace("_clean", " vs clean").replace("_registered", " registered")
+            lines.append(f"| {label} | " + " | ".join(
+                _fmt(per[m]) if m in per else "n/a" for m in cell["methods"]) + " |")
+        for timing, spaces in cell.get("floor", {}).items():
+            lines.append(f"| timing floor ({timing.replace('_', ' ')}): joint / task | "
+                         + f"{_fmt(spaces['joint'])} / {_fmt(spaces['task'])} |"
+                         + " |" * (len(cell["methods"]) - 1))
+        lines.append("")
+    return lines
+
+
+QUICK = dict(families=("parallel_vertical", "figure8"), variations=("clean", "off_midway"),
+             seeds=(0, 1))
+
+
+def run_generalisation(
+    families: Iterable[str] = tuple(FAMILIES),
+    variations: Iterable[str] = tuple(VARIATIONS),
+    seeds: Iterable[int] = range(10),
+    methods: Sequence[str] = METHODS,
+    *,
+    robot: Robot | None = None,
+    max_steps: int = 30,
+    threads: int = 1,
+    out_dir: str | Path | None = None,
+) -> GeneralisationReport:
+    """Run every (family, variation) cell that applies, for every seed and method.
+
+    Args:
+        families, variations: keys of :data:`FAMILIES` and :data:`VARIATIONS`.
+        seeds: data-set seeds (placement jitter, noise, drawn profiles and durations).
+        methods: keys of :data:`METHODS`.
+        robot: default ``Robot.load("puma560")`` at its default end-effector rotation.
+        max_steps: L-BFGS trainer steps per GPLVM fit (bounded for the benchmark's budget).
+        threads: torch and BLAS threads (``motionlatent.threads``; one avoids the BLAS
+            pool's oversubscription stalls: 4x faster fits on a loaded 2-core machine).
+        out_dir: when given, the report so far is saved there after every cell (a long run
+            that is stopped keeps its finished cells) and at the end.
+
+    Returns:
+        The :class:`GeneralisationReport`.
+    """
+    families, variations, seeds = list(families), list(variations), list(seeds)
+    for name in families:
+        if name not in FAMILIES:
+            raise ValueError(f"unknown family {name!r}; choose from {list(FAMILIES)}")
+    for name in variations:
+        if name not in VARIATIONS:
+            raise ValueError(f"unknown variation {name!r}; choose from {list(VARIATIONS)}")
+    for name in methods:
+        if name not in METHODS:
+            raise ValueError(f"unknown method {name!r}; choose from {list(METHODS)}")
+    set_num_threads(threads)
+    robot = Robot.load("puma560") if robot is None else robot
+    ik_options = {"orientation": robot.default_rotation}
+    report = GeneralisationReport([], {"families": families, "variations": variations,
+                                       "seeds": seeds, "methods": list(methods),
+                                       "max_steps": max_steps, "robot": robot.name})
+    cells = [(f, v) for f in families for v in variations
+             if VARIATIONS[v].applies_to(FAMILIES[f])]
+    started = time.perf_counter()
+    for k, (family, variation) in enumerate(cells):
+        for seed in seeds:
+            case = make_case(family, variation, seed, robot, ik_options)
+            report.records += evaluate_case(case, robot, methods, ik_options=ik_options,
+                                            max_steps=max_steps)
+        log.info("cell %d/%d %s/%s done (%d seeds, %.0f s so far)", k + 1, len(cells), family,
+                 variation, len(seeds), time.perf_counter() - started)
+        if out_dir is not None:
+            write_json(Path(out_dir) / "generalisation.json",
+                       {"settings": report.settings, "records": report.records})
+    if out_dir is not None:
+        report.save(out_dir)
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Console entry ``motionlatent-generalisation``: run the benchmark, write the report."""
+    parser = argparse.ArgumentParser(prog="motionlatent-generalisation",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--out", required=True, help="output folder (JSON, Markdown, PNGs)")
+    parser.add_argument("--merge", nargs="+", metavar="JSON",
+                        help="merge finished runs' generalisation.json files into --out "
+                             "instead of running")
+    parser.add_argument("--quick", action="store_true",
+                        help="2 seeds, parallel_vertical and figure8, clean and off_midway")
+    parser.add_argument("--families", nargs="+", choices=list(FAMILIES))
+    parser.add_argument("--variations", nargs="+", choices=list(VARIATIONS))
+    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    parser.add_argument("--max-steps", type=int, default=30, help="L-BFGS steps per fit")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    if args.merge:
+        report = load_report(*args.merge)
+        report.save(args.out)
+        log.info("merged report in %s\n%s", args.out, report.markdown())
+        return
+    chosen = dict(QUICK) if args.quick else {"seeds": tuple(range(args.seeds))}
+    if args.families:
+        chosen["families"] = tuple(args.families)
+    if args.variations:
+        chosen["variations"] = tuple(args.variations)
+    report = run_generalisation(**chosen, methods=args.methods, max_steps=args.max_steps,
+                                threads=args.threads, out_dir=args.out)
+    log.info("report in %s\n%s", args.out, report.markdown())
