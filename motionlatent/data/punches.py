@@ -2,9 +2,10 @@
 joint-space representation ``Y`` of the paper's human-motion experiment.
 
 A punch of the chosen hand is a stretch of frames in which the arm is nearly straight
-(*reach*, shoulder-to-wrist distance over the arm's length, high), the hand is in front of
-the chest (along the body's facing direction) and not low at the side (its height relative
-to the pelvis above a threshold), and the hand moved fast to get there. Its *peak* is the
+(*reach*, shoulder-to-wrist distance over the arm's length, high), the hand is not behind
+the body (along its facing direction: punches thrown straight, side-on along the shoulder
+line, or rising all pass) and not low at the side (its height relative to the pelvis above a
+threshold), and the hand moved fast to get there. Its *peak* is the
 frame of full extension; the punch is cut from the rest before the strike to the rest after
 the retraction: speed minima around the strike and retraction speed peaks.
 
@@ -202,13 +203,16 @@ class PunchDetector:
 
     The defaults leave margin on both sides of what the two real captures show: punches
     reach 0.87-1.0 with the hand 0.6-0.9 ahead of the shoulders and strike at 4-9 m/s; a
-    guard has reach <= 0.65; a hand hanging at the side or winding up is at most ~0.15
-    ahead (often behind) and 0.2-0.4 arm lengths below the pelvis.
+    guard has reach <= 0.65; a hand hanging at the side or winding up is 0.2-0.4 arm
+    lengths below the pelvis. A punch thrown side-on (along the shoulder line) has the hand
+    ~0 ahead, a rising one 0.1-0.5: the direction criterion only rejects a hand behind the
+    body.
 
     Args:
         reach_min: a punch straightens the arm to at least this reach.
         forward_min: the hand is at least this far ahead of the shoulders' midpoint along
-            the facing direction (a hand hanging at the side has ~0).
+            the facing direction (negative: it may be a little behind; a side-on punch has
+            ~0).
         height_min: the hand is at least this high relative to the pelvis (a hand hanging
             at the side is ~0.2-0.5 arm lengths below it).
         speed_min: the strike's top hand speed is at least this, m/s.
@@ -228,7 +232,7 @@ class PunchDetector:
     """
 
     reach_min: float = 0.75
-    forward_min: float = 0.4
+    forward_min: float = -0.2
     height_min: float = -0.15
     speed_min: float = 1.0
     rest_fraction: float = 0.15
@@ -287,6 +291,33 @@ class PunchDetector:
                 continue
             peaks.append(peak)
         return peaks
+
+    def rejections(self, features: PunchFeatures, frame_time: float) -> dict[str, int]:
+        """Why the take's extensions are not punches: each maximum of reach (largest within
+        ``min_gap``, the arm at least half straight) is a candidate, counted under the first
+        criterion it fails (``reach_min``, ``forward_min``, ``height_min``, ``speed_min``:
+        the top hand speed within ``max_phase`` before it), or ``passed``."""
+        reach = features.reach
+        gap = max(1, round(self.min_gap / frame_time))
+        window = max(1, round(self.max_phase / frame_time))
+        counts = dict.fromkeys(("reach_min", "forward_min", "height_min", "speed_min",
+                                "passed"), 0)
+        for t in range(len(reach)):
+            around = reach[max(0, t - gap):t + gap + 1]
+            if reach[t] < 0.5 or reach[t] < around.max() or (
+                    t > 0 and reach[t - 1] == reach[t]):
+                continue
+            if reach[t] < self.reach_min:
+                counts["reach_min"] += 1
+            elif features.forward[t] < self.forward_min:
+                counts["forward_min"] += 1
+            elif features.height_over_pelvis[t] < self.height_min:
+                counts["height_min"] += 1
+            elif features.speed[max(0, t - window):t + 1].max() < self.speed_min:
+                counts["speed_min"] += 1
+            else:
+                counts["passed"] += 1
+        return counts
 
     def detect(self, features: PunchFeatures, frame_time: float) -> list[Punch]:
         """All punches in the take, in time order.
@@ -607,7 +638,8 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
     Raises:
         ValueError: on a bad ``hand``, frame range or label (labels must give distinct
             file names), a take of fewer than 3 frames, or when fewer than ``select``
-            punches are detected (the message lists the peaks found).
+            punches are detected (the message lists the peaks found and how many candidates
+            each criterion rejected, :meth:`PunchDetector.rejections`).
     """
     if hand not in ("right", "left"):
         raise ValueError(f"hand must be 'right' or 'left', got {hand!r}")
@@ -640,6 +672,18 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
                     "; ".join(f"{p.label}: frames {p.start}-{p.end}" for p in chosen))
         return PunchSet(skeleton, chosen, [], hand_name, arm, features, constant_tol)
 
-    detected = (detector or PunchDetector()).detect(features, bvh.frame_time)
+    detector = detector or PunchDetector()
+    detected = detector.detect(features, bvh.frame_time)
+    if len(detected) < select:
+        counts = detector.rejections(features, bvh.frame_time)
+        total = sum(counts.values())
+        reasons = ", ".join(f"{counts[k]} by {k} ({getattr(detector, k):g})"
+                            for k in ("reach_min", "forward_min", "height_min", "speed_min"))
+        raise ValueError(
+            f"asked for {select} {hand}-hand punches but only {len(detected)} were detected "
+            f"(peaks at {[p.peak for p in detected]}) in "
+            f"{path if not isinstance(path, BVH) else 'the take'}: of {total} extensions (maxima of "
+            f"reach), rejected {reasons}; {counts['passed']} passed those criteria; loosen "
+            "the PunchDetector thresholds or give frame_ranges explicitly")
     chosen = select_punches(detected, select, style_tolerance)
     return PunchSet(skeleton, chosen, detected, hand_name, arm, features, constant_tol)
