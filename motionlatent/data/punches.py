@@ -2,9 +2,10 @@
 joint-space representation ``Y`` of the paper's human-motion experiment.
 
 A punch of the chosen hand is a stretch of frames in which the arm is nearly straight
-(*reach*, shoulder-to-wrist distance over the arm's length, high), the hand is not behind
-the body (along its facing direction: punches thrown straight, side-on along the shoulder
-line, or rising all pass) and not low at the side (its height relative to the pelvis above a
+(*reach*, shoulder-to-wrist distance over the arm's length, high), the hand is away from
+the body's vertical axis (horizontally, in any direction: punches thrown straight, side-on
+along the shoulder line, or rising all pass, an arm hanging at the side does not), not behind
+the body (along its facing direction) and not low (its height relative to the pelvis above a
 threshold), and the hand moved fast to get there. Its *peak* is the
 frame of full extension; the punch is cut from the rest before the strike to the rest after
 the retraction: speed minima around the strike and retraction speed peaks.
@@ -90,6 +91,8 @@ class PunchFeatures:
         hand: (T, 3) hand position, metres.
         up: (3,) the world's up axis (a signed unit axis).
         facing: (T, 3) the body's horizontal facing direction (unit vectors).
+        away: (T,) horizontal distance of the hand from the shoulders' midpoint, in arm
+            lengths (a hand hanging at the side: about half the shoulder width, ~0.35).
     """
 
     reach: np.ndarray
@@ -101,6 +104,7 @@ class PunchFeatures:
     hand: np.ndarray
     up: np.ndarray
     facing: np.ndarray
+    away: np.ndarray | None = None
 
 
 def _pelvis(bvh: BVH) -> int:
@@ -151,6 +155,8 @@ def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
     lower = hand - elbow
     cos = np.einsum("ti,ti->t", upper, lower) / (
         np.linalg.norm(upper, axis=1) * np.linalg.norm(lower, axis=1))
+    offset = hand - middle
+    horizontal = offset - (offset @ up)[:, None] * up
     speed = (np.linalg.norm(np.gradient(hand, frame_time, axis=0), axis=1)
              if len(hand) > 1 else np.zeros(len(hand)))
     return PunchFeatures(
@@ -163,6 +169,7 @@ def punch_features(skeleton: Skeleton, arm: ArmJoints, other_arm: ArmJoints,
         hand=hand,
         up=up,
         facing=facing,
+        away=np.linalg.norm(horizontal, axis=1) / arm_length,
     )
 
 
@@ -205,14 +212,16 @@ class PunchDetector:
     reach 0.87-1.0 with the hand 0.6-0.9 ahead of the shoulders and strike at 4-9 m/s; a
     guard has reach <= 0.65; a hand hanging at the side or winding up is 0.2-0.4 arm
     lengths below the pelvis. A punch thrown side-on (along the shoulder line) has the hand
-    ~0 ahead, a rising one 0.1-0.5: the direction criterion only rejects a hand behind the
-    body.
+    ~0 ahead but ~1.3 arm lengths away from the body's axis; an arm hanging at the side is
+    ~0.35 away.
 
     Args:
         reach_min: a punch straightens the arm to at least this reach.
         forward_min: the hand is at least this far ahead of the shoulders' midpoint along
             the facing direction (negative: it may be a little behind; a side-on punch has
             ~0).
+        away_min: the hand is at least this far from the body's vertical axis through the
+            shoulders' midpoint, horizontally (any direction).
         height_min: the hand is at least this high relative to the pelvis (a hand hanging
             at the side is ~0.2-0.5 arm lengths below it).
         speed_min: the strike's top hand speed is at least this, m/s.
@@ -233,6 +242,7 @@ class PunchDetector:
 
     reach_min: float = 0.75
     forward_min: float = -0.2
+    away_min: float = 0.5
     height_min: float = -0.15
     speed_min: float = 1.0
     rest_fraction: float = 0.15
@@ -249,14 +259,16 @@ class PunchDetector:
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"PunchDetector.{name} must be a finite number >= 0, got "
                                  f"{value}")
-        for name in ("forward_min", "height_min"):
+        for name in ("forward_min", "away_min", "height_min"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"PunchDetector.{name} must be finite")
 
     def candidates(self, features: PunchFeatures) -> np.ndarray:
-        """(T,) bool: frames where the hand is extended in front of the body."""
+        """(T,) bool: frames where the hand is extended away from the body, not behind it."""
+        away = features.away if features.away is not None else np.full_like(features.reach,
+                                                                             np.inf)
         return ((features.reach >= self.reach_min) & (features.forward >= self.forward_min)
-                & (features.height_over_pelvis >= self.height_min))
+                & (away >= self.away_min) & (features.height_over_pelvis >= self.height_min))
 
     def peaks(self, features: PunchFeatures, frame_time: float) -> list[int]:
         """Frames of full extension in front of the body: one per run of candidate frames
@@ -295,13 +307,14 @@ class PunchDetector:
     def rejections(self, features: PunchFeatures, frame_time: float) -> dict[str, int]:
         """Why the take's extensions are not punches: each maximum of reach (largest within
         ``min_gap``, the arm at least half straight) is a candidate, counted under the first
-        criterion it fails (``reach_min``, ``forward_min``, ``height_min``, ``speed_min``:
+        criterion it fails (``reach_min``, ``forward_min``, ``away_min``, ``height_min``,
+        ``speed_min``:
         the top hand speed within ``max_phase`` before it), or ``passed``."""
         reach = features.reach
         gap = max(1, round(self.min_gap / frame_time))
         window = max(1, round(self.max_phase / frame_time))
-        counts = dict.fromkeys(("reach_min", "forward_min", "height_min", "speed_min",
-                                "passed"), 0)
+        counts = dict.fromkeys(("reach_min", "forward_min", "away_min", "height_min",
+                                "speed_min", "passed"), 0)
         for t in range(len(reach)):
             around = reach[max(0, t - gap):t + gap + 1]
             if reach[t] < 0.5 or reach[t] < around.max() or (
@@ -311,6 +324,8 @@ class PunchDetector:
                 counts["reach_min"] += 1
             elif features.forward[t] < self.forward_min:
                 counts["forward_min"] += 1
+            elif features.away is not None and features.away[t] < self.away_min:
+                counts["away_min"] += 1
             elif features.height_over_pelvis[t] < self.height_min:
                 counts["height_min"] += 1
             elif features.speed[max(0, t - window):t + 1].max() < self.speed_min:
@@ -678,7 +693,8 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         counts = detector.rejections(features, bvh.frame_time)
         total = sum(counts.values())
         reasons = ", ".join(f"{counts[k]} by {k} ({getattr(detector, k):g})"
-                            for k in ("reach_min", "forward_min", "height_min", "speed_min"))
+                            for k in ("reach_min", "forward_min", "away_min", "height_min",
+                                      "speed_min"))
         raise ValueError(
             f"asked for {select} {hand}-hand punches but only {len(detected)} were detected "
             f"(peaks at {[p.peak for p in detected]}) in "

@@ -25,15 +25,45 @@ def take_punches(take):
 
 
 def test_synthetic_punches_found_at_known_times(take, take_punches):
-    detected = take_punches.detected
-    # Four punches; the fast swings to full reach (arm hanging at the side, arm raised
-    # sideways) and the left punch are not right-hand punches.
+    # Four straight punches and the side-on one; the fast swing to full reach with the arm
+    # hanging at the side and the left punch are not right-hand punches.
+    side_on = [p for p in take_punches.detected if abs(p.peak - take.side_on_peak) <= 15]
+    assert len(side_on) == 1 and side_on[0].reach == pytest.approx(1.0, abs=1e-3)
+    detected = [p for p in take_punches.detected if p not in side_on]
     assert len(detected) == len(take.peaks)
     for punch, peak, start, end in zip(detected, take.peaks, take.starts, take.ends):
         assert abs(punch.peak - peak) <= 2
         assert abs(punch.start - start) <= 2
         assert abs(punch.end - end) <= 2
         assert punch.reach == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("turn", [math.pi / 2, -2.5])
+def test_detector_ignores_which_way_the_body_faces(take, take_punches, turn):
+    # The walk does not turn with the body, so the hand's world speed (and with it the
+    # rest frames) may move by a frame; the extensions do not.
+    turned = load_punches(synthetic_take(turn=turn).bvh)
+    assert [p.peak for p in turned.detected] == [p.peak for p in take_punches.detected]
+    np.testing.assert_allclose([p.frame_range for p in turned.detected],
+                               [p.frame_range for p in take_punches.detected], atol=2)
+
+
+def test_detector_finds_the_mirrored_take_with_the_other_hand(take, take_punches):
+    mirrored = synthetic_take(mirrored=True).bvh
+    left = load_punches(mirrored, hand="left")
+    assert [p.peak for p in left.detected] == [p.peak for p in take_punches.detected]
+    right = load_punches(mirrored, hand="right", select=1)
+    assert [p.peak for p in right.detected] == pytest.approx(take.left_peaks, abs=2)
+
+
+def test_too_few_punches_names_the_rejecting_criterion(take):
+    # Raising reach_min above every extension rejects all candidates by that criterion.
+    with pytest.raises(ValueError, match=r"only 0 were detected.*rejected [1-9]\d* by "
+                                         r"reach_min \(1\.1\), 0 by forward_min"):
+        load_punches(take.bvh, detector=PunchDetector(reach_min=1.1))
+    # The hanging arm reaches fully but stays at the side: away_min rejects it.
+    counts = PunchDetector().rejections(load_punches(take.bvh).features, 1 / 60)
+    assert counts["away_min"] >= 1 and counts["passed"] >= 5
 
 
 def test_synthetic_left_hand(take):
@@ -209,7 +239,8 @@ def test_custom_hand_names(take):
     with pytest.raises(ValueError, match="no right hand joint found"):
         load_punches(bvh)
     punches = load_punches(bvh, hand_joint="paw_a", other_hand_joint="paw_b")
-    assert [p.peak for p in punches.detected] == pytest.approx(take.peaks, abs=2)
+    expected = sorted(take.peaks + [take.side_on_peak])
+    assert [p.peak for p in punches.detected] == pytest.approx(expected, abs=2)
     assert punches.hand == "paw_a"
     with pytest.raises(ValueError, match="hand must be 'right' or 'left'"):
         load_punches(bvh, hand="RightHand")

@@ -69,6 +69,8 @@ class SyntheticTake:
             retraction settles): [start, end) is the punch rest to rest.
         thetas: shoulder pitch of each punch (0 = shoulder height, > 0 lower).
         left_peaks: frames of the left-hand punches.
+        side_on_peak: frame of full extension of the side-on punch (the arm thrown out
+            along the shoulder line, hand at shoulder height); not in ``peaks``.
         shoulder_height / arm_length: centimetres.
     """
 
@@ -78,14 +80,21 @@ class SyntheticTake:
     ends: list[int]
     thetas: list[float]
     left_peaks: list[int]
+    side_on_peak: int
     shoulder_height: float
     arm_length: float
 
 
-def synthetic_take() -> SyntheticTake:
-    """Four right punches (middle, low, high, high-ish), one left punch and two fast
-    full-reach distractors (arm hanging at the side, arm raised sideways), while the body
-    turns by 60 degrees and walks; zero pose = arms straight forward, facing +Z, Y up."""
+def synthetic_take(turn: float = 0.0, mirrored: bool = False) -> SyntheticTake:
+    """Four right punches (middle, low, high, high-ish), a side-on right punch, one left
+    punch and a fast full-reach distractor (arm hanging at the side), while the body turns
+    by 60 degrees and walks; zero pose = arms straight forward, facing +Z, Y up.
+
+    Args:
+        turn: extra constant body yaw (rad): the same take facing another way.
+        mirrored: the arms swap roles (the left arm throws what the right one did, yaw
+            mirrored): the same take for the other hand.
+    """
     fps = 60
     num_frames = int(8.5 * fps)
     t = np.arange(num_frames) / fps
@@ -130,7 +139,7 @@ def synthetic_take() -> SyntheticTake:
     motion[:, column("Hips", "Xposition")] = 10.0 * t
     motion[:, column("Hips", "Yposition")] = hips_height
     motion[:, column("Hips", "Zposition")] = 10.0 * np.sin(0.3 * t)
-    motion[:, column("Hips", "Yrotation")] = np.deg2rad(60.0) * t / t[-1]
+    motion[:, column("Hips", "Yrotation")] = np.deg2rad(60.0) * t / t[-1] + turn
 
     # Arms: shoulder pitch theta (Xrotation; 0 = forward at shoulder height, pi/2 = hanging),
     # elbow flexion phi (forearm Xrotation = -phi), shoulder yaw beta (Yrotation).
@@ -154,16 +163,18 @@ def synthetic_take() -> SyntheticTake:
              for tp, th in zip(peak_times, thetas)]
     moves += [
         (2.0, 2.2, 2.7, 2.9, np.array([np.pi / 2, 0.0, 0.0])),    # hanging at the side
-        (4.2, 4.4, 4.8, 5.0, np.array([0.0, 0.0, -np.pi / 2])),   # raised sideways
+        (4.2, 4.4, 4.8, 5.0, np.array([0.0, 0.0, -np.pi / 2])),   # side-on punch
     ]
     right = arm_path(moves)
     left_time = 7.6
     left = arm_path([(left_time - out_time, left_time, left_time, left_time + back_time,
                       np.array([0.1, 0.0, 0.0]))])
-    for side, angles in (("Right", right), ("Left", left)):
+    arms = (("Left", right), ("Right", left)) if mirrored else (("Right", right), ("Left", left))
+    for side, angles in arms:
+        yaw = -1.0 if mirrored else 1.0  # a mirror image turns the other way
         motion[:, column(f"{side}Arm", "Xrotation")] = angles[:, 0]
         motion[:, column(f"{side}ForeArm", "Xrotation")] = -angles[:, 1]
-        motion[:, column(f"{side}Arm", "Yrotation")] = angles[:, 2]
+        motion[:, column(f"{side}Arm", "Yrotation")] = yaw * angles[:, 2]
 
     frame = [round(tp * fps) for tp in peak_times]
     return SyntheticTake(
@@ -173,6 +184,7 @@ def synthetic_take() -> SyntheticTake:
         ends=[round((tp + back_time) * fps) + 1 for tp in peak_times],
         thetas=thetas,
         left_peaks=[round(left_time * fps)],
+        side_on_peak=round(4.6 * fps),
         shoulder_height=hips_height + spine,
         arm_length=upper + lower,
     )
