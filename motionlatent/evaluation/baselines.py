@@ -26,6 +26,7 @@ from collections.abc import Sequence
 import torch
 
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.gplvm.shape_alignment import resample_sequence
 
 __all__ = ["blend", "dmp_transfer", "nearest", "periodic_transfer", "resample"]
 
@@ -33,19 +34,13 @@ __all__ = ["blend", "dmp_transfer", "nearest", "periodic_transfer", "resample"]
 def resample(Y: torch.Tensor, num_steps: int) -> torch.Tensor:
     """``Y (T, D)`` at ``num_steps`` samples equally spaced in normalised time [0, 1].
 
-    Linear interpolation between neighbouring samples; ``num_steps == T`` returns ``Y``
-    unchanged (a copy), so a blend of equally long movements involves no interpolation.
+    Linear interpolation (:func:`~motionlatent.gplvm.shape_alignment.resample_sequence`):
+    the first and last samples are kept exactly, and ``num_steps == T`` returns ``Y``'s
+    values, so a blend of equally long movements involves no interpolation.
     """
-    if Y.ndim != 2 or Y.shape[0] < 2:
-        raise ValueError(f"Y must have shape (T >= 2, D), got {tuple(Y.shape)}")
-    if int(num_steps) != num_steps or num_steps < 2:
-        raise ValueError(f"num_steps must be an integer >= 2, got {num_steps!r}")
-    if num_steps == Y.shape[0]:
-        return Y.clone()
-    u = torch.linspace(0.0, Y.shape[0] - 1.0, int(num_steps), dtype=torch.float64)
-    low = u.floor().long().clamp(max=Y.shape[0] - 2)
-    frac = (u - low).to(Y.dtype)[:, None]
-    return Y[low] * (1.0 - frac) + Y[low + 1] * frac
+    if Y.ndim != 2:
+        raise ValueError(f"Y must have shape (T, D), got {tuple(Y.shape)}")
+    return resample_sequence(Y, int(num_steps))
 
 
 def _check_weights(movements: Sequence[torch.Tensor], weights: Sequence[float]) -> torch.Tensor:

@@ -1,0 +1,166 @@
+"""The generalisation benchmark's machinery (motionlatent.evaluation.generalisation) and its
+baselines: structure of a tiny run and facts derivable without the methods."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from motionlatent.data.synthetic import minimum_jerk, parallel_reaches, reach_path
+from motionlatent.evaluation import baselines
+from motionlatent.evaluation.generalisation import (
+    FAMILIES,
+    METHODS,
+    dtw_path,
+    load_report,
+    make_case,
+    registered_nmse,
+    run_generalisation,
+)
+from motionlatent.kinematics import Robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.load("puma560")
+
+
+@pytest.fixture(scope="module")
+def tiny(robot, tmp_path_factory):
+    out = tmp_path_factory.mktemp("generalisation")
+    report = run_generalisation(["parallel_vertical"], ["clean"], [0], METHODS, robot=robot,
+                                max_steps=2, out_dir=out)
+    return report, out
+
+
+def _independent_nmse(pred: np.ndarray, target: np.ndarray, data: np.ndarray) -> float:
+    # The documented convention: per-dimension population variance of the whole data set;
+    # a dimension constant over it (below 1e-12 of the largest) takes the others' mean.
+    variance = data.reshape(-1, data.shape[-1]).var(axis=0)
+    constant = variance < 1e-12 * variance.max()
+    variance[constant] = variance[~constant].mean()
+    return float((((pred - target) ** 2).mean(axis=0) / variance).mean())
+
+
+def test_tiny_run_structure_and_files(tiny):
+    report, out = tiny
+    assert [r["method"] for r in report.records] == list(METHODS)
+    summary = report.summary()
+    cell = summary["parallel_vertical/clean"]
+    assert set(cell["methods"]) == set(METHODS)
+    for method in METHODS:
+        assert set(cell["methods"][method]["interpolated"]) == {"joint", "task", "task_plane"}
+        assert cell["methods"][method]["interpolated"]["joint"]["n"] == 1
+    assert cell["winner"]["joint"] in METHODS
+    text = report.markdown()
+    assert "latent averaging (paper)" in text and "task-space endpoints" in text
+    assert "| target | value | mark |" in text
+    for name in ("generalisation.json", "generalisation.md",
+                 "generalisation_parallel_vertical.png"):
+        assert (out / name).stat().st_size > 0
+    reloaded = load_report(out / "generalisation.json")
+    assert reloaded.records == report.records and reloaded.settings["seeds"] == [0]
+
+
+def test_nearest_baseline_is_the_nmse_between_the_two_movements(tiny, robot):
+    # Midway between equally long neighbours, "nearest" is the first neighbour itself: its
+    # error is the nMSE between two generated movements, computed here from scratch.
+    report, _ = tiny
+    case = make_case("parallel_vertical", "clean", 0, robot,
+                     {"orientation": robot.default_rotation})
+    assert case.weight == pytest.approx(0.5)
+    record = next(r for r in report.records if r["method"] == "nearest")
+    a, h = case.neighbours[0], case.held_out
+    q = torch.stack(case.q).numpy()
+    x = torch.stack(case.x).numpy()
+    assert record["interpolated"]["joint"] == pytest.approx(
+        _independent_nmse(q[a], q[h], q) * 1e3, rel=1e-9)
+    # Task: x is constant over the vertical plane (normalised by the others' mean).
+    assert record["interpolated"]["task"] == pytest.approx(
+        _independent_nmse(x[a], x[h], x) * 1e3, rel=1e-9)
+
+
+def test_blend_of_identical_demonstrations_reproduces_them():
+    t = torch.linspace(0, 1, 37, dtype=torch.float64)
+    Y = torch.stack([t**2, torch.sin(3 * t), 1 - t], dim=-1)
+    torch.testing.assert_close(baselines.blend([Y, Y], [0.3, 0.7], 37), Y, rtol=0,
+                               atol=1e-15)
+    # Extrapolating weights reproduce them too; a straight line resamples exactly.
+    torch.testing.assert_close(baselines.blend([Y, Y], [-0.5, 1.5], 37), Y, rtol=0,
+                               atol=1e-14)
+    line = torch.stack([t, 2 * t], dim=-1)
+    u = torch.linspace(0, 1, 11, dtype=torch.float64)
+    torch.testing.assert_close(baselines.resample(line, 11), torch.stack([u, 2 * u], -1))
+    with pytest.raises(ValueError, match="sum to 1"):
+        baselines.blend([Y, Y], [0.5, 0.6], 37)
+
+
+def test_task_dmp_transfers_a_straight_reach_exactly():
+    # A straight minimum-jerk reach is an affine image of any other per dimension, so the
+    # scaled DMP maps one onto the other; z does not move (the unscaled form keeps it).
+    start = torch.tensor([0.6, -0.1, 0.0], dtype=torch.float64)
+    goal = torch.tensor([0.6, 0.2, 0.1], dtype=torch.float64)
+    demo = reach_path(start, goal, duration=1.0, dt=0.02).double()
+    new_start = torch.tensor([0.6, 0.0, -0.05], dtype=torch.float64)
+    new_goal = torch.tensor([0.6, 0.1, 0.3], dtype=torch.float64)
+    out = baselines.dmp_transfer(demo, 0.02, new_start.double(), new_goal.double(), 51)
+    expected = reach_path(new_start, new_goal, duration=1.0, dt=0.02)
+    torch.testing.assert_close(out, expected, rtol=0, atol=1e-6)
+    # Retimed (tau = 1.2), the discrete integration at another step size costs < 1 mm.
+    out = baselines.dmp_transfer(demo, 0.02, new_start.double(), new_goal.double(), 61)
+    expected = reach_path(new_start, new_goal, duration=1.2, dt=0.02)
+    torch.testing.assert_close(out, expected, rtol=0, atol=1e-3)
+    assert float((out[:, 0] - 0.6).abs().max()) < 1e-12
+
+
+def test_dtw_aligns_a_retimed_copy():
+    s = minimum_jerk(60).numpy()
+    path = np.stack([s, 2 * s], axis=-1)
+    retimed = np.stack([s**1.3, 2 * s**1.3], axis=-1)
+    i, j = dtw_path(path, path)
+    assert (i == j).all() and len(i) == 60
+    i, j = dtw_path(retimed, path)
+    assert (np.diff(i) >= 0).all() and (np.diff(j) >= 0).all()
+    assert (i[0], j[0], i[-1], j[-1]) == (0, 0, 59, 59)
+    a, b = torch.as_tensor(retimed), torch.as_tensor(path)
+    norm = torch.ones(2, dtype=torch.float64)
+    raw = float(((a - b) ** 2).mean(0).mean())
+    assert float(registered_nmse(a, b, norm, (i, j))) < 0.1 * raw
+
+
+def test_case_variations(robot):
+    ik = {"orientation": robot.default_rotation}
+    off = make_case("parallel_vertical", "off_midway", 1, robot, ik)
+    # offsets -0.075, -0.03, 0.075: (0.045 / 0.15) of the way.
+    assert off.weight == pytest.approx(0.3, abs=1e-9)
+    velocity = make_case("star", "velocity_profiles", 2, robot, ik)
+    assert set(velocity.floors) == {"rep_timing", "neighbour_timing"}
+    durations = make_case("parallel_long", "durations", 3, robot, ik)
+    lengths = [len(x) for x in durations.x]
+    assert len(set(lengths)) > 1 and all(41 <= n <= 61 for n in lengths)
+    noisy = make_case("parallel_vertical", "noise_3mm", 0, robot, ik)
+    # In-plane noise: the plane's normal coordinate (x) stays constant; the clean copy is
+    # the same placement without noise.
+    assert float(torch.cat(noisy.x)[:, 0].std()) < 1e-12
+    assert 0.001 < float((noisy.x[0] - noisy.x_clean[0]).norm(dim=-1).mean()) < 0.01
+    with pytest.raises(ValueError, match="does not apply"):
+        make_case("figure8", "durations", 0, robot, ik)
+    assert FAMILIES["figure8"].periodic
+
+
+def test_generators_keep_their_defaults_and_validate_new_options():
+    base = parallel_reaches()
+    same = parallel_reaches(offsets=[-0.15, -0.09, -0.03, 0.03, 0.09, 0.15])
+    torch.testing.assert_close(base.x, same.x, rtol=0, atol=1e-15)
+    powers = parallel_reaches(profile_powers=[1.0] * 6)
+    torch.testing.assert_close(base.x, powers.x, rtol=0, atol=0)
+    with pytest.raises(ValueError, match="profile_powers"):
+        parallel_reaches(profile_powers=[1.0, 2.0])
+    with pytest.raises(ValueError, match="offsets"):
+        parallel_reaches(offsets=[0.0])
+    path = reach_path(torch.zeros(3), torch.ones(3), duration=0.8, dt=0.02, power=1.2)
+    assert path.shape == (41, 3) and float(path[-1].sum()) == pytest.approx(3.0)
+    assert math.isclose(float(path[0].abs().sum()), 0.0)
