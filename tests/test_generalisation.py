@@ -100,7 +100,7 @@ def test_blend_of_identical_demonstrations_reproduces_them():
 
 def test_task_dmp_transfers_a_straight_reach_exactly():
     # A straight minimum-jerk reach is an affine image of any other per dimension, so the
-    # scaled DMP maps one onto the other; z does not move (the unscaled form keeps it).
+    # scaled DMP maps one onto the other; x does not move (the unscaled form keeps it).
     start = torch.tensor([0.6, -0.1, 0.0], dtype=torch.float64)
     goal = torch.tensor([0.6, 0.2, 0.1], dtype=torch.float64)
     demo = reach_path(start, goal, duration=1.0, dt=0.02).double()
@@ -113,7 +113,7 @@ def test_task_dmp_transfers_a_straight_reach_exactly():
     out = baselines.dmp_transfer(demo, 0.02, new_start.double(), new_goal.double(), 61)
     expected = reach_path(new_start, new_goal, duration=1.2, dt=0.02)
     torch.testing.assert_close(out, expected, rtol=0, atol=1e-3)
-    assert float((out[:, 0] - 0.6).abs().max()) < 1e-12
+    assert float((out[:, 0] - 0.6).abs().max()) < 1e-9  # the weight fit's round-off
 
 
 def test_dtw_aligns_a_retimed_copy():
