@@ -138,7 +138,9 @@ def _bracket(heights: np.ndarray, height: float, candidates: Sequence[int]
         a, b = cands[-2], cands[-1]
     else:
         a, b = cands[0], cands[1]
-    w = (height - heights[a]) / (heights[b] - heights[a])
+    span = heights[b] - heights[a]
+    # Punches of one height (a straight and a side-on one) are blended half and half.
+    w = 0.5 if abs(span) < 1e-9 else (height - heights[a]) / span
     return a, b, float(w)
 
 
@@ -216,9 +218,11 @@ def plausibility(take: _Take, Y: torch.Tensor, asked_height: float) -> dict[str,
     positions = take.punches.joint_positions(Y)
     bvh = take.punches.skeleton.bvh
     rest = take.punches.joint_positions(take.Y[0][:1])[0]
+    # A joint with position channels (the pelvis under a dummy root) is not a rigid bone.
+    translated = set(bvh.channel_joint[bvh.position_mask].tolist())
     bone_error = 0.0
     for j, joint in enumerate(bvh.joints):
-        if joint.parent >= 0:
+        if joint.parent >= 0 and j not in translated:
             length = (positions[:, j] - positions[:, joint.parent]).norm(dim=-1)
             at_rest = (rest[j] - rest[joint.parent]).norm()
             bone_error = max(bone_error, float((length - at_rest).abs().max()))
@@ -260,8 +264,14 @@ class PunchLOOResult:
         """JSON-ready: per-punch scores, their means, the winner per space, the checks."""
         summary = {m: {s: float(np.mean([r[s] for r in rows])) for s in ("joint", "task")}
                    for m, rows in self.scores.items()}
+        # Interior punches: the held-out height lies between two training punches' (the
+        # lowest and highest held out ask every method to extrapolate).
+        inner = [i for i in range(len(self.heights))
+                 if min(self.heights) < self.heights[i] < max(self.heights)]
+        interior = {m: {s: float(np.mean([rows[i][s] for i in inner])) for s in
+                        ("joint", "task")} for m, rows in self.scores.items()} if inner else {}
         return {"take": self.name, "heights": self.heights, "units": "1e-3 (nMSE)",
-                "per_punch": self.scores, "mean": summary,
+                "per_punch": self.scores, "mean": summary, "mean_interior": interior,
                 "winner": {s: min(summary, key=lambda m: summary[m][s]) for s in
                            ("joint", "task")},
                 "new_heights": self.new_heights,
@@ -285,12 +295,20 @@ class PunchLOOResult:
         lines.append("| **mean** | " + " | ".join(
             f"{m['mean'][k]['joint']:.4g} / {m['mean'][k]['task']:.4g}" for k in methods)
             + " |")
+        if m["mean_interior"]:
+            lines.append("| **mean, interior punches** | " + " | ".join(
+                f"{m['mean_interior'][k]['joint']:.4g} / {m['mean_interior'][k]['task']:.4g}"
+                for k in methods) + " |")
+        lines.append("")
         for k in ("paper", "conditioned"):
             if k in methods and "blend" in methods:
                 for s in ("joint", "task"):
                     ok = m["mean"][k][s] < m["mean"]["blend"][s]
-                    lines.append(f"\nTarget: `{k}` beats the blend baseline in {s} space "
-                                 f"(mean): {'pass' if ok else 'MISS'}")
+                    inner = m["mean_interior"]
+                    ok_inner = bool(inner) and inner[k][s] < inner["blend"][s]
+                    lines.append(f"- target: `{k}` beats the blend baseline in {s} space: "
+                                 f"mean {'pass' if ok else 'MISS'}, interior punches "
+                                 f"{'pass' if ok_inner else 'MISS'}")
         lines += ["", f"### {self.name}: punches at new heights (plausibility)", "",
                   "| method | asked height | extension (>= 0.95) | height error (<= 0.02 m) | "
                   "bone length error (m) | peak hand speed (m/s) | repeated frames |",

@@ -1,0 +1,72 @@
+"""Punch leave-one-out (motionlatent.experiments.punch_loo) on the synthetic take."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent / "data"))
+from mocap_reference import synthetic_take  # noqa: E402
+
+from motionlatent.data.punches import load_punches  # noqa: E402
+from motionlatent.evaluation.baselines import blend  # noqa: E402
+from motionlatent.evaluation.errors import nmse, nmse_normaliser  # noqa: E402
+from motionlatent.experiments.punch_loo import (  # noqa: E402
+    _Take,
+    load_all_punches,
+    plausibility,
+    run_punch_loo,
+)
+
+
+@pytest.fixture(scope="module")
+def punches():
+    take = synthetic_take()
+    first = load_punches(take.bvh, select=1)
+    return load_punches(take.bvh, frame_ranges=[p.frame_range for p in first.detected])
+
+
+def test_captured_punches_pass_their_own_checks(punches):
+    take = _Take.from_punches(punches)
+    for Y, height in zip(take.Y, take.heights):
+        checks = plausibility(take, Y, float(height))
+        assert all(c["passed"] for c in checks.values()), checks
+        assert checks["peak_height_error"]["value"] == pytest.approx(0.0, abs=1e-12)
+    frozen = torch.cat([take.Y[0][:1], take.Y[0]])  # the first frame twice
+    assert plausibility(take, frozen, float(take.heights[0]))["repeated_frames"]["value"] == 1
+
+
+def test_leave_one_out_blend_scores_are_the_blend_of_the_bracketing_punches(punches):
+    result = run_punch_loo(punches, ["blend"], max_steps=1)
+    take = _Take.from_punches(punches)
+    assert len(result.scores["blend"]) == len(punches.punches) == 5
+    norm = nmse_normaliser(torch.cat(take.Y))
+    # Punch 2 (by height) lies between punches 1 and 3 (its neighbours in height).
+    h, a, b = 2, 1, 3
+    w = (take.heights[h] - take.heights[a]) / (take.heights[b] - take.heights[a])
+    expected = blend([take.Y[a], take.Y[b]], [1 - w, w], len(take.Y[h]))
+    assert result.scores["blend"][h]["joint"] == pytest.approx(
+        float(nmse(expected, take.Y[h], norm)) * 1e3, rel=1e-9)
+    metrics = result.metrics()
+    assert metrics["winner"]["joint"] == "blend" and len(metrics["new_heights"]) == 4
+    assert np.all(np.diff(metrics["heights"]) >= 0)
+    assert "punches at new heights" in result.markdown()
+
+
+def test_leave_one_out_latent_methods_run(punches):
+    result = run_punch_loo(punches, ["paper", "conditioned"], max_steps=2)
+    for rows in result.scores.values():
+        assert all(np.isfinite([r["joint"], r["task"]]).all() for r in rows)
+    assert set(result.checks) == {"paper", "conditioned"}
+
+
+def test_loo_needs_three_punches():
+    take = synthetic_take()
+    two = load_punches(take.bvh, frame_ranges=[(40, 90), (190, 240)])
+    with pytest.raises(ValueError, match=">= 3 punches"):
+        run_punch_loo(two)
+    assert len(load_all_punches.__doc__) > 0
