@@ -26,7 +26,8 @@ _EXPORTS = {
     "motionlatent.data.synthetic": ["GridDataset", "TrajectoryDataset", "figure8", "grid",
                                     "parallel_reaches", "star"],
     "motionlatent.dmp": ["DiscreteDMP", "PeriodicDMP"],
-    "motionlatent.experiments": ["PunchResult", "run_punch"],
+    "motionlatent.experiments": ["PunchResult", "run_generalisation", "run_punch",
+                                 "run_punch_loo"],
     "motionlatent.export": ["TaskSpace", "export_latent_space", "load_latent_space",
                             "load_robot", "robot_metadata"],
     "motionlatent.generation": ["GeneratedMovement", "generate", "movement_latents"],
@@ -49,7 +50,12 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
         star,
     )
     from motionlatent.dmp import DiscreteDMP, PeriodicDMP
-    from motionlatent.experiments import PunchResult, run_punch
+    from motionlatent.experiments import (
+        PunchResult,
+        run_generalisation,
+        run_punch,
+        run_punch_loo,
+    )
     from motionlatent.export import (
         TaskSpace,
         export_latent_space,
@@ -120,7 +126,9 @@ __all__ = [
     "run_grid",
     "run_latent_pipeline",
     "run_pipeline",
+    "run_generalisation",
     "run_punch",
+    "run_punch_loo",
     "star",
     "write_bvh",
 ]

@@ -8,7 +8,7 @@ winners, targets with pass/miss) and one PNG per family; ``--merge a/generalisat
 b/generalisation.json --out c/`` joins runs split over processes (``--families``).
 """
 
-from motionlatent.evaluation.generalisation import main
+from motionlatent.experiments.generalisation import main
 
 if __name__ == "__main__":
     main()

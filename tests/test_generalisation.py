@@ -1,4 +1,4 @@
-"""The generalisation benchmark's machinery (motionlatent.evaluation.generalisation) and its
+"""The generalisation benchmark's machinery (motionlatent.experiments.generalisation) and its
 baselines: structure of a tiny run and facts derivable without the methods."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import torch
 
 from motionlatent.data.synthetic import minimum_jerk, parallel_reaches, reach_path
 from motionlatent.evaluation import baselines
-from motionlatent.evaluation.generalisation import (
+from motionlatent.experiments.generalisation import (
     FAMILIES,
     METHODS,
     dtw_path,

@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
+from helpers.mocap_reference import synthetic_take
 
-sys.path.insert(0, str(Path(__file__).parent / "data"))
-from mocap_reference import synthetic_take  # noqa: E402
-
-from motionlatent.data.punches import load_punches  # noqa: E402
-from motionlatent.evaluation.baselines import blend  # noqa: E402
-from motionlatent.evaluation.errors import nmse, nmse_normaliser  # noqa: E402
-from motionlatent.experiments.punch_loo import (  # noqa: E402
+from motionlatent.data.punches import load_punches
+from motionlatent.evaluation.baselines import blend
+from motionlatent.evaluation.errors import nmse, nmse_normaliser
+from motionlatent.experiments.punch_loo import (
     _Take,
     load_all_punches,
     plausibility,

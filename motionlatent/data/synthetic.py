@@ -179,9 +179,9 @@ def reach_path(
     ``num_steps`` samples when given: the exact path of a generated reach replayed with
     another duration or velocity profile (no resampling error).
     """
-    _check_positive("duration", duration)
-    _check_positive("dt", dt)
-    _check_positive("power", power)
+    check_positive(duration, "duration")
+    check_positive(dt, "dt")
+    check_positive(power, "power")
     steps = round(duration / dt) + 1 if num_steps is None else num_steps
     s = minimum_jerk(steps, dtype=torch.float64) ** power
     start = torch.as_tensor(start, dtype=torch.float64)

@@ -14,7 +14,10 @@ nMSE                   ``motionlatent.evaluation``; reported in units of 1e-3
 
 Modules: ``runners`` (``grid_runner``, ``trajectory_runner``, ``punch_runner``: what
 ``conf/runner/`` names), ``punch`` (``run_punch``, ``PunchResult``, the latent variants),
-``punch_plots`` (figures). The prior that makes punches share one latent shape lives in
+``punch_plots`` (figures), ``generalisation`` (issue 12's benchmark: ``run_generalisation``,
+held-out movements of synthetic families against ground truth, beside the baselines of
+``motionlatent.evaluation.baselines``), ``punch_loo`` (``run_punch_loo``: every punch of a
+take held out in turn, plausibility checks at new heights). The prior that makes punches share one latent shape lives in
 ``motionlatent.gplvm.shape_alignment``, the topology measures (``sequence_topology``,
 re-exported here) in ``motionlatent.evaluation.topology``.
 """
@@ -36,6 +39,8 @@ from motionlatent.experiments.punch import (
     mocap_file,
     run_punch,
 )
+from motionlatent.experiments.generalisation import GeneralisationReport, run_generalisation
+from motionlatent.experiments.punch_loo import PunchLOOResult, load_all_punches, run_punch_loo
 from motionlatent.experiments.punch_plots import plot_hand_paths, plot_latent_topology, plot_punches
 from motionlatent.evaluation.topology import sequence_topology, spearman
 
@@ -44,18 +49,23 @@ __all__ = [
     "VARIANTS",
     "AlignedVariant",
     "FitContext",
+    "GeneralisationReport",
     "LatentVariant",
     "PlainVariant",
+    "PunchLOOResult",
     "PunchResult",
     "StagedVariant",
     "align_turns",
     "capture_noise_floor",
     "default_variants",
+    "load_all_punches",
     "mocap_file",
     "plot_hand_paths",
     "plot_latent_topology",
     "plot_punches",
+    "run_generalisation",
     "run_punch",
+    "run_punch_loo",
     "sequence_topology",
     "spearman",
 ]

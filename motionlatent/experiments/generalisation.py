@@ -81,7 +81,7 @@ from motionlatent.evaluation.baselines import (
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
 from motionlatent.kinematics import Robot
-from motionlatent.pipeline import decode, solve_ik
+from motionlatent.pipeline import decode, require_ik
 from motionlatent.threads import set_num_threads
 from motionlatent.training import fit_latent_space
 
@@ -303,7 +303,7 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
 
     Raises:
         ValueError: if the variation does not apply to the family.
-        RuntimeError: if IK fails (``solve_ik``).
+        RuntimeError: if IK fails (``require_ik``).
     """
     family = FAMILIES[family] if isinstance(family, str) else family
     variation = VARIATIONS[variation] if isinstance(variation, str) else variation
@@ -334,8 +334,8 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
 
     def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
         if len({len(p) for p in paths}) == 1:
-            return list(solve_ik(robot, torch.stack(paths), trajectory=True, **ik_options))
-        return [solve_ik(robot, p, trajectory=True, **ik_options) for p in paths]
+            return list(require_ik(robot, torch.stack(paths), trajectory=True, **ik_options))
+        return [require_ik(robot, p, trajectory=True, **ik_options) for p in paths]
 
     q = ik(x)
     q_clean = ik(x_clean) if variation.noise_std > 0 else q
@@ -351,7 +351,7 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
         weight = _weight(ends[h], ends[a], ends[b])
         q_guess = (1 - weight) * torch.stack([q[a][0], q[a][-1]]) + weight * torch.stack(
             [q[b][0], q[b][-1]])
-        q_ends = solve_ik(robot, ends[h], trajectory=False, q0=q_guess, **ik_options)
+        q_ends = require_ik(robot, ends[h], trajectory=False, q0=q_guess, **ik_options)
         target = {"start": ends[h, 0], "goal": ends[h, 1], "q_ends": q_ends}
     case = Case(family=family, variation=variation, seed=int(seed), dt=dt, x=x, q=q,
                 x_clean=x_clean, q_clean=q_clean, representative=family.representative,
@@ -477,7 +477,7 @@ class _Runner:
         return self._modulated[kind]
 
     def ik_path(self, x: torch.Tensor) -> torch.Tensor:
-        return solve_ik(self.robot, x, trajectory=True, **self.ik_options)
+        return require_ik(self.robot, x, trajectory=True, **self.ik_options)
 
     def __call__(self, method: str) -> Prediction:
         c = self.case
