@@ -15,6 +15,7 @@ from motionlatent.experiments.generalisation import (
     FAMILIES,
     METHODS,
     dtw_path,
+    evaluate_case,
     load_report,
     make_case,
     registered_nmse,
@@ -164,3 +165,17 @@ def test_generators_keep_their_defaults_and_validate_new_options():
     path = reach_path(torch.zeros(3), torch.ones(3), duration=0.8, dt=0.02, power=1.2)
     assert path.shape == (41, 3) and float(path[-1].sum()) == pytest.approx(3.0)
     assert math.isclose(float(path[0].abs().sum()), 0.0)
+
+
+def test_periodic_baselines_and_the_exact_task_space_transfer(robot):
+    # A figure-8 of amplitude A is the one of amplitude A' scaled about its centre, so the
+    # periodic DMP in task space (amplitude ratio, known centre and period) is exact.
+    ik = {"orientation": robot.default_rotation}
+    case = make_case("figure8", "off_midway", 0, robot, ik)
+    assert case.period == pytest.approx(2.0) and case.weight == pytest.approx(0.3)
+    records = evaluate_case(case, robot, ["task_dmp_ik", "joint_dmp", "blend", "nearest"],
+                            ik_options=ik)
+    scores = {r["method"]: r["interpolated"] for r in records}
+    assert scores["task_dmp_ik"]["task"] < 1e-6
+    assert all(np.isfinite(list(s.values())).all() for s in scores.values())
+    assert scores["nearest"]["task"] > scores["blend"]["task"]

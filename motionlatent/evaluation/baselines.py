@@ -104,12 +104,13 @@ def dmp_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch
 
 
 def periodic_transfer(demo: torch.Tensor, dt: float, amplitude: float | torch.Tensor,
-                      baseline: torch.Tensor, num_steps: int,
+                      baseline: torch.Tensor, num_steps: int, period: float | None = None,
                       policy: PeriodicDMP | None = None) -> torch.Tensor:
     """A periodic DMP fitted to ``demo (T, D)``, rolled out at ``amplitude`` (relative to
-    the demonstration's, scalar or ``(D,)``) about ``baseline (D,)`` for ``num_steps``."""
+    the demonstration's, scalar or ``(D,)``) about ``baseline (D,)`` for ``num_steps``;
+    ``period`` (s) when known, else estimated from the data."""
     policy = PeriodicDMP() if policy is None else policy
-    fitted = policy.fit(demo[None], dt=dt)
+    fitted = policy.fit(demo[None], dt=dt, period=period)
     A = torch.as_tensor(amplitude, dtype=torch.float64).reshape(1, -1)
     z, _ = fitted.modulate(A=A, z_m=baseline[None]).rollout(num_steps=num_steps)
     return z[0].detach()

@@ -270,6 +270,12 @@ class Case:
         return [m for m in range(len(self.x)) if m != self.held_out]
 
     @property
+    def period(self) -> float | None:
+        """Periodic families: the period (s), a known task parameter (each demonstration
+        is one cycle); ``None`` for reaches."""
+        return len(self.x[0]) * self.dt if self.periodic else None
+
+    @property
     def num_steps(self) -> int:
         """Samples of the held-out movement (its duration is a task parameter)."""
         return len(self.x[self.held_out])
@@ -395,10 +401,6 @@ def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
     return _Space(dict(zip(train, pca.Z.split(lengths))), pca.project, pca.predict)
 
 
-def _policy(case: Case) -> DiscreteDMP | PeriodicDMP:
-    return PeriodicDMP() if case.periodic else DiscreteDMP()
-
-
 def _tau(case: Case, length: int, demo_length: int) -> float:
     return (length - 1) / (demo_length - 1)
 
@@ -406,7 +408,8 @@ def _tau(case: Case, length: int, demo_length: int) -> float:
 def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
     """Joint paths of the training movements from the representative's latent CP."""
     rep = case.representative
-    policy = _policy(case).fit(space.Z[rep][None], dt=case.dt)
+    policy = (PeriodicDMP().fit(space.Z[rep][None], dt=case.dt, period=case.period)
+              if case.periodic else DiscreteDMP().fit(space.Z[rep][None], dt=case.dt))
     out = {}
     for m in case.train:
         if m == rep:
@@ -426,9 +429,9 @@ def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | 
             return None  # no endpoints to ask for
         if reading == "conditioned":
             Z_blend = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
-            policy = PeriodicDMP().fit(Z_blend[None], dt=case.dt)
+            policy = PeriodicDMP().fit(Z_blend[None], dt=case.dt, period=case.period)
             return space.decode(policy.rollout(num_steps=steps)[0][0].detach())
-        policy = PeriodicDMP().fit(space.Z[rep][None], dt=case.dt)
+        policy = PeriodicDMP().fit(space.Z[rep][None], dt=case.dt, period=case.period)
         ea, eb = (policy.estimate_modulation(space.Z[m][None]) for m in (a, b))
         mixed = {k: (1 - w) * ea[k] + w * eb[k] for k in ea}
         return space.decode(policy.modulate(**mixed).rollout(num_steps=steps)[0][0].detach())
@@ -495,17 +498,17 @@ class _Runner:
         if method == "task_dmp_ik":
             if c.periodic:
                 x_new = periodic_transfer(c.x[rep], c.dt, c.target["amplitude"],
-                                          c.target["centre"], steps)
+                                          c.target["centre"], steps, c.period)
             else:
                 x_new = dmp_transfer(c.x[rep], c.dt, c.target["start"], c.target["goal"], steps)
             return Prediction(self.ik_path(x_new))
         if method == "joint_dmp":
             if c.periodic:
-                policy = PeriodicDMP().fit(c.q[rep][None], dt=c.dt)
+                policy = PeriodicDMP().fit(c.q[rep][None], dt=c.dt, period=c.period)
                 ea, eb = (policy.estimate_modulation(c.q[m][None]) for m in (a, b))
                 baseline = ((1 - w) * ea["z_m"] + w * eb["z_m"])[0]
                 return Prediction(periodic_transfer(c.q[rep], c.dt, c.target["amplitude"],
-                                                    baseline, steps))
+                                                    baseline, steps, c.period))
             modulated = {m: dmp_transfer(c.q[rep], c.dt, c.q[m][0], c.q[m][-1], len(c.q[m]))
                          for m in c.train if m != rep}
             q_ends = c.target["q_ends"]
@@ -738,6 +741,28 @@ class GeneralisationReport:
                             "passed": raw <= 1.2 * floor})
         return checks
 
+    def overview(self) -> str:
+        """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
+        reading, the library default, ``conditioned`` and the best baseline, and the winner."""
+        summary = self.summary()
+        lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
+                 "conditioned | best baseline | winner joint / task |",
+                 "| --- | --- | --- | --- | --- | --- |"]
+        for key, cell in summary.items():
+            def pair(method: str) -> str:
+                cols = cell["methods"].get(method, {}).get("interpolated", {})
+                if "joint" not in cols:
+                    return "n/a"
+                return f"{cols['joint']['mean']:.3g} / {cols['task']['mean']:.3g}"
+            base = {b: cell["methods"][b]["interpolated"]["joint"]["mean"] for b in BASELINES
+                    if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
+            best = min(base, key=base.get) if base else None
+            lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
+                         f"{pair('conditioned')} | "
+                         f"{'n/a' if best is None else best + ' ' + pair(best)} | "
+                         f"{cell['winner']['joint']} / {cell['winner']['task']} |")
+        return "\n".join(lines)
+
     def markdown(self) -> str:
         """Tables per family (interpolated and modulated, both readings labelled),
         winners, and the targets with pass/miss marks."""
@@ -753,6 +778,10 @@ class GeneralisationReport:
             "varies in; *modulated*: the other training movements from the representative's "
             "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
+            "",
+            "## Overview (interpolated joint / task, mean over seeds)",
+            "",
+            self.overview(),
             "",
         ]
         by_family: dict[str, list[str]] = {}
