@@ -689,6 +689,7 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
 
     detector = detector or PunchDetector()
     detected = detector.detect(features, bvh.frame_time)
+    source = "the take" if isinstance(path, BVH) else str(path)
     if len(detected) < select:
         counts = detector.rejections(features, bvh.frame_time)
         total = sum(counts.values())
@@ -698,8 +699,7 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         raise ValueError(
             f"asked for {select} {hand}-hand punches but only {len(detected)} were detected "
             f"(peaks at {[p.peak for p in detected]}) in "
-            f"{path if not isinstance(path, BVH) else 'the take'}: of {total} extensions (maxima of "
-            f"reach), rejected {reasons}; {counts['passed']} passed those criteria; loosen "
+            f"{source}: of {total} extensions (maxima of reach), rejected {reasons}; {counts['passed']} passed those criteria; loosen "
             "the PunchDetector thresholds or give frame_ranges explicitly")
     chosen = select_punches(detected, select, style_tolerance)
     return PunchSet(skeleton, chosen, detected, hand_name, arm, features, constant_tol)

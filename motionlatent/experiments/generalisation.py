@@ -37,7 +37,8 @@ set of the case, every movement): ``interpolated`` is the held-out movement (joi
 and ``task_plane``: task error over the two in-plane coordinates the task varies in);
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
-``paper``, ``default`` and ``conditioned`` have the same modulated column). Noise cells also score against the noise-free movement
+``paper``, ``default`` and ``conditioned`` have the same modulated column). Noise cells
+also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, or the neighbours' blended progress)
 and a *registered* nMSE (after a monotone time alignment, DTW, to the ground truth).
@@ -54,7 +55,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -76,7 +77,6 @@ from motionlatent.evaluation.baselines import (
     dmp_transfer,
     nearest,
     periodic_transfer,
-    resample,
 )
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
@@ -490,7 +490,8 @@ class _Runner:
             reading = {"paper": "latent_average", "default": "task_ends"}.get(
                 method, "conditioned")
             held = _latent_held_out(c, self.space(kind), reading)
-            return Prediction(held, self.modulated(kind))
+            return Prediction(held, self.modulated(kind) if method in MODULATED_METHODS
+                              else None)
         if method == "blend":
             return Prediction(blend([c.q[a], c.q[b]], [1 - w, w], steps))
         if method == "nearest":
@@ -776,7 +777,8 @@ class GeneralisationReport:
             "movement, synthesised from the other demonstrations and its own task "
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
-            "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: L-BFGS, at most "
+            "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: "
+            "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
             "## Overview (interpolated joint / task, mean over seeds)",
