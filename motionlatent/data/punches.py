@@ -699,7 +699,8 @@ def load_punches(path: str | os.PathLike | BVH, hand: str = "right", select: int
         raise ValueError(
             f"asked for {select} {hand}-hand punches but only {len(detected)} were detected "
             f"(peaks at {[p.peak for p in detected]}) in "
-            f"{source}: of {total} extensions (maxima of reach), rejected {reasons}; {counts['passed']} passed those criteria; loosen "
-            "the PunchDetector thresholds or give frame_ranges explicitly")
+            f"{source}: of {total} extensions (maxima of reach), rejected {reasons}; "
+            f"{counts['passed']} passed those criteria; loosen the PunchDetector thresholds "
+            "or give frame_ranges explicitly")
     chosen = select_punches(detected, select, style_tolerance)
     return PunchSet(skeleton, chosen, detected, hand_name, arm, features, constant_tol)

@@ -18,8 +18,8 @@ Modules: ``runners`` (``grid_runner``, ``trajectory_runner``, ``punch_runner``: 
 held-out movements of synthetic families against ground truth, beside the baselines of
 ``motionlatent.evaluation.baselines``), ``punch_loo`` (``run_punch_loo``: every punch of a
 take held out in turn, plausibility checks at new heights). The prior that makes punches
-share one latent shape lives in ``motionlatent.gplvm.shape_alignment``, the topology measures (``sequence_topology``,
-re-exported here) in ``motionlatent.evaluation.topology``.
+share one latent shape lives in ``motionlatent.gplvm.shape_alignment``, the topology
+measures (``sequence_topology``, re-exported here) in ``motionlatent.evaluation.topology``.
 """
 
 from __future__ import annotations
