@@ -404,26 +404,31 @@ def main(argv: Sequence[str] | None = None) -> None:
     import argparse
 
     from motionlatent._io import write_json, write_text
-    from motionlatent.data.punches import mocap_dir
+    from motionlatent.data.captures import mocap_file
 
     parser = argparse.ArgumentParser(prog="motionlatent-punch-loo",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("takes", nargs="*", help="BVH files (default: the two shared takes "
-                        "in $MOTIONLATENT_MOCAP_DIR)")
+    parser.add_argument("takes", nargs="*", help="BVH files (default: the CMU excerpt and the "
+                        "Bandai take, from $MOTIONLATENT_MOCAP_DIR or the shipped captures)")
     parser.add_argument("--out", required=True, help="output folder (JSON, Markdown)")
     parser.add_argument("--max-steps", type=int, default=60)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    takes = [Path(t) for t in args.takes] or [
-        mocap_dir() / "cmu_14_03_excerpt.bvh", mocap_dir() / "dataset-1_punch_normal_002.bvh"]
+    takes = [Path(t) for t in args.takes]
+    if not takes:
+        for name in ("cmu_14_03_excerpt.bvh", "dataset-1_punch_normal_002.bvh"):
+            try:
+                takes.append(mocap_file(name))
+            except FileNotFoundError as err:
+                log.warning("skipping %s: %s", name, err)
     out, texts = {}, []
     for path in takes:
         if not path.is_file():
             raise FileNotFoundError(f"motion capture {path} not found (set "
                                     "MOTIONLATENT_MOCAP_DIR or pass the file)")
-        result = run_punch_loo(load_all_punches(path), name=path.stem,
-                               max_steps=args.max_steps)
-        out[path.stem] = result.metrics()
+        stem = path.name.removesuffix(".gz").removesuffix(".bvh")
+        result = run_punch_loo(load_all_punches(path), name=stem, max_steps=args.max_steps)
+        out[stem] = result.metrics()
         texts.append(result.markdown())
     write_json(Path(args.out) / "punch_loo.json", out)
     write_text(Path(args.out) / "punch_loo.md", "\n\n".join(texts) + "\n")
