@@ -23,6 +23,9 @@ from motionlatent.experiments.generalisation import (
 )
 from motionlatent.kinematics import Robot
 
+# The tiny runs cut their GPLVM fits short on purpose (machinery, not accuracy).
+pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
+
 
 @pytest.fixture(scope="module")
 def robot():

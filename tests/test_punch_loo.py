@@ -17,6 +17,9 @@ from motionlatent.experiments.punch_loo import (
     run_punch_loo,
 )
 
+# The fits here are cut short on purpose (machinery, not accuracy).
+pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
+
 
 @pytest.fixture(scope="module")
 def punches():
