@@ -832,10 +832,8 @@ class GeneralisationReport:
     def plot(self, directory: str | Path) -> list[Path]:
         """One PNG per family: interpolated joint and task nMSE per variation and method
         (mean, 95 % interval), log scale."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        # Built without pyplot (as motionlatent.plotting): the user's backend is left alone.
+        from matplotlib.figure import Figure
 
         summary = self.summary()
         paths = []
@@ -843,7 +841,8 @@ class GeneralisationReport:
         methods = self.settings["methods"]
         for family in families:
             keys = [k for k in summary if k.startswith(family + "/")]
-            fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=False)
+            fig = Figure(figsize=(12, 4.2))
+            axes = fig.subplots(1, 2)
             for ax, space in zip(axes, ("joint", "task")):
                 for k, method in enumerate(methods):
                     xs, ys, lo, hi = [], [], [], []
