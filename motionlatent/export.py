@@ -4,10 +4,13 @@
 
 - ``format`` / ``format_version``: ``"motionlatent.latent_space"``, version 1;
 - ``motionlatent_version``: the library that wrote it;
-- ``model``: what rebuilds the GPLVM: ``latent_dim``, sizes, ``scale_data``, dtype,
-  ``sequence_lengths`` and the priors / back-constraint as ``{"_target_": ..., args}``;
+- ``model``: what rebuilds the GPLVM (``GPLVM.config``): its class (``_target_``: ``GPLVM``
+  or a subclass such as ``SparseGPLVM``), ``latent_dim``, sizes, ``scale_data``, dtype,
+  ``sequence_lengths``, the priors / back-constraint as ``{"_target_": ..., args}`` and, for
+  sparse models, ``options`` (``num_inducing``, ``approximation``, ...);
 - ``state_dict``: latents (or back-constraint weights), ``raw_*`` hyperparameters, the
-  normalised training data ``Y`` and the normalisation ``data_mean`` / ``data_scale``;
+  normalised training data ``Y`` and the normalisation ``data_mean`` / ``data_scale``
+  (sparse models: also the inducing inputs and, stochastic, ``q(u)``);
 - ``checksum``: SHA-256 of the settings and state tensors, so silent corruption is caught;
 - ``metadata``: plain data from the caller (robot name, dataset, resolved config). The app
   (and :func:`robot_metadata`) adds what decoding to task space needs without the training
@@ -49,6 +52,7 @@ from motionlatent.gplvm.serialization import (
     checksum,
     latent_space_payload,
 )
+from motionlatent.gplvm.sparse import SparseGPLVM
 from motionlatent.kinematics import Robot
 
 __all__ = [
@@ -115,6 +119,15 @@ def _component(config: Any, base: type, where: str) -> Any:
     return cls(**arguments)
 
 
+def _model_class(target: Any) -> type[GPLVM]:
+    """The GPLVM class a file names (``motionlatent.gplvm.GPLVM`` or a subclass only)."""
+    module, _, name = str(target).rpartition(".")
+    cls = getattr(gplvm, name, None) if module == "motionlatent.gplvm" else None
+    if not (name in gplvm.__all__ and isinstance(cls, type) and issubclass(cls, GPLVM)):
+        raise ValueError(f"model._target_ names an unknown GPLVM class: {target!r}")
+    return cls
+
+
 def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
     """Load a latent-space file (or a training checkpoint) as a ``GPLVM``.
 
@@ -166,7 +179,15 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
         Y = state_dict["Y"] * state_dict["data_scale"] + state_dict["data_mean"]
         latent_dim = int(settings["latent_dim"])
         back_constraint = settings["back_constraint"]
-        model = GPLVM(
+        cls = _model_class(settings["_target_"])
+        options = dict(settings.get("options", {}))  # sparse models: M, approximation, ...
+        if issubclass(cls, SparseGPLVM):
+            # Distinct placeholder inducing inputs: K_uu stays well conditioned until the
+            # state is loaded.
+            options["inducing_init"] = torch.arange(
+                options["num_inducing"], dtype=dtype, device=Y.device
+            )[:, None].expand(-1, latent_dim)
+        model = cls(
             Y,
             latent_dim,
             # Placeholders: every value below is overwritten by load_state_dict.
@@ -182,6 +203,7 @@ def load_latent_space(path: str | Path, map_location: Any = None) -> GPLVM:
             sequence_lengths=settings["sequence_lengths"],
             scale_data=settings["scale_data"],
             dtype=dtype,
+            **options,
         )
         model.load_state_dict(state_dict, strict=True)
     except (KeyError, TypeError, RuntimeError) as err:

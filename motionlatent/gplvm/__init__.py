@@ -17,8 +17,8 @@ Notation (METHOD.md, Lawrence 2005):
 Roles: ``model`` (GPLVM), ``kernels`` and ``likelihood`` (the math of ``nll`` and its
 closed-form gradient), ``priors`` (Gaussian, GPDM dynamics) and ``back_constraints``
 (``Z = g(Y)``), ``init`` (PCA, Laplacian eigenmaps, random, from an array or a model),
-``pca`` (the linear baseline). The measures (nMSE, neighbourhood preservation) live in
-``motionlatent.evaluation``; ``nmse``, ``nmse_normaliser`` and ``neighbour_preservation``
+``sparse`` (inducing-point GPLVMs for large N), ``pca`` (the linear baseline). The
+measures (nMSE, neighbourhood preservation) live in ``motionlatent.evaluation``; ``nmse``, ``nmse_normaliser`` and ``neighbour_preservation``
 stay importable from here (``metrics``).
 """
 
@@ -53,6 +53,13 @@ from motionlatent.gplvm import metrics as _metrics
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.pca import PCA, principal_components
 from motionlatent.gplvm.priors import DynamicsPrior, GaussianPrior, LatentPrior, sequence_slices
+from motionlatent.gplvm.sparse import (
+    APPROXIMATIONS,
+    SparseGPLVM,
+    StochasticSparseGPLVM,
+    inducing_kmeans,
+    inducing_subset,
+)
 from motionlatent.gplvm.shape_alignment import (
     ShapeAlignmentPrior,
     align_shapes,
@@ -64,6 +71,9 @@ __all__ = [
     "GPLVM",
     "PCA",
     "ShapeAlignmentPrior",
+    "SparseGPLVM",
+    "StochasticSparseGPLVM",
+    "APPROXIMATIONS",
     "BackConstraint",
     "DynamicsPrior",
     "GaussianPrior",
@@ -72,6 +82,8 @@ __all__ = [
     "NotPositiveDefiniteError",
     "POSITIVE_FLOOR",
     "gaussian_nll",
+    "inducing_kmeans",
+    "inducing_subset",
     "align_shapes",
     "init_from_array",
     "init_from_model",

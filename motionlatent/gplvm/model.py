@@ -331,6 +331,13 @@ class GPLVM(nn.Module):
                 value = value + prior.nll(Z, self.sequence_lengths)
         return value
 
+    def training_nll(self) -> torch.Tensor:
+        """What one training evaluation minimises: :meth:`nll` (full batch).
+
+        Mini-batch models (``StochasticSparseGPLVM``) return an unbiased estimate instead.
+        """
+        return self.nll()
+
     @property
     def has_closed_form_gradient(self) -> bool:
         """Whether :meth:`nll_and_gradient` applies: no priors and no back-constraint."""

@@ -96,7 +96,7 @@ class GPLVMLitModule(LitModule):
                 return loss
             for parameter in parameters:  # zero_grad(set_to_none) without its dynamo guard
                 parameter.grad = None
-            loss = model.nll()
+            loss = model.training_nll()  # nll(), or a mini-batch estimate of it
             self.manual_backward(loss)
             return loss
 

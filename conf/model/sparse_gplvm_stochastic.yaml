@@ -1,0 +1,10 @@
+# Sparse GPLVM with an explicit q(u), trained on mini-batches (Hensman et al. 2013): for
+# N >= 10^5. Pair it with trainer=adam_stochastic (L-BFGS needs a deterministic loss).
+_target_: motionlatent.gplvm.StochasticSparseGPLVM
+_partial_: true
+latent_dim: 2
+num_inducing: 100
+batch_size: 1000
+inducing_init:
+  _target_: motionlatent.gplvm.inducing_kmeans
+  _partial_: true

@@ -1,0 +1,471 @@
+r"""Sparse (inducing-point) GPLVMs for 10^4-10^5 data points: O(N M^2), no N x N matrix.
+
+``M`` inducing inputs ``Z_u (M, q)`` in latent space carry the GP: with ``K_uu = k(Z_u,
+Z_u)``, ``K_uf = k(Z_u, Z)`` and ``Q_nn = K_fu K_uu^-1 K_uf``, the models here replace the
+exact GPLVM's ``log N(Y | 0, K_nn + b3 I)`` by
+
+- ``"vfe"`` (default): Titsias' (2009) collapsed variational bound (Titsias & Lawrence 2010
+  use it for the GPLVM; here on point latents, as in Lawrence 2007's sparse GPLVM)
+
+      F = log N(Y | 0, Q_nn + b3 I) - D / (2 b3) tr(K_nn - Q_nn)  <=  log p(Y | Z, b);
+
+- ``"dtc"``: the same without the trace term (Seeger et al. 2003; the "projected
+  process"), not a bound;
+- ``"fitc"``: ``log N(Y | 0, Q_nn + diag(K_nn - Q_nn) + b3 I)`` (Snelson & Ghahramani 2006).
+
+With ``Z_u = Z`` (``M = N`` inducing inputs at the training latents) ``Q_nn = K_nn``, so
+all three equal the exact log-likelihood, and so do the predictions; since ``F <= log p``
+with equality there, the bound's gradient w.r.t. ``Z`` and the hyperparameters equals the
+exact one and its gradient w.r.t. ``Z_u`` vanishes (the tests check all of these).
+
+Evaluation (``Lambda`` the per-point noise, ``b3`` except for FITC): ``L_uu L_uu^T = K_uu +
+jitter``, ``V = L_uu^-1 K_uf`` and ``A = V Lambda^-1/2`` (``M x N``), ``L_B L_B^T = I + A
+A^T``, ``c = L_B^-1 A Lambda^-1/2 Y``. Then ``log|Q_nn + Lambda| = sum log Lambda + 2 sum
+log diag L_B`` and ``Y^T (Q_nn + Lambda)^-1 Y = |Lambda^-1/2 Y|^2 - |c|^2`` (matrix
+inversion lemma): two ``M x N`` triangular solves / products, one ``M x M`` Cholesky.
+
+:class:`StochasticSparseGPLVM` keeps ``q(u)`` explicit (Hensman, Fusi & Lawrence 2013,
+whitened): its bound is a sum over data points, so a mini-batch gives an unbiased estimate
+and each Adam step costs ``O(B M^2)`` for a batch of ``B``, whatever ``N``. The collapsed
+bound cannot be split so (its ``log|I + A A^T|`` couples every point), hence the choice.
+
+References:
+    Titsias, M. (2009). Variational learning of inducing variables in sparse Gaussian
+    processes. AISTATS.
+    Lawrence, N. D. (2007). Learning for larger datasets with the Gaussian process latent
+    variable model. AISTATS.
+    Hensman, J., Fusi, N., Lawrence, N. D. (2013). Gaussian processes for big data. UAI.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import torch
+from torch import nn
+
+from motionlatent._checks import as_matrix
+from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
+from motionlatent.gplvm.likelihood import robust_cholesky
+from motionlatent.gplvm.model import GPLVM
+
+__all__ = [
+    "APPROXIMATIONS",
+    "SparseGPLVM",
+    "StochasticSparseGPLVM",
+    "inducing_kmeans",
+    "inducing_subset",
+]
+
+#: The sparse approximations of :class:`SparseGPLVM` (see the module docstring).
+APPROXIMATIONS = ("vfe", "dtc", "fitc")
+
+InducingInit = Callable[[torch.Tensor, int], torch.Tensor]
+
+# Latents used to pick the initial length-scale (median pairwise distance): a subset keeps
+# it O(N) at N = 10^5 (the exact model's all-pairs median would be a 10^10 matrix).
+_MEDIAN_SUBSET = 2000
+
+
+def _evenly_spaced(num: int, count: int, device: torch.device) -> torch.Tensor:
+    """``count`` indices spread evenly over ``range(num)`` (deterministic, no duplicates)."""
+    return torch.linspace(0, num - 1, count, device=device).round().long().unique()
+
+
+def inducing_subset(Z: torch.Tensor, num_inducing: int) -> torch.Tensor:
+    """``num_inducing`` of the latents ``Z (N, q)``, evenly spaced in order (a copy).
+
+    With ``num_inducing = N`` these are all of them (the exact model's limit). Stacked
+    sequences are sampled along time, so every movement gets its share.
+    """
+    index = _evenly_spaced(Z.shape[0], num_inducing, Z.device)
+    return Z.detach()[index].clone()
+
+
+def inducing_kmeans(Z: torch.Tensor, num_inducing: int, iterations: int = 25) -> torch.Tensor:
+    """``num_inducing`` k-means centres ``(M, q)`` of the latents ``Z (N, q)`` (Lloyd).
+
+    Deterministic: started from :func:`inducing_subset`; an empty cluster keeps its centre.
+    Each iteration costs one ``N x M`` distance matrix.
+    """
+    Z = Z.detach()
+    centres = inducing_subset(Z, num_inducing)
+    for _ in range(iterations):
+        label = squared_distances(Z, centres).argmin(dim=1)
+        sums = torch.zeros_like(centres).index_add_(0, label, Z)
+        counts = torch.bincount(label, minlength=centres.shape[0]).to(Z.dtype)[:, None]
+        updated = torch.where(counts > 0, sums / counts.clamp_min(1.0), centres)
+        if torch.equal(updated, centres):
+            break
+        centres = updated
+    return centres
+
+
+class _SparsePosterior(NamedTuple):
+    """What prediction needs: ``f* = a^T m`` and ``var f* = b1 - |a|^2 + a^T S a``.
+
+    ``a = L_uu^-1 k(Z_u, z*)`` (whitened), ``m`` and ``S`` the whitened ``q(u)``.
+    """
+
+    Z: torch.Tensor  # (N, q) training latents (project starts from them)
+    inducing: torch.Tensor  # (M, q)
+    L_uu: torch.Tensor  # (M, M) lower Cholesky factor of K_uu + jitter
+    mean: torch.Tensor  # (M, D) whitened posterior mean of u
+    covariance: torch.Tensor  # (M, M) whitened posterior covariance of u
+    signal_variance: torch.Tensor
+    lengthscale: torch.Tensor
+
+
+class _Terms(NamedTuple):
+    """The pieces of the collapsed bound shared by ``nll`` and the posterior."""
+
+    V: torch.Tensor  # (M, N) L_uu^-1 K_uf
+    scale: torch.Tensor  # Lambda^-1/2: scalar (vfe, dtc) or (N,) (fitc)
+    L_B: torch.Tensor  # (M, M) lower Cholesky factor of I + A A^T
+    c: torch.Tensor  # (M, D) L_B^-1 A Lambda^-1/2 Y
+
+
+class SparseGPLVM(GPLVM):
+    """A GPLVM whose likelihood uses ``M`` learnable inducing inputs: ``O(N M^2)`` per step.
+
+    The interface is :class:`GPLVM`'s (``nll``, ``predict``, ``confidence``, ``project``,
+    ``reconstruct``, priors on the point latents ``Z``, training with ``GPLVMLitModule`` /
+    ``fit_gplvm`` / ``LatentSpaceFitter``, ``export_latent_space`` / ``load_latent_space``);
+    the approximation is the module docstring's. ``nll()`` is ``-F`` (for ``"vfe"`` an
+    upper bound on the exact NLL) plus the priors' terms. Predictions use the optimal
+    ``q(u)`` of the approximation (for ``"vfe"`` and ``"dtc"`` the same:
+    ``mean = K_*u (K_uu + K_uf K_fu / b3)^-1 K_uf Y / b3``). Float64 throughout.
+
+    The priors apply unchanged, but ``DynamicsPrior`` and ``KernelBackConstraint`` are
+    themselves exact GPs / kernel regressions (``N x N``): with them the model no longer
+    scales; ``GaussianPrior`` does.
+
+    Args:
+        Y: ``(N, D)`` data in data units.
+        latent_dim: ``q``.
+        num_inducing: ``M`` (``<= N``).
+        inducing_init: initial inducing inputs: an ``(M, q)`` array, or a function
+            ``(Z0, M) -> (M, q)`` of the initial latents (default :func:`inducing_kmeans`;
+            :func:`inducing_subset`).
+        learn_inducing: optimise the inducing inputs (else they stay where they start).
+        approximation: ``"vfe"``, ``"dtc"`` or ``"fitc"`` (:data:`APPROXIMATIONS`).
+        jitter: added to ``diag K_uu``, relative to ``b1``: inducing inputs that move
+            close together make ``K_uu`` singular in float64 (1e-6 is GPflow's default).
+        **options: the keyword arguments of :class:`GPLVM` (``Z_init``, ``prior``,
+            ``sequence_lengths``, ``scale_data``, initial hyperparameters, ``dtype``, ...).
+
+    Raises:
+        ValueError: as :class:`GPLVM`, and for ``num_inducing`` not in ``[1, N]``, an
+            unknown ``approximation``, a negative ``jitter`` or inducing inputs of the wrong
+            shape.
+    """
+
+    def __init__(
+        self,
+        Y: Any,
+        latent_dim: int = 2,
+        *,
+        num_inducing: int = 100,
+        inducing_init: Any | InducingInit | None = None,
+        learn_inducing: bool = True,
+        approximation: str = "vfe",
+        jitter: float = 1e-6,
+        **options: Any,
+    ) -> None:
+        super().__init__(Y, latent_dim, **options)
+        if approximation not in APPROXIMATIONS:
+            raise ValueError(
+                f"approximation must be one of {APPROXIMATIONS}, got {approximation!r}"
+            )
+        if isinstance(num_inducing, bool) or not isinstance(num_inducing, int) or not (
+            1 <= num_inducing <= self.num_data
+        ):
+            raise ValueError(
+                f"num_inducing must be an int in [1, N = {self.num_data}], got {num_inducing!r}"
+            )
+        if not (math.isfinite(jitter) and jitter >= 0):
+            raise ValueError(f"jitter must be a finite number >= 0, got {jitter!r}")
+        self.approximation = approximation
+        self.jitter = float(jitter)
+        self.learn_inducing = bool(learn_inducing)
+        with torch.no_grad():
+            Z0 = self.Z.detach()
+        if inducing_init is None:
+            inducing_init = inducing_kmeans
+        name = "inducing_init"
+        if callable(inducing_init):
+            name = (
+                "inducing_init (returned by "
+                f"{getattr(inducing_init, '__name__', type(inducing_init).__name__)})"
+            )
+            inducing_init = inducing_init(Z0, num_inducing)
+        Z_u = as_matrix(inducing_init, name, dtype=self.Y.dtype, device=self.Y.device)
+        if Z_u.shape != (num_inducing, latent_dim):
+            raise ValueError(
+                f"{name} must have shape ({num_inducing}, {latent_dim}), got "
+                f"{tuple(Z_u.shape)}"
+            )
+        self.inducing = nn.Parameter(
+            Z_u.detach().clone(memory_format=torch.contiguous_format),
+            requires_grad=self.learn_inducing,
+        )
+
+    @staticmethod
+    def _median_distance(Z: torch.Tensor) -> float:
+        """The exact model's length-scale start, on at most 2000 evenly spaced latents."""
+        subset = Z[_evenly_spaced(Z.shape[0], min(Z.shape[0], _MEDIAN_SUBSET), Z.device)]
+        return GPLVM._median_distance(subset)
+
+    @property
+    def num_inducing(self) -> int:
+        """``M``, the number of inducing inputs."""
+        return self.inducing.shape[0]
+
+    @property
+    def sparse_options(self) -> dict[str, Any]:
+        """The constructor arguments beyond :class:`GPLVM`'s (plain data)."""
+        return {
+            "num_inducing": self.num_inducing,
+            "learn_inducing": self.learn_inducing,
+            "approximation": self.approximation,
+            "jitter": self.jitter,
+        }
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """:class:`GPLVM`'s ``config`` plus ``options`` (:attr:`sparse_options`).
+
+        A latent-space file stores it; ``load_latent_space`` passes ``options`` back to the
+        constructor (the inducing inputs themselves are in the state dict).
+        """
+        return {**super().config, "options": self.sparse_options}
+
+    # -- the bound -------------------------------------------------------------------------
+
+    def _inducing_factor(self, b1: torch.Tensor, b2: torch.Tensor) -> torch.Tensor:
+        """Lower Cholesky factor of ``K_uu + jitter b1 I`` (escalating if still singular)."""
+        K_uu = rbf_kernel(self.inducing, self.inducing, b1, b2)
+        K_uu = K_uu + torch.diag_embed((self.jitter * b1).expand(self.num_inducing))
+        L_uu, _ = robust_cholesky(K_uu)
+        return L_uu
+
+    def _terms(
+        self, Z: torch.Tensor, L_uu: torch.Tensor, b1: torch.Tensor, b2: torch.Tensor,
+        b3: torch.Tensor,
+    ) -> _Terms:
+        V = torch.linalg.solve_triangular(L_uu, rbf_kernel(self.inducing, Z, b1, b2), upper=False)
+        if self.approximation == "fitc":
+            # diag(K_nn - Q_nn) >= 0 in exact arithmetic; round-off must not make Lambda < b3.
+            scale = (b3 + (b1 - V.pow(2).sum(dim=0)).clamp_min(0.0)).rsqrt()
+            A = V * scale
+            AY = A @ (self.Y * scale[:, None])
+        else:
+            scale = b3.rsqrt()
+            A = V * scale
+            AY = (A @ self.Y) * scale
+        B = torch.addmm(torch.eye(self.num_inducing, dtype=A.dtype, device=A.device), A, A.T)
+        L_B = torch.linalg.cholesky(B)  # B >= I: always positive definite
+        c = torch.linalg.solve_triangular(L_B, AY, upper=False)
+        return _Terms(V, scale, L_B, c)
+
+    def data_nll(self) -> torch.Tensor:
+        """``-F``, the approximation's negative log-likelihood of the data (no priors), nats."""
+        b1, b2, b3 = self.signal_variance, self.lengthscale, self.noise_variance
+        terms = self._terms(self.Z, self._inducing_factor(b1, b2), b1, b2, b3)
+        N, D = self.Y.shape
+        if terms.scale.ndim == 0:
+            log_noise = -2.0 * N * terms.scale.log()
+            data_fit = self.Y.pow(2).sum() * terms.scale.pow(2)
+        else:
+            log_noise = -2.0 * terms.scale.log().sum()
+            data_fit = (self.Y.pow(2).sum(dim=1) * terms.scale.pow(2)).sum()
+        log_det = log_noise + 2.0 * terms.L_B.diagonal().log().sum()
+        value = 0.5 * (
+            D * log_det + data_fit - terms.c.pow(2).sum() + N * D * math.log(2 * math.pi)
+        )
+        if self.approximation == "vfe":
+            # tr(K_nn - Q_nn) / b3 = N b1 / b3 - |V|^2 / b3
+            value = value + 0.5 * D * (N * b1 - terms.V.pow(2).sum()) / b3
+        return value
+
+    def nll(self, include_prior: bool = True) -> torch.Tensor:
+        """``-F`` plus each prior's ``nll`` (unless ``include_prior=False``); scalar, nats.
+
+        For ``"vfe"`` the data term is an upper bound on :class:`GPLVM`'s ``nll`` at the
+        same latents and hyperparameters (equal when ``Z_u = Z``).
+        """
+        value = self.data_nll()
+        if include_prior:
+            Z = self.Z
+            for prior in self.priors:
+                value = value + prior.nll(Z, self.sequence_lengths)
+        return value
+
+    @property
+    def has_closed_form_gradient(self) -> bool:
+        """``False``: gradients come from autograd (``O(N M^2)``, like the bound)."""
+        return False
+
+    def nll_and_gradient(self) -> tuple[torch.Tensor, dict[nn.Parameter, torch.Tensor]]:
+        """``nll()`` and its gradient w.r.t. every trainable parameter (by autograd).
+
+        Returns:
+            ``(value, {parameter: gradient})``, detached; ``.grad`` is left untouched.
+        """
+        parameters = [p for p in self.parameters() if p.requires_grad]
+        with torch.enable_grad():
+            value = self.nll()
+            gradients = torch.autograd.grad(value, parameters, allow_unused=True)
+        return value.detach(), {
+            p: torch.zeros_like(p) if g is None else g
+            for p, g in zip(parameters, gradients, strict=True)
+        }
+
+    # -- prediction ------------------------------------------------------------------------
+
+    def _posterior(self) -> _SparsePosterior:
+        """The approximation's optimal ``q(u)``, whitened: ``m = L_B^-T c``, ``S = B^-1``."""
+        b1, b2, b3 = self.signal_variance, self.lengthscale, self.noise_variance
+        Z = self.Z
+        L_uu = self._inducing_factor(b1, b2)
+        terms = self._terms(Z, L_uu, b1, b2, b3)
+        mean = torch.linalg.solve_triangular(terms.L_B.mT, terms.c, upper=True)
+        covariance = torch.cholesky_inverse(terms.L_B)
+        return _SparsePosterior(Z, self.inducing, L_uu, mean, covariance, b1, b2)
+
+    @staticmethod
+    def _predict_normalised(  # type: ignore[override]
+        Z_new: torch.Tensor, posterior: _SparsePosterior
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean ``(P, D)`` (normalised units) and variance ``(P,)`` at ``Z_new (P, q)``."""
+        K_up = rbf_kernel(
+            posterior.inducing, Z_new, posterior.signal_variance, posterior.lengthscale
+        )
+        a = torch.linalg.solve_triangular(posterior.L_uu, K_up, upper=False)  # (M, P)
+        mean = a.T @ posterior.mean
+        variance = posterior.signal_variance - a.pow(2).sum(dim=0)
+        variance = variance + (a * (posterior.covariance @ a)).sum(dim=0)
+        return mean, variance.clamp_min(0.0)
+
+    def reconstruct(self) -> torch.Tensor:
+        """Posterior mean ``(N, D)`` at the training latents, in data units."""
+        posterior = self._posterior()
+        mean, _ = self._predict_normalised(posterior.Z, posterior)
+        return mean * self.data_scale + self.data_mean
+
+
+class StochasticSparseGPLVM(SparseGPLVM):
+    r"""Sparse GPLVM with an explicit ``q(u)``, trained on mini-batches (``N >= 10^5``).
+
+    ``q(v) = N(m, S)`` with ``u = L_uu v`` (whitened; ``m (M, D)``, ``S = L_S L_S^T (M,
+    M)`` shared by the ``D`` outputs) and the uncollapsed bound (Hensman et al. 2013)
+
+        F = sum_n E_q[log N(y_n | f_n, b3 I)] - KL(q(v) || N(0, I)),
+
+    ``E_q[...] = -D/2 log(2 pi b3) - (|y_n - a_n^T m|^2 + D (b1 - |a_n|^2 + a_n^T S a_n))
+    / (2 b3)`` with ``a_n = L_uu^-1 k(Z_u, z_n)``. At its optimal ``q`` it equals the
+    collapsed (``"vfe"``) bound, and ``q`` starts there (computed once from the initial
+    latents). ``nll()`` is ``-F`` on all the data; ``training_nll()`` is the unbiased
+    estimate ``N / B`` times a random batch of ``B = batch_size`` points (drawn without
+    replacement from torch's global generator, so ``seed_everything`` fixes it), which
+    ``GPLVMLitModule`` minimises: train it with Adam (``trainer=adam_stochastic``), not
+    L-BFGS, whose line search needs a deterministic objective. Only the latents of the
+    batch get a gradient from the data term in a step.
+
+    Args:
+        Y, latent_dim: as :class:`SparseGPLVM`.
+        batch_size: ``B``, points per step (capped at ``N``).
+        **options: the keyword arguments of :class:`SparseGPLVM` (``approximation`` must
+            stay ``"vfe"``: the uncollapsed bound is the variational one).
+    """
+
+    def __init__(
+        self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000, **options: Any
+    ) -> None:
+        if options.get("approximation", "vfe") != "vfe":
+            raise ValueError(
+                "StochasticSparseGPLVM is the variational ('vfe') bound; got approximation="
+                f"{options['approximation']!r}"
+            )
+        super().__init__(Y, latent_dim, **options)
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
+        self.batch_size = min(batch_size, self.num_data)
+        with torch.no_grad():
+            posterior = super()._posterior()
+            root = torch.linalg.cholesky(posterior.covariance)
+        self.q_mean = nn.Parameter(posterior.mean.clone())
+        self.q_sqrt = nn.Parameter(root.clone())
+
+    @property
+    def sparse_options(self) -> dict[str, Any]:
+        """:class:`SparseGPLVM`'s options (less ``approximation``, always VFE) plus
+        ``batch_size``."""
+        options = super().sparse_options
+        del options["approximation"]
+        return {**options, "batch_size": self.batch_size}
+
+    def _covariance_root(self) -> torch.Tensor:
+        return torch.tril(self.q_sqrt)
+
+    def _kl(self) -> torch.Tensor:
+        """``KL(q(v) || N(0, I))`` summed over the ``D`` outputs."""
+        L_S = self._covariance_root()
+        M, D = self.q_mean.shape
+        log_det = 2.0 * L_S.diagonal().abs().log().sum()
+        return 0.5 * (D * (L_S.pow(2).sum() - M - log_det) + self.q_mean.pow(2).sum())
+
+    def _expected_log_likelihood(self, index: torch.Tensor | None) -> torch.Tensor:
+        """``sum_n E_q[log N(y_n | f_n, b3 I)]`` over the points ``index`` (all if ``None``)."""
+        b1, b2, b3 = self.signal_variance, self.lengthscale, self.noise_variance
+        Z, Y = self.Z, self.Y
+        if index is not None:
+            Z, Y = Z[index], Y[index]
+        L_uu = self._inducing_factor(b1, b2)
+        a = torch.linalg.solve_triangular(L_uu, rbf_kernel(self.inducing, Z, b1, b2), upper=False)
+        residual = (Y - a.T @ self.q_mean).pow(2).sum()
+        La = self._covariance_root().T @ a
+        variance = Z.shape[0] * b1 - a.pow(2).sum() + La.pow(2).sum()
+        D = Y.shape[1]
+        return -0.5 * (
+            Z.shape[0] * D * torch.log(2 * math.pi * b3) + (residual + D * variance) / b3
+        )
+
+    def data_nll(self) -> torch.Tensor:
+        """``-F`` on all the data (no priors), nats."""
+        return self._kl() - self._expected_log_likelihood(None)
+
+    def minibatch_nll(self, index: torch.Tensor, include_prior: bool = True) -> torch.Tensor:
+        """Unbiased estimate of ``nll()`` from the points ``index (B,)``: ``N / B`` scaling.
+
+        The priors (if any) are evaluated on all latents (``GaussianPrior`` is ``O(N q)``).
+        """
+        index = torch.as_tensor(index, device=self.Y.device)
+        if index.ndim != 1 or index.numel() == 0:
+            raise ValueError(f"index must be a non-empty 1-D tensor, got {tuple(index.shape)}")
+        scale = self.num_data / index.numel()
+        value = self._kl() - scale * self._expected_log_likelihood(index)
+        if include_prior:
+            Z = self.Z
+            for prior in self.priors:
+                value = value + prior.nll(Z, self.sequence_lengths)
+        return value
+
+    def training_nll(self) -> torch.Tensor:
+        """:meth:`minibatch_nll` on ``batch_size`` points drawn without replacement."""
+        if self.batch_size == self.num_data:
+            return self.nll()
+        index = torch.randperm(self.num_data, device=self.Y.device)[: self.batch_size]
+        return self.minibatch_nll(index)
+
+    def _posterior(self) -> _SparsePosterior:
+        """The learnt ``q(u)`` (whitened)."""
+        b1, b2 = self.signal_variance, self.lengthscale
+        L_S = self._covariance_root()
+        return _SparsePosterior(
+            self.Z, self.inducing, self._inducing_factor(b1, b2), self.q_mean, L_S @ L_S.T,
+            b1, b2,
+        )
+

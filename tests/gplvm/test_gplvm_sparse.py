@@ -1,0 +1,271 @@
+"""Sparse GPLVMs against the exact model and their own derivable properties.
+
+With ``M = N`` inducing inputs fixed at the training latents, ``Q_nn = K_nn``: the VFE bound,
+DTC and FITC all equal the exact log-likelihood, and so do the predictions. ``Q_nn`` is
+stationary in ``Z_u`` there (``dQ = dK_fu + dK_uf - dK_uu = 0``) and moves with ``Z`` as
+``K_nn`` does, so the gradients w.r.t. ``Z`` and the hyperparameters equal the exact ones and
+the gradient w.r.t. ``Z_u`` vanishes.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+import torch
+
+from motionlatent.export import export_latent_space, load_latent_space
+from motionlatent.gplvm import (
+    APPROXIMATIONS,
+    GPLVM,
+    GaussianPrior,
+    SparseGPLVM,
+    StochasticSparseGPLVM,
+    inducing_kmeans,
+    inducing_subset,
+)
+from motionlatent.training import fit_gplvm
+from motionlatent.training.fit import LatentSpaceFitter
+
+
+
+def _noisy_spiral(num_points: int = 40) -> torch.Tensor:
+    """``(N, 4)``: a noisy 1.5-turn spiral of growing radius (a 1-D curve in 4-D)."""
+    t = torch.linspace(0, 1, num_points, dtype=torch.float64)
+    angle, radius = 3 * torch.pi * t, 1 + t
+    Y = torch.stack([radius * angle.cos(), radius * angle.sin(), 0.5 * (2 * angle).cos(),
+                     0.3 * t], dim=1)
+    g = torch.Generator().manual_seed(0)
+    return Y + 0.02 * torch.randn(Y.shape, generator=g, dtype=Y.dtype)
+
+
+def cylinder(num_side: int) -> torch.Tensor:
+    """``(num_side**2, 6)``: a grid on a curved 2-D sheet in 6-D (noise-free)."""
+    s = torch.linspace(-1, 1, num_side, dtype=torch.float64)
+    a, b = (g.reshape(-1) for g in torch.meshgrid(s, s, indexing="ij"))
+    return torch.stack([torch.cos(2.5 * a), torch.sin(2.5 * a), 1.2 * b,
+                        0.3 * torch.sin(2 * a) * b, 0.2 * torch.cos(3 * b), 0.1 * a * b], dim=1)
+
+
+def _nll(model, **options) -> float:
+    with torch.no_grad():
+        return float(model.nll(**options))
+
+
+def _pair(approximation: str, model_cls=SparseGPLVM, **options):
+    """An exact GPLVM and a sparse one with ``Z_u = Z`` fixed, same hyperparameters."""
+    Y = _noisy_spiral()
+    exact = GPLVM(Y, 2, noise_variance=0.05)
+    Z = exact.Z.detach()
+    if model_cls is SparseGPLVM:
+        options["approximation"] = approximation
+    sparse = model_cls(
+        Y, 2, Z_init=Z, num_inducing=Y.shape[0], inducing_init=Z, learn_inducing=False,
+        jitter=0.0, noise_variance=0.05, **options,
+    )
+    return exact, sparse
+
+
+@pytest.mark.parametrize("approximation", APPROXIMATIONS)
+def test_inducing_at_the_latents_is_the_exact_model(approximation):
+    exact, sparse = _pair(approximation)
+    assert _nll(sparse) == pytest.approx(_nll(exact), rel=1e-10)
+    Z_new = torch.randn(7, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    mean_e, var_e = exact.predict(Z_new)
+    mean_s, var_s = sparse.predict(Z_new)
+    torch.testing.assert_close(mean_s, mean_e, rtol=0, atol=1e-9)
+    torch.testing.assert_close(var_s, var_e, rtol=0, atol=1e-9)
+    torch.testing.assert_close(sparse.reconstruct(), exact.reconstruct(), rtol=0, atol=1e-9)
+    torch.testing.assert_close(sparse.confidence(Z_new), exact.confidence(Z_new), atol=1e-9,
+                               rtol=0)
+
+
+@pytest.mark.parametrize("approximation", APPROXIMATIONS)
+def test_inducing_at_the_latents_has_the_exact_gradient(approximation):
+    exact, sparse = _pair(approximation)
+    sparse.inducing.requires_grad_(True)
+    exact.nll().backward()
+    sparse.nll().backward()
+    for name in ("latents", "raw_signal_variance", "raw_lengthscale", "raw_noise_variance"):
+        torch.testing.assert_close(
+            getattr(sparse, name).grad, getattr(exact, name).grad, rtol=1e-7, atol=1e-7
+        )
+    # Z_u = Z maximises the bound over Z_u (and is stationary for DTC / FITC).
+    scale = exact.latents.grad.abs().max()
+    assert float(sparse.inducing.grad.abs().max()) < 1e-7 * float(scale)
+
+
+def test_stochastic_bound_at_its_initial_q_is_the_collapsed_bound():
+    """q(u) starts at the collapsed bound's optimum, where both bounds agree (any M)."""
+    Y = cylinder(8)
+    collapsed = SparseGPLVM(Y, 2, num_inducing=12)
+    stochastic = StochasticSparseGPLVM(Y, 2, num_inducing=12, batch_size=16)
+    torch.testing.assert_close(stochastic.inducing, collapsed.inducing)
+    assert _nll(stochastic) == pytest.approx(_nll(collapsed), rel=1e-10)
+    stochastic.nll().backward()  # the optimum of q: no gradient for m and S
+    assert float(stochastic.q_mean.grad.abs().max()) < 1e-6
+    assert float(torch.tril(stochastic.q_sqrt.grad).abs().max()) < 1e-6
+    mean_c, var_c = collapsed.predict(Y[:5, :2])
+    mean_s, var_s = stochastic.predict(Y[:5, :2])
+    torch.testing.assert_close(mean_s, mean_c)
+    torch.testing.assert_close(var_s, var_c)
+
+
+def test_stochastic_minibatches_are_unbiased_and_exact_at_m_equals_n():
+    exact, stochastic = _pair("vfe", StochasticSparseGPLVM, batch_size=10)
+    assert _nll(stochastic) == pytest.approx(_nll(exact), rel=1e-10)
+    # Four disjoint batches of 10: the mean of their N/B-scaled estimates is the full value.
+    order = torch.randperm(40, generator=torch.Generator().manual_seed(2))
+    estimates = [float(stochastic.minibatch_nll(order[i::4]).detach()) for i in range(4)]
+    assert sum(estimates) / 4 == pytest.approx(_nll(stochastic), rel=1e-12)
+    assert len(set(estimates)) == 4  # and each batch really differs
+    with pytest.raises(ValueError, match="index"):
+        stochastic.minibatch_nll(torch.tensor([], dtype=torch.long))
+
+
+class _Call(torch.nn.Module):
+    def __init__(self, model, fn):
+        super().__init__()
+        self.model, self.fn = model, fn
+
+    def forward(self):
+        return self.fn(self.model)
+
+
+def _as_function(model, names, fn):
+    """``fn(model)`` as a function of the named parameters (for gradcheck)."""
+    call = _Call(model, fn)
+
+    def value(*tensors):
+        replaced = {f"model.{n}": t for n, t in zip(names, tensors, strict=True)}
+        return torch.func.functional_call(call, replaced, ())
+
+    return value
+
+
+@pytest.mark.parametrize("approximation", APPROXIMATIONS)
+def test_gradients_match_finite_differences(approximation):
+    """M < N, learnable inducing inputs: autograd through the O(N M^2) bound vs differences."""
+    Y = _noisy_spiral(20)
+    model = SparseGPLVM(Y, 2, num_inducing=6, approximation=approximation, noise_variance=0.05)
+    names = ["latents", "inducing", "raw_signal_variance", "raw_lengthscale",
+             "raw_noise_variance"]
+    inputs = tuple(getattr(model, n).detach().clone().requires_grad_(True) for n in names)
+    assert torch.autograd.gradcheck(
+        _as_function(model, names, lambda m: m.nll()), inputs, eps=1e-6, atol=1e-5, rtol=1e-4
+    )
+
+
+def test_stochastic_gradients_match_finite_differences():
+    model = StochasticSparseGPLVM(_noisy_spiral(20), 2, num_inducing=5, noise_variance=0.05)
+    index = torch.tensor([0, 3, 4, 9, 15])
+    names = ["latents", "inducing", "q_mean", "q_sqrt", "raw_lengthscale"]
+    start = [getattr(model, n).detach().clone() for n in names]
+    # Move q off its optimum, where the q gradients would vanish.
+    start[2] = start[2] + 0.1
+    start[3] = start[3] * 0.9
+    inputs = tuple(t.requires_grad_(True) for t in start)
+    value = _as_function(model, names, lambda m: m.minibatch_nll(index))
+    assert torch.autograd.gradcheck(value, inputs, eps=1e-6, atol=1e-5, rtol=1e-4)
+
+
+def test_vfe_is_an_upper_bound_on_the_exact_nll_and_tightens_with_m():
+    Y = cylinder(8)
+    exact = GPLVM(Y, 2)
+    values = [_nll(SparseGPLVM(Y, 2, Z_init=exact.Z.detach(), num_inducing=m,
+                               inducing_init=inducing_subset))
+              for m in (4, 16, 64)]
+    assert all(v >= _nll(exact) for v in values)
+    assert values[0] > values[1] > values[2]
+    # FITC / DTC are approximations, not bounds: only the VFE claim is tested.
+
+
+def test_inducing_initialisations():
+    Z = torch.cat([torch.zeros(50, 2), torch.ones(50, 2) * 5]).double()
+    Z = Z + 0.1 * torch.randn(100, 2, generator=torch.Generator().manual_seed(0),
+                              dtype=torch.float64)
+    centres = inducing_kmeans(Z, 2)
+    expected = torch.stack([Z[:50].mean(0), Z[50:].mean(0)])
+    torch.testing.assert_close(centres[centres[:, 0].argsort()], expected)
+    subset = inducing_subset(Z, 5)
+    torch.testing.assert_close(subset, Z[[0, 25, 50, 74, 99]])  # round(linspace(0, 99, 5))
+    torch.testing.assert_close(inducing_subset(Z, 100), Z)
+
+
+def test_fit_reconstructs_and_projects_like_the_interface_says():
+    Y = cylinder(10)
+    model = fit_gplvm(SparseGPLVM(Y, 2, num_inducing=30), max_steps=30)
+    with torch.no_grad():
+        recon = model.reconstruct()
+        assert recon.shape == Y.shape
+        assert float(((recon - Y).pow(2).mean(0) / Y.var(0)).mean()) < 1e-3
+        mean, variance = model.predict(model.Z.detach()[:4])
+        assert mean.shape == (4, 6) and variance.shape == (4,)
+        conf = model.confidence(torch.tensor([[0.0, 0.0], [1e3, 1e3]], dtype=torch.float64))
+        assert 0.0 <= float(conf[1]) < 1e-6 and float(conf[0]) <= 1.0
+        Z_star = model.project(Y[[3, 40]])
+        torch.testing.assert_close(model.predict(Z_star)[0], Y[[3, 40]], atol=0.05, rtol=0)
+        # The trained inducing inputs moved (learnable by default).
+        assert not torch.equal(model.inducing, inducing_kmeans(model.Z.detach(), 30))
+
+
+def test_fitter_priors_and_closed_form_api():
+    Y = cylinder(6)
+    fitter = LatentSpaceFitter(
+        model=functools.partial(SparseGPLVM, latent_dim=2, num_inducing=10,
+                                prior=GaussianPrior(variance=1.0)),
+        trainer={"max_steps": 3},
+    )
+    model = fitter(Y)
+    assert isinstance(model, SparseGPLVM)
+    with_prior, without = _nll(model), _nll(model, include_prior=False)
+    assert with_prior - without == pytest.approx(
+        float(model.priors[0].nll(model.Z, None).detach()), rel=1e-12
+    )
+    value, gradients = model.nll_and_gradient()
+    model.zero_grad()
+    model.nll().backward()
+    assert float(value) == with_prior
+    for parameter, gradient in gradients.items():
+        torch.testing.assert_close(gradient, parameter.grad)
+
+
+def test_stochastic_training_improves_the_full_bound():
+    Y = cylinder(10)
+    model = StochasticSparseGPLVM(Y, 2, num_inducing=20, batch_size=25)
+    before = _nll(model)
+    fit_gplvm(model, optimizer=functools.partial(torch.optim.Adam, lr=0.01), max_steps=150,
+              patience=200, seed=0)
+    assert _nll(model) < before
+
+
+@pytest.mark.parametrize("model_cls", [SparseGPLVM, StochasticSparseGPLVM])
+def test_export_round_trip(model_cls, tmp_path):
+    model = model_cls(cylinder(6), 2, num_inducing=8, learn_inducing=False)
+    with torch.no_grad():
+        model.inducing.add_(0.01)  # not where the constructor would put it
+        model.raw_lengthscale.add_(0.2)
+    path = export_latent_space(model, tmp_path / "sparse.pt", metadata={"n": 1})
+    loaded = load_latent_space(path)
+    assert type(loaded) is model_cls
+    assert loaded.num_inducing == 8 and loaded.learn_inducing is False
+    Z_new = torch.linspace(-1, 1, 10, dtype=torch.float64).reshape(5, 2)
+    for got, want in zip(loaded.predict(Z_new), model.predict(Z_new), strict=True):
+        assert torch.equal(got, want)
+    assert torch.equal(loaded.nll(), model.nll())
+
+
+def test_bad_arguments_raise_naming_them():
+    Y = cylinder(4)
+    with pytest.raises(ValueError, match="num_inducing"):
+        SparseGPLVM(Y, 2, num_inducing=17)
+    with pytest.raises(ValueError, match="approximation"):
+        SparseGPLVM(Y, 2, num_inducing=4, approximation="pitc")
+    with pytest.raises(ValueError, match=r"inducing_init must have shape \(4, 2\)"):
+        SparseGPLVM(Y, 2, num_inducing=4, inducing_init=torch.zeros(3, 2))
+    with pytest.raises(ValueError, match="jitter"):
+        SparseGPLVM(Y, 2, num_inducing=4, jitter=-1.0)
+    with pytest.raises(ValueError, match="vfe"):
+        StochasticSparseGPLVM(Y, 2, num_inducing=4, approximation="fitc")
+    with pytest.raises(ValueError, match="batch_size"):
+        StochasticSparseGPLVM(Y, 2, num_inducing=4, batch_size=0)
