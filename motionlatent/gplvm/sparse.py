@@ -39,6 +39,7 @@ References:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -47,6 +48,7 @@ import torch
 from torch import nn
 
 from motionlatent._checks import as_matrix
+from motionlatent.gplvm.constraints import softplus_with_slope
 from motionlatent.gplvm.kernels import rbf_kernel, squared_distances
 from motionlatent.gplvm.likelihood import robust_cholesky
 from motionlatent.gplvm.model import GPLVM
@@ -57,6 +59,7 @@ __all__ = [
     "StochasticSparseGPLVM",
     "inducing_kmeans",
     "inducing_subset",
+    "sparse_rbf_nll_and_gradient",
 ]
 
 #: The sparse approximations of :class:`SparseGPLVM` (see the module docstring).
@@ -101,6 +104,145 @@ def inducing_kmeans(Z: torch.Tensor, num_inducing: int, iterations: int = 25) ->
             break
         centres = updated
     return centres
+
+
+def _cross_kernel_gradient(
+    E: torch.Tensor, Z_u: torch.Tensor, Z: torch.Tensor, b2: float
+) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """Chain ``E = G * K`` (``G = dnll/dK`` of ``K = k(Z_u, Z)``) to ``Z_u``, ``Z`` and ``b2``.
+
+    ``dnll/dz_n = (E^T Z_u - e_n z_n) / b2^2`` (``e`` column sums), ``dnll/dz_u_m = (E Z -
+    r_m z_u_m) / b2^2`` (``r`` row sums) and ``dnll/db2 = sum(E * R) / b2^3``, where the
+    squared distances ``R`` enter only through ``sum(E * R) = e.|z|^2 + r.|z_u|^2 - 2 sum(Z_u *
+    E Z)``: no second pass over ``R``.
+    """
+    q = Z.shape[1]
+    EZ1 = E @ torch.nn.functional.pad(Z, (0, 1), value=1.0)  # [E Z | r]
+    EtZu1 = E.T @ torch.nn.functional.pad(Z_u, (0, 1), value=1.0)  # [E^T Z_u | e]
+    EZ, r = EZ1[:, :q], EZ1[:, q]
+    EtZu, e = EtZu1[:, :q], EtZu1[:, q]
+    grad_Z = (EtZu - e[:, None] * Z) / b2**2
+    grad_Z_u = (EZ - r[:, None] * Z_u) / b2**2
+    weighted_R = float(e @ Z.pow(2).sum(1) + r @ Z_u.pow(2).sum(1) - 2.0 * (Z_u * EZ).sum())
+    return grad_Z, grad_Z_u, weighted_R / b2**3
+
+
+@torch.no_grad()
+def sparse_rbf_nll_and_gradient(
+    Z: torch.Tensor,
+    inducing: torch.Tensor,
+    raw_signal_variance: torch.Tensor,
+    raw_lengthscale: torch.Tensor,
+    raw_noise_variance: torch.Tensor,
+    Y: torch.Tensor,
+    min_noise_variance: float = 0.0,
+    jitter: float = 1e-6,
+    trace_term: bool = True,
+) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+    r"""The VFE (``trace_term=True``) or DTC negative log-likelihood and its gradient, closed form.
+
+    The data enter through the statistics ``Psi1 = K_uf Y (M, D)`` and ``Psi2 = K_uf K_fu
+    (M, M)`` (one ``M x (M + D)`` product). With ``P = K_uu + Psi2 / b3`` (``= L_uu B
+    L_uu^T``):
+
+        nll = N D / 2 log(2 pi b3) + D / 2 (log|P| - log|K_uu|) + |Y|^2 / (2 b3)
+              - tr(Psi1^T P^-1 Psi1) / (2 b3^2) [+ D / (2 b3) (N b1 - tr(K_uu^-1 Psi2))]
+
+    and ``dnll/dK_uf = 2 G_2 K_uf + G_1 Y^T`` from ``G_2 = dnll/dPsi2``, ``G_1 =
+    dnll/dPsi1``: the forward and backward cost two ``M x N x (M + D)`` matrix products,
+    a few elementwise passes over ``(M, N)``, and ``O(M^3)``; there is no triangular solve
+    with ``N`` right-hand sides and no autograd graph.
+
+    Args:
+        Z: ``(N, q)`` latents; ``inducing``: ``(M, q)``.
+        raw_signal_variance, raw_lengthscale, raw_noise_variance: as :class:`GPLVM` stores
+            them (``b = softplus(raw)``, plus ``min_noise_variance`` for ``b3``).
+        Y: ``(N, D)`` centred data.
+        jitter: added to ``diag K_uu`` relative to ``b1``.
+        trace_term: ``True`` for Titsias' bound, ``False`` for DTC.
+
+    Returns:
+        ``(value, (grad_Z, grad_inducing, grad_raw_signal_variance, grad_raw_lengthscale,
+        grad_raw_noise_variance))``.
+    """
+    b1, slope1 = softplus_with_slope(float(raw_signal_variance))
+    b2, slope2 = softplus_with_slope(float(raw_lengthscale))
+    b3, slope3 = softplus_with_slope(float(raw_noise_variance))
+    b3 += min_noise_variance
+    N, D = Y.shape
+    M = inducing.shape[0]
+    K_uf = rbf_kernel(inducing, Z, b1, b2)
+    k_uu = rbf_kernel(inducing, inducing, b1, b2)
+    K_uu = k_uu + (jitter * b1) * torch.eye(M, dtype=Z.dtype, device=Z.device)
+    L_uu, _ = robust_cholesky(K_uu)
+    Psi = K_uf @ torch.cat([K_uf.T, Y], dim=1)  # [Psi2 | Psi1]
+    Psi2, Psi1 = Psi[:, :M], Psi[:, M:]
+    # B = I + L_uu^-1 Psi2 L_uu^-T / b3 from M x M solves: log|B| = log|P| - log|K_uu| and
+    # tr(K_uu^-1 Psi2) without the cancellation of two large log-determinants.
+    solve = functools.partial(torch.linalg.solve_triangular, L_uu, upper=False)
+    T = solve(solve(Psi2).T)  # L_uu^-1 Psi2 L_uu^-T (symmetric)
+    eye = torch.eye(M, dtype=Z.dtype, device=Z.device)
+    L_B, _ = robust_cholesky(eye + T / b3)
+    c = torch.linalg.solve_triangular(L_B, solve(Psi1), upper=False)  # L_B^-1 L_uu^-1 Psi1
+    L_P = L_uu @ L_B  # P = L_uu B L_uu^T
+    P_inv = torch.cholesky_inverse(L_P)
+    K_inv = torch.cholesky_inverse(L_uu)
+    W = P_inv @ Psi1  # (M, D)
+    fit = float(c.pow(2).sum())  # tr(Psi1^T P^-1 Psi1)
+    yy = float(Y.pow(2).sum())
+    log_det = 2.0 * float(L_B.diagonal().log().sum())
+    value = 0.5 * (N * D * math.log(2 * math.pi * b3) + D * log_det + yy / b3) - 0.5 * fit / b3**2
+    # Gradients w.r.t. the symmetric P, K_uu (direct) and Psi2, Psi1.
+    G_P = 0.5 * D * P_inv + (0.5 / b3**2) * (W @ W.T)
+    G_uu = G_P - 0.5 * D * K_inv
+    G_2 = G_P / b3
+    grad_b3 = 0.5 * N * D / b3 - 0.5 * yy / b3**2 + fit / b3**3 - float((G_P * Psi2).sum()) / b3**2
+    grad_b1 = 0.0
+    if trace_term:
+        KPsiK = K_inv @ Psi2 @ K_inv
+        trace_Q = float(T.diagonal().sum())
+        value += 0.5 * D * (N * b1 - trace_Q) / b3
+        G_uu = G_uu + (0.5 * D / b3) * KPsiK
+        G_2 = G_2 - (0.5 * D / b3) * K_inv
+        grad_b3 -= 0.5 * D * (N * b1 - trace_Q) / b3**2
+        grad_b1 += 0.5 * D * N / b3
+    G_1 = -W / b3**2
+    # dnll/dK_uf = 2 G_2 K_uf + G_1 Y^T, then E = dnll/dK_uf * K_uf.
+    E = torch.cat([2.0 * G_2, G_1], dim=1) @ torch.cat([K_uf, Y.T], dim=0)
+    E.mul_(K_uf)
+    grad_Z, grad_inducing, grad_b2 = _cross_kernel_gradient(E, inducing, Z, b2)
+    grad_b1 += float(E.sum()) / b1
+    # K_uu = k(Z_u, Z_u) + jitter b1 I: both arguments move, so twice the cross-kernel chain.
+    E_uu = G_uu * k_uu
+    _, grad_uu, grad_b2_uu = _cross_kernel_gradient(E_uu, inducing, inducing, b2)
+    grad_inducing = grad_inducing + 2.0 * grad_uu
+    grad_b2 += grad_b2_uu
+    grad_b1 += float(E_uu.sum()) / b1 + jitter * float(G_uu.diagonal().sum())
+    scalar = functools.partial(torch.tensor, dtype=Z.dtype, device=Z.device)
+    return scalar(value), (
+        grad_Z,
+        grad_inducing,
+        scalar(grad_b1 * slope1),
+        scalar(grad_b2 * slope2),
+        scalar(grad_b3 * slope3),
+    )
+
+
+class _SparseRBFNLL(torch.autograd.Function):
+    """:func:`sparse_rbf_nll_and_gradient` as one autograd node (for models with priors)."""
+
+    @staticmethod
+    def forward(ctx, Z, inducing, raw1, raw2, raw3, Y, floor, jitter, trace):  # type: ignore[override]
+        value, gradients = sparse_rbf_nll_and_gradient(
+            Z, inducing, raw1, raw2, raw3, Y, floor, jitter, trace
+        )
+        ctx.save_for_backward(*gradients)
+        return value
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad):  # type: ignore[override]
+        return (*(grad * g for g in ctx.saved_tensors), None, None, None, None)
 
 
 class _SparsePosterior(NamedTuple):
@@ -271,7 +413,22 @@ class SparseGPLVM(GPLVM):
         return _Terms(V, scale, L_B, c)
 
     def data_nll(self) -> torch.Tensor:
-        """``-F``, the approximation's negative log-likelihood of the data (no priors), nats."""
+        """``-F``, the approximation's negative log-likelihood of the data (no priors), nats.
+
+        VFE and DTC take :func:`sparse_rbf_nll_and_gradient` (closed-form gradient, one
+        autograd node); FITC, whose per-point noise needs ``diag Q_nn``, goes through
+        autograd (:meth:`data_nll_autograd`).
+        """
+        if self.approximation == "fitc":
+            return self.data_nll_autograd()
+        return _SparseRBFNLL.apply(
+            self.Z, self.inducing, self.raw_signal_variance, self.raw_lengthscale,
+            self.raw_noise_variance, self.Y, float(self.min_noise_variance), self.jitter,
+            self.approximation == "vfe",
+        )
+
+    def data_nll_autograd(self) -> torch.Tensor:
+        """:meth:`data_nll` written with differentiable tensor operations (the reference)."""
         b1, b2, b3 = self.signal_variance, self.lengthscale, self.noise_variance
         terms = self._terms(self.Z, self._inducing_factor(b1, b2), b1, b2, b3)
         N, D = self.Y.shape
@@ -305,15 +462,34 @@ class SparseGPLVM(GPLVM):
 
     @property
     def has_closed_form_gradient(self) -> bool:
-        """``False``: gradients come from autograd (``O(N M^2)``, like the bound)."""
-        return False
+        """VFE / DTC without priors or back-constraint: :meth:`nll_and_gradient` is direct."""
+        return (
+            type(self) is SparseGPLVM
+            and self.approximation != "fitc"
+            and self.back_constraint is None
+            and len(self.priors) == 0
+        )
 
     def nll_and_gradient(self) -> tuple[torch.Tensor, dict[nn.Parameter, torch.Tensor]]:
-        """``nll()`` and its gradient w.r.t. every trainable parameter (by autograd).
+        """``nll()`` and its gradient w.r.t. every trainable parameter.
+
+        Closed form (:func:`sparse_rbf_nll_and_gradient`) when
+        :attr:`has_closed_form_gradient`, autograd otherwise: the same numbers.
 
         Returns:
             ``(value, {parameter: gradient})``, detached; ``.grad`` is left untouched.
         """
+        if self.has_closed_form_gradient:
+            value, gradients = sparse_rbf_nll_and_gradient(
+                self.latents, self.inducing, self.raw_signal_variance, self.raw_lengthscale,
+                self.raw_noise_variance, self.Y, float(self.min_noise_variance), self.jitter,
+                self.approximation == "vfe",
+            )
+            named = (self.latents, self.inducing, self.raw_signal_variance,
+                     self.raw_lengthscale, self.raw_noise_variance)
+            return value, {
+                p: g for p, g in zip(named, gradients, strict=True) if p.requires_grad
+            }
         parameters = [p for p in self.parameters() if p.requires_grad]
         with torch.enable_grad():
             value = self.nll()

@@ -53,15 +53,22 @@ def _nll(model, **options) -> float:
 
 
 def _pair(approximation: str, model_cls=SparseGPLVM, **options):
-    """An exact GPLVM and a sparse one with ``Z_u = Z`` fixed, same hyperparameters."""
+    """An exact GPLVM and a sparse one with ``Z_u = Z`` fixed, same hyperparameters.
+
+    The length-scale is 0.3 x the default (median distance): ``cond(K_uu)`` ~ 1e5, not
+    8e12, since the closed-form VFE / DTC works with ``L_uu^-1 (K_uf K_fu) L_uu^-T`` and
+    loses digits in proportion to it (at 8e12, 1e-3 nats of 35).
+    """
     Y = _noisy_spiral()
     exact = GPLVM(Y, 2, noise_variance=0.05)
+    exact = GPLVM(Y, 2, noise_variance=0.05, lengthscale=0.3 * float(exact.lengthscale.detach()))
     Z = exact.Z.detach()
     if model_cls is SparseGPLVM:
         options["approximation"] = approximation
     sparse = model_cls(
         Y, 2, Z_init=Z, num_inducing=Y.shape[0], inducing_init=Z, learn_inducing=False,
-        jitter=0.0, noise_variance=0.05, **options,
+        jitter=0.0, noise_variance=0.05, lengthscale=float(exact.lengthscale.detach()),
+        **options,
     )
     return exact, sparse
 
@@ -121,6 +128,32 @@ def test_stochastic_minibatches_are_unbiased_and_exact_at_m_equals_n():
     assert len(set(estimates)) == 4  # and each batch really differs
     with pytest.raises(ValueError, match="index"):
         stochastic.minibatch_nll(torch.tensor([], dtype=torch.long))
+
+
+@pytest.mark.parametrize("approximation", ["vfe", "dtc"])
+def test_closed_form_gradient_matches_autograd(approximation):
+    """The fused Psi-statistics bound against the same bound written with autograd."""
+    Y = _noisy_spiral(30)
+    model = SparseGPLVM(Y, 2, num_inducing=7, approximation=approximation, jitter=1e-4,
+                        noise_variance=0.03)
+    with torch.no_grad():
+        model.inducing.add_(0.05 * torch.randn(7, 2, generator=torch.Generator().manual_seed(3),
+                                               dtype=torch.float64))
+        model.raw_signal_variance.add_(0.3)
+    assert model.has_closed_form_gradient
+    value, gradients = model.nll_and_gradient()
+    model.zero_grad()
+    reference = model.data_nll_autograd()
+    reference.backward()
+    assert float(value) == pytest.approx(float(reference.detach()), rel=1e-11)
+    assert set(gradients) == {p for p in model.parameters() if p.requires_grad}
+    for parameter, gradient in gradients.items():
+        torch.testing.assert_close(gradient, parameter.grad, rtol=1e-8, atol=1e-9)
+    # Through autograd (as with priors): one node, same gradient.
+    model.zero_grad()
+    model.nll().backward()
+    for parameter, gradient in gradients.items():
+        torch.testing.assert_close(parameter.grad, gradient, rtol=1e-12, atol=1e-12)
 
 
 class _Call(torch.nn.Module):
