@@ -1,0 +1,335 @@
+"""Benchmark: sparse GPLVMs at N = 10^3, 10^4, 10^5 on simulated PUMA and skeleton motion.
+
+Prints one JSON object (progress lines go to stderr). Two data sets, many generated
+movements each, stacked until they reach the largest N (the first N frames are used):
+
+- ``puma``: minimum-jerk reaches, stars and figure-8s (``motionlatent.data.synthetic``) at
+  random placements and rotations in the PUMA 560's workspace, through ``Robot.ik``
+  (trajectory mode, the default orientation); movements with an unconverged point are
+  dropped. ``D = 6`` joint angles [rad].
+- ``skeleton``: the moving channels of a BVH capture (``--bvh``, or ``$MOTIONLATENT_MOCAP_DIR/
+  cmu_14_03_excerpt.bvh``; skipped with the reason when absent) driven through generated
+  movements: each is a random segment of the capture replayed at a random speed (0.5-2x,
+  100 frames, linear interpolation) plus a smooth random offset per channel (a half sine
+  of 0.1 channel standard deviations). ``D = 74`` for the CMU excerpt; each channel is scaled
+  to unit variance (``scale_data=True``), as rotations [rad] and root positions [file
+  units] differ in scale.
+
+For each data set and N (PCA init, float64, one thread):
+
+- ``evaluation``: seconds per NLL + gradient evaluation of ``SparseGPLVM`` (VFE, closed
+  form) at ``M = 50, 100, 200``, and the log-log slope of time vs N at each M;
+- ``fit`` (N <= 10^4): ``fit_gplvm`` (L-BFGS, strong Wolfe) of ``SparseGPLVM`` with
+  ``M = --num-inducing`` from k-means inducing inputs until the relative bound change per
+  trainer step (20 iterations) stays below ``--min-rel-delta`` three times, or ``--fit-budget``
+  seconds: wall time, evaluations, final ``nll``, reconstruction nMSE (``motionlatent.
+  evaluation.nmse``, data units);
+- ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
+  ``--batch-size``) for ``--stochastic-steps`` steps: wall time, final full bound, the
+  collapsed bound at the learnt latents and hyperparameters (the gap is how far ``q(u)`` is
+  from its optimum), reconstruction nMSE;
+- ``exact`` (N <= 2000): the exact ``GPLVM``'s evaluation time and fit on the same data.
+
+``--peers PYTHON`` runs ``bench_sparse_peers.py`` with that interpreter (a separate venv with
+GPy and GPyTorch; never project dependencies) on the same normalised data, initial latents and
+inducing inputs and adds its figures beside ours, plus, for GPy's ``SparseGPLVM`` (the same
+collapsed bound), the time each needs to first reach the worse of the two final bounds.
+
+Run from the repository root: ``python scripts/benchmarks/bench_sparse.py [--quick]``.
+Timings drift 2x with the machine's load: compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from _timing import median_seconds
+
+import motionlatent as ml
+from motionlatent.data import read_bvh
+from motionlatent.evaluation import nmse
+from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
+from motionlatent.threads import set_num_threads
+from motionlatent.training import fit_gplvm
+
+HERE = Path(__file__).resolve().parent
+PUMA_PLACEMENT = {"centre": (0.62, 0.0, -0.05), "plane_axes": ((0, 1, 0), (0, 0, 1))}
+
+
+def progress(**record) -> None:
+    """One JSON line per finished figure on stderr."""
+    print(json.dumps(record), file=sys.stderr, flush=True)
+
+
+def puma_movements(num_frames: int, seed: int = 0) -> torch.Tensor:
+    """``(>= num_frames, 6)`` PUMA joint paths of generated task-space movements (IK)."""
+    robot = ml.Robot.load("puma560")
+    chunks, total, batch = [], 0, 0
+    while total < num_frames:
+        movements = []
+        for k in range(10):  # 10 placements per IK batch: 6 reaches, 10 star rays, 3 figure-8s
+            s = seed + 1000 * batch + k
+            jitter = {"placement_jitter": 0.08, "rotation_jitter": math.pi, "seed": s}
+            movements.append(ml.parallel_reaches(spacing=0.04, length=0.25, **jitter,
+                                                 **PUMA_PLACEMENT).x)
+            movements.append(ml.star(scale=0.08, **jitter, **PUMA_PLACEMENT).x)
+            fig8 = ml.figure8(num_steps=100, scale=0.4, **jitter, **PUMA_PLACEMENT).x
+            movements.append(fig8)
+        x = torch.cat(movements)
+        result = robot.ik(x, orientation=robot.default_rotation, trajectory=True)
+        good = result.converged.all(dim=-1)
+        q = result.q[good].reshape(-1, 6)
+        chunks.append(q)
+        total += q.shape[0]
+        batch += 1
+        progress(data="puma", frames=total, kept=int(good.sum()), movements=int(good.numel()))
+    return torch.cat(chunks)
+
+
+def skeleton_movements(bvh_path: Path, num_frames: int, seed: int = 0) -> torch.Tensor:
+    """``(>= num_frames, D)`` moving channels of ``bvh_path`` replayed as random movements."""
+    motion = torch.from_numpy(read_bvh(bvh_path).motion.copy())
+    motion = motion[:, motion.std(dim=0) > 1e-8]
+    frames, channels = motion.shape
+    std = motion.std(dim=0)
+    g = torch.Generator().manual_seed(seed)
+    steps = 100
+    t = torch.linspace(0, 1, steps, dtype=torch.float64)
+    out, total = [], 0
+    while total < num_frames:
+        speed = 0.5 + 1.5 * float(torch.rand(1, generator=g, dtype=torch.float64))
+        span = min(frames - 1, int(round(steps * speed)))
+        start = int(torch.randint(0, frames - span, (1,), generator=g))
+        position = start + t * span
+        low = position.floor().long().clamp_max(frames - 2)
+        weight = (position - low)[:, None]
+        path = (1 - weight) * motion[low] + weight * motion[low + 1]
+        offset = 0.1 * std * torch.randn(channels, generator=g, dtype=torch.float64)
+        out.append(path + torch.sin(math.pi * t)[:, None] * offset)
+        total += steps
+    return torch.cat(out)
+
+
+def log_log_slope(sizes: list[int], seconds: list[float]) -> float:
+    """Least-squares slope of log(seconds) against log(N)."""
+    x, y = np.log(sizes), np.log(seconds)
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def evaluation_seconds(model: GPLVM, repeats: int) -> float:
+    """Median seconds of ``nll_and_gradient`` (the trainer's closure), after one warm-up."""
+    model.nll_and_gradient()
+    return median_seconds(model.nll_and_gradient, repeats)[0]
+
+
+def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float) -> dict:
+    """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget."""
+    trace: list[tuple[float, float]] = []
+    evaluate = model.nll_and_gradient
+    start = time.perf_counter()
+
+    def recorded():
+        value, gradients = evaluate()
+        trace.append((time.perf_counter() - start, float(value)))
+        if trace[-1][0] > budget_s:  # out of time: a zero gradient ends L-BFGS's step
+            gradients = {p: torch.zeros_like(g) for p, g in gradients.items()}
+        return value, gradients
+
+    model.nll_and_gradient = recorded
+    try:
+        fit_gplvm(model, max_steps=100_000, min_rel_delta=min_rel_delta, patience=3)
+    finally:
+        del model.nll_and_gradient
+    wall = time.perf_counter() - start
+    with torch.no_grad():
+        recon = nmse(model.reconstruct(), model.Y * model.data_scale + model.data_mean)
+    return {
+        "wall_s": wall,
+        "evaluations": len(trace),
+        "s_per_evaluation": wall / len(trace),
+        "final_nll": trace[-1][1],
+        "recon_nmse": float(recon),
+        "converged": trace[-1][0] <= budget_s,
+        "noise_variance": float(model.noise_variance.detach()),
+        "trace": trace[:: max(1, len(trace) // 200)] + [trace[-1]],
+    }
+
+
+def stochastic_fit(Y: torch.Tensor, scale_data: bool, num_inducing: int, batch_size: int,
+                   steps: int) -> dict:
+    """Adam on mini-batches of the uncollapsed bound; the full and collapsed bounds after."""
+    torch.manual_seed(0)
+    start = time.perf_counter()
+    model = StochasticSparseGPLVM(Y, 2, num_inducing=num_inducing, batch_size=batch_size,
+                                  scale_data=scale_data)
+    setup = time.perf_counter() - start
+    fit_gplvm(model, optimizer=lambda p: torch.optim.Adam(p, lr=0.01), max_steps=steps,
+              min_rel_delta=0.0, patience=steps + 1, seed=0)
+    wall = time.perf_counter() - start
+    with torch.no_grad():
+        full = float(model.nll())
+        collapsed = SparseGPLVM(Y, 2, Z_init=model.Z.detach(), num_inducing=num_inducing,
+                                inducing_init=model.inducing.detach(), scale_data=scale_data)
+        collapsed.load_state_dict(
+            {k: v for k, v in model.state_dict().items() if not k.startswith("q_")},
+            strict=True,
+        )
+        recon = nmse(model.reconstruct(), Y)
+        return {
+            "wall_s": wall,
+            "setup_s": setup,
+            "steps": steps,
+            "batch_size": batch_size,
+            "epochs": steps * batch_size / Y.shape[0],
+            "final_nll": full,
+            "collapsed_nll_at_result": float(collapsed.nll()),
+            "recon_nmse": float(recon),
+        }
+
+
+def run_peers(python: str, Y: torch.Tensor, model: SparseGPLVM, budget_s: float,
+              gpytorch_steps: int) -> dict:
+    """``bench_sparse_peers.py`` under ``python`` on the model's data and initial state."""
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "problem.npz"
+        np.savez(
+            data,
+            Y=model.Y.numpy(), Z=model.Z.detach().numpy(), inducing=model.inducing.detach().numpy(),
+            signal_variance=float(model.signal_variance.detach()),
+            lengthscale=float(model.lengthscale.detach()),
+            noise_variance=float(model.noise_variance.detach()), data_scale=model.data_scale.numpy(),
+            data_mean=model.data_mean.numpy(),
+        )
+        command = [python, str(HERE / "bench_sparse_peers.py"), str(data), "--budget",
+                   str(budget_s), "--gpytorch-steps", str(gpytorch_steps)]
+        done = subprocess.run(command, capture_output=True, text=True,
+                              env={**os.environ, "OMP_NUM_THREADS": "1",
+                                   "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    if done.returncode != 0:
+        return {"error": f"exit {done.returncode}: {done.stderr[-2000:]}"}
+    return json.loads(done.stdout)
+
+
+def time_to_reach(trace: list, target: float) -> float | None:
+    """First time (s) at which a (seconds, nll) trace is at or below ``target``."""
+    return next((t for t, v in trace if v <= target), None)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1000,10000,100000")
+    parser.add_argument("--num-inducing", type=int, default=100)
+    parser.add_argument("--eval-inducing", default="50,100,200")
+    parser.add_argument("--repeats", type=int, default=5, help="evaluations per timing")
+    parser.add_argument("--fit-budget", type=float, default=300.0, help="seconds per fit")
+    parser.add_argument("--min-rel-delta", type=float, default=1e-7)
+    parser.add_argument("--batch-size", type=int, default=1000)
+    parser.add_argument("--stochastic-steps", type=int, default=3000)
+    parser.add_argument("--bvh", default=None, help="BVH capture for the skeleton data set")
+    parser.add_argument("--datasets", default="puma,skeleton")
+    parser.add_argument("--peers", default=None, help="python of a venv with GPy and gpytorch")
+    parser.add_argument("--peer-sizes", default="1000,10000")
+    parser.add_argument("--peer-budget", type=float, default=300.0)
+    parser.add_argument("--gpytorch-steps", type=int, default=3000)
+    parser.add_argument("--cache", default=None, help="folder to keep the generated data in")
+    parser.add_argument("--quick", action="store_true", help="N = 1000, 2000 only, short fits")
+    args = parser.parse_args()
+    set_num_threads(1)
+    torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
+    sizes = [1000, 2000] if args.quick else [int(n) for n in args.sizes.split(",")]
+    eval_inducing = [int(m) for m in args.eval_inducing.split(",")]
+    peer_sizes = {int(n) for n in args.peer_sizes.split(",")}
+    bvh = Path(args.bvh) if args.bvh else Path(
+        os.environ.get("MOTIONLATENT_MOCAP_DIR", "")) / "cmu_14_03_excerpt.bvh"
+    result: dict = {
+        "benchmark": "bench_sparse",
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "machine": platform.processor() or platform.machine(),
+        "load_average_start": os.getloadavg(),
+        "num_inducing": args.num_inducing,
+        "datasets": {},
+    }
+    for name in args.datasets.split(","):
+        if name == "skeleton" and not bvh.is_file():
+            result["datasets"][name] = {"skipped": f"no BVH capture at {bvh} (--bvh or "
+                                                   "$MOTIONLATENT_MOCAP_DIR)"}
+            continue
+        cache = Path(args.cache) / f"{name}_{max(sizes)}.pt" if args.cache else None
+        if cache is not None and cache.is_file():
+            data = torch.load(cache)
+        else:
+            data = (puma_movements(max(sizes)) if name == "puma"
+                    else skeleton_movements(bvh, max(sizes)))
+            if cache is not None:
+                cache.parent.mkdir(parents=True, exist_ok=True)
+                torch.save(data, cache)
+        scale_data = name == "skeleton"
+        entry: dict = {"data_dim": data.shape[1], "sizes": {}}
+        for N in sizes:
+            Y = data[:N]
+            figures: dict = {"evaluation_s": {}}
+            for M in eval_inducing:
+                model = SparseGPLVM(Y, 2, num_inducing=M, scale_data=scale_data)
+                figures["evaluation_s"][str(M)] = evaluation_seconds(model, args.repeats)
+            progress(data=name, N=N, evaluation_s=figures["evaluation_s"])
+            if N <= 2000:
+                exact = GPLVM(Y, 2, scale_data=scale_data)
+                figures["exact"] = {"evaluation_s": evaluation_seconds(exact, args.repeats)}
+                figures["exact"]["fit"] = traced_fit(exact, args.fit_budget, args.min_rel_delta)
+                progress(data=name, N=N, exact={k: v for k, v in figures["exact"]["fit"].items()
+                                                if k != "trace"})
+            if N <= 10_000 or args.quick:
+                model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing, scale_data=scale_data)
+                start_model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing,
+                                          scale_data=scale_data)
+                figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta)
+                progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
+                                              if k != "trace"})
+                if args.peers and N in peer_sizes:
+                    peers = run_peers(args.peers, Y, start_model, args.peer_budget,
+                                      args.gpytorch_steps)
+                    gpy = peers.get("gpy_sparse_gplvm", {})
+                    if "trace" in gpy:
+                        target = max(figures["fit"]["final_nll"], gpy["final_nll"])
+                        ours = time_to_reach(figures["fit"]["trace"], target)
+                        theirs = time_to_reach(gpy["trace"], target)
+                        peers["same_bound"] = {
+                            "target_nll": target, "ours_s": ours, "gpy_s": theirs,
+                            "speedup": None if not (ours and theirs) else theirs / ours,
+                        }
+                    figures["peers"] = peers
+                    progress(data=name, N=N, peers={k: {kk: vv for kk, vv in v.items()
+                                                        if kk != "trace"}
+                                                    if isinstance(v, dict) else v
+                                                    for k, v in peers.items()})
+            if N >= 100_000 and not args.quick:
+                figures["stochastic"] = stochastic_fit(Y, scale_data, args.num_inducing,
+                                                       args.batch_size, args.stochastic_steps)
+                progress(data=name, N=N, stochastic=figures["stochastic"])
+            entry["sizes"][str(N)] = figures
+        entry["evaluation_slope"] = {
+            str(M): log_log_slope(sizes, [entry["sizes"][str(N)]["evaluation_s"][str(M)]
+                                          for N in sizes])
+            for M in eval_inducing
+        }
+        result["datasets"][name] = entry
+    result["load_average_end"] = os.getloadavg()
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

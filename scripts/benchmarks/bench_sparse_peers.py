@@ -1,0 +1,177 @@
+"""The peers of ``bench_sparse.py``: GPy's ``SparseGPLVM`` and GPyTorch's ``BayesianGPLVM``.
+
+Run by ``bench_sparse.py --peers PYTHON`` with the interpreter of a separate venv (GPy and
+gpytorch are never motionlatent dependencies), e.g.::
+
+    python3 -m venv .venv-peers
+    .venv-peers/bin/pip install -c constraints.txt torch gpytorch GPy
+
+Reads the problem (normalised data ``Y``, initial latents ``Z``, inducing inputs and kernel
+hyperparameters of motionlatent's ``SparseGPLVM``) from an ``.npz`` file and prints one JSON
+object:
+
+- ``gpy_sparse_gplvm``: ``GPy.models.SparseGPLVM`` (Titsias' collapsed bound, the objective
+  of ``SparseGPLVM``; RBF kernel, Gaussian noise) from the same start, optimised by GPy's
+  default L-BFGS-B until it converges or ``--budget`` seconds: wall time, evaluations, the
+  final bound (``-log_likelihood``, nats, comparable with ``SparseGPLVM.nll``), a (seconds,
+  value) trace, reconstruction nMSE in data units;
+- ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
+  tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
+  learnt inducing inputs, a shared scaled RBF kernel) with point latents
+  (``PointLatentVariable``, the model family of ``StochasticSparseGPLVM``) started from the
+  same latents, Adam (lr 0.01) on mini-batches of 500 for ``--gpytorch-steps`` steps or
+  ``--budget`` seconds, whichever comes first: wall time, steps and reconstruction nMSE.
+
+The nMSE is motionlatent's: per-dimension squared error over the data variance, averaged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def nmse(prediction: np.ndarray, target: np.ndarray) -> float:
+    """Mean over dimensions of squared error / variance (constant dims: the mean variance)."""
+    variance = target.var(axis=0)
+    variance = np.where(variance > 0, variance, variance.mean())
+    return float((((prediction - target) ** 2).mean(axis=0) / variance).mean())
+
+
+def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
+    import GPy
+
+    Y, Z = problem["Y"], problem["Z"]
+    kernel = GPy.kern.RBF(Z.shape[1], variance=float(problem["signal_variance"]),
+                          lengthscale=float(problem["lengthscale"]))
+    model = GPy.models.SparseGPLVM(Y, Z.shape[1], X=Z.copy(), kernel=kernel,
+                                   num_inducing=problem["inducing"].shape[0])
+    model.Z[:] = problem["inducing"]
+    model.likelihood.variance[:] = float(problem["noise_variance"])
+    trace: list[tuple[float, float]] = []
+    objective = model._objective_grads
+    start = time.perf_counter()
+
+    class OutOfTime(Exception):
+        pass
+
+    def recorded(x):
+        value, gradient = objective(x)
+        trace.append((time.perf_counter() - start, float(np.asarray(value).reshape(-1)[0])))
+        if trace[-1][0] > budget:
+            raise OutOfTime
+        return value, gradient
+
+    model._objective_grads = recorded
+    converged = True
+    try:
+        model.optimize("lbfgsb", max_iters=100_000, messages=False)
+    except OutOfTime:
+        converged = False
+    wall = time.perf_counter() - start
+    mean, _ = model.predict(np.asarray(model.X))
+    scale, offset = problem["data_scale"], problem["data_mean"]
+    return {
+        "version": GPy.__version__,
+        "wall_s": wall,
+        "evaluations": len(trace),
+        "s_per_evaluation": wall / max(1, len(trace)),
+        "final_nll": -float(np.asarray(model.log_likelihood()).reshape(-1)[0]),
+        "converged": converged,
+        "recon_nmse": nmse(mean * scale + offset, Y * scale + offset),
+        "trace": trace[:: max(1, len(trace) // 200)] + trace[-1:],
+    }
+
+
+def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
+                            batch_size: int = 500) -> dict:
+    import gpytorch
+    import torch
+    from gpytorch.models.gplvm import BayesianGPLVM, PointLatentVariable
+    from gpytorch.variational import CholeskyVariationalDistribution, VariationalStrategy
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    Y = torch.tensor(problem["Y"])
+    Z = torch.tensor(problem["Z"])
+    N, D = Y.shape
+    M, q = problem["inducing"].shape
+
+    class Model(BayesianGPLVM):
+        def __init__(self):
+            batch = torch.Size([D])
+            inducing = torch.tensor(problem["inducing"])[None].repeat(D, 1, 1)
+            q_u = CholeskyVariationalDistribution(M, batch_shape=batch)
+            q_f = VariationalStrategy(self, inducing, q_u, learn_inducing_locations=True)
+            super().__init__(PointLatentVariable(N, q, torch.nn.Parameter(Z.clone())), q_f)
+            self.mean_module = gpytorch.means.ZeroMean()
+            self.covar_module = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel())
+
+        def forward(self, X):
+            return gpytorch.distributions.MultivariateNormal(
+                self.mean_module(X), self.covar_module(X)
+            )
+
+    with gpytorch.settings.cholesky_jitter(double_value=1e-6):
+        model = Model().double()
+        likelihood = gpytorch.likelihoods.GaussianLikelihood(batch_shape=torch.Size([D]))
+        likelihood = likelihood.double()
+        elbo = gpytorch.mlls.VariationalELBO(likelihood, model, num_data=N)
+        optimizer = torch.optim.Adam(
+            [{"params": model.parameters()}, {"params": likelihood.parameters()}], lr=0.01
+        )
+        batch_size = min(batch_size, N)
+        start = time.perf_counter()
+        for step in range(1, steps + 1):
+            index = torch.randperm(N)[:batch_size]
+            optimizer.zero_grad()
+            output = model(model.sample_latent_variable()[index])
+            loss = -elbo(output, Y[index].T).sum()
+            loss.backward()
+            optimizer.step()
+            if time.perf_counter() - start > budget:
+                break
+        wall = time.perf_counter() - start
+        model.eval()
+        with torch.no_grad():
+            X = model.X()
+            mean = torch.cat([model(X[i:i + 1000]).mean.T for i in range(0, N, 1000)])
+    scale, offset = problem["data_scale"], problem["data_mean"]
+    return {
+        "version": gpytorch.__version__,
+        "wall_s": wall,
+        "steps": step,
+        "batch_size": batch_size,
+        "final_loss": float(loss),
+        "recon_nmse": nmse(mean.numpy() * scale + offset, problem["Y"] * scale + offset),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("problem")
+    parser.add_argument("--budget", type=float, default=300.0)
+    parser.add_argument("--gpytorch-steps", type=int, default=3000)
+    args = parser.parse_args()
+    problem = dict(np.load(args.problem))
+    result = {}
+    for name, run in (
+        ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
+        ("gpytorch_bayesian_gplvm",
+         lambda: gpytorch_bayesian_gplvm(problem, args.gpytorch_steps, args.budget)),
+    ):
+        try:
+            result[name] = run()
+        except Exception as err:  # a peer that cannot run is reported, not fatal
+            result[name] = {"error": f"{type(err).__name__}: {err}"}
+        print(json.dumps({name: {k: v for k, v in result[name].items() if k != "trace"}}),
+              file=sys.stderr, flush=True)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
