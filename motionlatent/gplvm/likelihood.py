@@ -26,7 +26,7 @@ import math
 from typing import NamedTuple
 
 import torch
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from motionlatent.gplvm.constraints import POSITIVE_FLOOR, softplus_with_slope
 
@@ -246,17 +246,48 @@ def _rbf_nll_forward(
     return value, _RBFSaved(Z, K_f, factor, upper, alpha, (b1, b2, slope1, slope2, slope3))
 
 
+_POTRI = {torch.float64: lapack.dpotri, torch.float32: lapack.spotri}
+_SYMM = {torch.float64: blas.dsymm, torch.float32: blas.ssymm}
+
+
+def _rbf_weights_lapack(
+    factor: torch.Tensor, K_f: torch.Tensor, alpha: torch.Tensor, grad: float, Z1: torch.Tensor
+) -> tuple[torch.Tensor, float]:
+    """``(W [Z | 1], tr G)`` with ``W = G * K_f``, from the CPU factor of :func:`_factorise`.
+
+    LAPACK ``potri`` turns the (column-major, upper) factor into the upper triangle of
+    ``K^-1``; ``G = grad/2 (D K^-1 - alpha alpha^T)`` and ``W`` are formed in its buffer, and
+    BLAS ``symm`` multiplies by ``[Z | 1]`` reading the upper triangle only. So no symmetric
+    copy is made: ``torch.cholesky_inverse`` writes both triangles of a fresh matrix, which
+    at N = 256 cost more than the inverse itself.
+    """
+    # A copy (overwrite_c=0): the factor is saved for backward, which may run twice.
+    inverse, info = _POTRI[factor.dtype](factor.numpy(), lower=0, overwrite_c=0)
+    if info != 0:  # potrf succeeded, so this is a LAPACK error, not indefiniteness
+        raise NotPositiveDefiniteError(f"LAPACK potri failed with info = {info}")
+    G = torch.from_numpy(inverse)  # column-major: the strides of a transpose
+    G.addmm_(alpha, alpha.T, beta=0.5 * grad * alpha.shape[1], alpha=-0.5 * grad)
+    trace = float(G.diagonal().sum())
+    W = G.mul_(K_f.mT)  # K_f is symmetric: its transpose has G's layout
+    WZ1 = _SYMM[factor.dtype](1.0, W.numpy(), Z1.numpy().T.T, side=0, lower=0)
+    return torch.from_numpy(WZ1).contiguous(), trace
+
+
 def _rbf_nll_backward(saved: _RBFSaved, grad: float | torch.Tensor) -> tuple[torch.Tensor, ...]:
     """``grad`` times the gradient of :func:`rbf_gaussian_nll` w.r.t. ``Z`` and the ``raw_*``.
 
-    Consumes ``saved`` (its factor's buffer becomes ``W``).
+    ``saved`` is left as it is (autograd may run the backward twice).
     """
     Z, K_f, factor, upper, alpha, (b1, b2, slope1, slope2, slope3) = saved
-    G = _grad_covariance(factor, upper, alpha, grad)
-    grad_noise = G.diagonal().sum().mul_(slope3)
-    W = G.mul_(K_f)
     latent_dim = Z.shape[1]
-    WZ1 = W @ torch.nn.functional.pad(Z, (0, 1), value=1.0)  # [W Z | w]
+    Z1 = torch.nn.functional.pad(Z, (0, 1), value=1.0)
+    if upper:  # the CPU factor: Python floats cost no device synchronisation
+        WZ1, grad_noise = _rbf_weights_lapack(factor, K_f, alpha, float(grad), Z1)
+        grad_noise = torch.tensor(grad_noise * slope3, dtype=Z.dtype)
+    else:
+        G = _grad_covariance(factor, upper, alpha, grad)
+        grad_noise = G.diagonal().sum().mul_(slope3)
+        WZ1 = G.mul_(K_f) @ Z1  # [W Z | w]
     w = WZ1[:, latent_dim:]
     # Out of place: a fresh contiguous (N, q) tensor, laid out like Z (optimizers view it).
     grad_Z = torch.addcmul(WZ1[:, :latent_dim], w, Z, value=-1.0).mul_(2.0 / b2**2)
