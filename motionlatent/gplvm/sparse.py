@@ -141,17 +141,21 @@ def sparse_rbf_nll_and_gradient(
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
     r"""The VFE (``trace_term=True``) or DTC negative log-likelihood and its gradient, closed form.
 
-    The data enter through the statistics ``Psi1 = K_uf Y (M, D)`` and ``Psi2 = K_uf K_fu
-    (M, M)`` (one ``M x (M + D)`` product). With ``P = K_uu + Psi2 / b3`` (``= L_uu B
-    L_uu^T``):
+    With ``V = L_uu^-1 K_uf``, ``T = V V^T``, ``V_y = V Y`` (one product ``V [V^T | Y]``),
+    ``B = I + T / b3 = L_B L_B^T`` and ``c = L_B^-1 V_y / b3``:
 
-        nll = N D / 2 log(2 pi b3) + D / 2 (log|P| - log|K_uu|) + |Y|^2 / (2 b3)
-              - tr(Psi1^T P^-1 Psi1) / (2 b3^2) [+ D / (2 b3) (N b1 - tr(K_uu^-1 Psi2))]
+        nll = N D / 2 log(2 pi b3) + D sum log diag L_B + |Y|^2 / (2 b3) - |c|^2 / 2
+              [+ D / (2 b3) (N b1 - tr T)]
 
-    and ``dnll/dK_uf = 2 G_2 K_uf + G_1 Y^T`` from ``G_2 = dnll/dPsi2``, ``G_1 =
-    dnll/dPsi1``: the forward and backward cost two ``M x N x (M + D)`` matrix products,
-    a few elementwise passes over ``(M, N)``, and ``O(M^3)``; there is no triangular solve
-    with ``N`` right-hand sides and no autograd graph.
+    The value depends on ``K_uu`` and ``K_uf`` only through ``Q_nn = V^T V``, so from
+    ``G_V = dnll/dV = 2 G_T V + G_y Y^T`` (``G_T = (D B^-1 + w w^T [- D I]) / (2 b3)``,
+    ``G_y = -w / b3``, ``w = B^-1 V_y / b3``): ``dnll/dK_uf = L_uu^-T G_V`` and ``dnll/dK_uu =
+    -L_uu^-T (G_V V^T) L_uu^-1 / 2``, where ``G_V V^T = 2 G_T T + G_y V_y^T`` is ``M x M``.
+    Per evaluation: two triangular solves with ``N`` right-hand sides and two ``M x (M + D)
+    x N`` products, a few elementwise passes over ``(M, N)``, ``O(M^3)``; no autograd graph.
+    ``V`` is formed by a solve, never ``L_uu^-1 (K_uf K_fu) L_uu^-T``, which would square the
+    condition number of ``K_uu`` (at the noise floor of noise-free data that wrecked the
+    gradient).
 
     Args:
         Z: ``(N, q)`` latents; ``inducing``: ``(M, q)``.
@@ -171,45 +175,52 @@ def sparse_rbf_nll_and_gradient(
     b3 += min_noise_variance
     N, D = Y.shape
     M = inducing.shape[0]
+    eye = torch.eye(M, dtype=Z.dtype, device=Z.device)
     K_uf = rbf_kernel(inducing, Z, b1, b2)
     k_uu = rbf_kernel(inducing, inducing, b1, b2)
-    K_uu = k_uu + (jitter * b1) * torch.eye(M, dtype=Z.dtype, device=Z.device)
-    L_uu, _ = robust_cholesky(K_uu)
-    Psi = K_uf @ torch.cat([K_uf.T, Y], dim=1)  # [Psi2 | Psi1]
-    Psi2, Psi1 = Psi[:, :M], Psi[:, M:]
-    # B = I + L_uu^-1 Psi2 L_uu^-T / b3 from M x M solves: log|B| = log|P| - log|K_uu| and
-    # tr(K_uu^-1 Psi2) without the cancellation of two large log-determinants.
-    solve = functools.partial(torch.linalg.solve_triangular, L_uu, upper=False)
-    T = solve(solve(Psi2).T)  # L_uu^-1 Psi2 L_uu^-T (symmetric)
-    eye = torch.eye(M, dtype=Z.dtype, device=Z.device)
+    L_uu, _ = robust_cholesky(k_uu + (jitter * b1) * eye)
+    VY = torch.empty(M + D, N, dtype=Z.dtype, device=Z.device)  # [V; Y^T]
+    torch.linalg.solve_triangular(L_uu, K_uf, upper=False, out=VY[:M])
+    VY[M:] = Y.T
+    V = VY[:M]
+    TVy = V @ VY.T  # [T | V_y]
+    T, Vy = TVy[:, :M], TVy[:, M:]
     L_B, _ = robust_cholesky(eye + T / b3)
-    c = torch.linalg.solve_triangular(L_B, solve(Psi1), upper=False)  # L_B^-1 L_uu^-1 Psi1
-    L_P = L_uu @ L_B  # P = L_uu B L_uu^T
-    P_inv = torch.cholesky_inverse(L_P)
-    K_inv = torch.cholesky_inverse(L_uu)
-    W = P_inv @ Psi1  # (M, D)
-    fit = float(c.pow(2).sum())  # tr(Psi1^T P^-1 Psi1)
+    c = torch.linalg.solve_triangular(L_B, Vy, upper=False) / b3
+    B_inv = torch.cholesky_inverse(L_B)
+    w = B_inv @ Vy / b3
     yy = float(Y.pow(2).sum())
-    log_det = 2.0 * float(L_B.diagonal().log().sum())
-    value = 0.5 * (N * D * math.log(2 * math.pi * b3) + D * log_det + yy / b3) - 0.5 * fit / b3**2
-    # Gradients w.r.t. the symmetric P, K_uu (direct) and Psi2, Psi1.
-    G_P = 0.5 * D * P_inv + (0.5 / b3**2) * (W @ W.T)
-    G_uu = G_P - 0.5 * D * K_inv
-    G_2 = G_P / b3
-    grad_b3 = 0.5 * N * D / b3 - 0.5 * yy / b3**2 + fit / b3**3 - float((G_P * Psi2).sum()) / b3**2
+    trace_T = float(T.diagonal().sum())
+    value = (
+        0.5 * N * D * math.log(2 * math.pi * b3)
+        + D * float(L_B.diagonal().log().sum())
+        + 0.5 * yy / b3
+        - 0.5 * float(c.pow(2).sum())
+    )
+    G_T = (D * B_inv + w @ w.T) / (2 * b3)
+    w_norm = float(w.pow(2).sum())
+    grad_b3 = (
+        0.5 * N * D / b3
+        - 0.5 * D * float((B_inv * T).sum()) / b3**2
+        - 0.5 * yy / b3**2
+        + w_norm / b3
+        + 0.5 * float((w * (T @ w)).sum()) / b3**2
+    )
     grad_b1 = 0.0
     if trace_term:
-        KPsiK = K_inv @ Psi2 @ K_inv
-        trace_Q = float(T.diagonal().sum())
-        value += 0.5 * D * (N * b1 - trace_Q) / b3
-        G_uu = G_uu + (0.5 * D / b3) * KPsiK
-        G_2 = G_2 - (0.5 * D / b3) * K_inv
-        grad_b3 -= 0.5 * D * (N * b1 - trace_Q) / b3**2
+        value += 0.5 * D * (N * b1 - trace_T) / b3
+        G_T = G_T - (0.5 * D / b3) * eye
+        grad_b3 -= 0.5 * D * (N * b1 - trace_T) / b3**2
         grad_b1 += 0.5 * D * N / b3
-    G_1 = -W / b3**2
-    # dnll/dK_uf = 2 G_2 K_uf + G_1 Y^T, then E = dnll/dK_uf * K_uf.
-    E = torch.cat([2.0 * G_2, G_1], dim=1) @ torch.cat([K_uf, Y.T], dim=0)
-    E.mul_(K_uf)
+    G_y = -w / b3
+    G_V = torch.cat([2.0 * G_T, G_y], dim=1) @ VY  # (M, N)
+    G_uf = torch.linalg.solve_triangular(L_uu.mT, G_V, upper=True)
+    GVVt = 2.0 * G_T @ T + G_y @ Vy.T
+    G_uu = torch.linalg.solve_triangular(
+        L_uu.mT, torch.linalg.solve_triangular(L_uu.mT, GVVt, upper=True).mT, upper=True
+    )
+    G_uu = -0.25 * (G_uu + G_uu.mT)  # -L^-T (G_V V^T) L^-1 / 2, symmetrised
+    E = G_uf.mul_(K_uf)
     grad_Z, grad_inducing, grad_b2 = _cross_kernel_gradient(E, inducing, Z, b2)
     grad_b1 += float(E.sum()) / b1
     # K_uu = k(Z_u, Z_u) + jitter b1 I: both arguments move, so twice the cross-kernel chain.

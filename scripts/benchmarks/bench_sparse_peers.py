@@ -11,13 +11,14 @@ hyperparameters of motionlatent's ``SparseGPLVM``) from an ``.npz`` file and pri
 object:
 
 - ``gpy_sparse_gplvm``: ``GPy.models.SparseGPLVM`` (Titsias' collapsed bound, the objective
-  of ``SparseGPLVM``; RBF kernel, Gaussian noise) from the same start, optimised by GPy's
+  of ``SparseGPLVM``; RBF kernel, Gaussian noise with motionlatent's noise floor) from the
+  same start, optimised by GPy's
   default L-BFGS-B until it converges or ``--budget`` seconds: wall time, evaluations, the
   final bound (``-log_likelihood``, nats, comparable with ``SparseGPLVM.nll``), a (seconds,
   value) trace, reconstruction nMSE in data units;
 - ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
   tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
-  learnt inducing inputs, a shared scaled RBF kernel) with point latents
+  learnt inducing inputs, a shared scaled RBF kernel, the same noise floor) with point latents
   (``PointLatentVariable``, the model family of ``StochasticSparseGPLVM``) started from the
   same latents, Adam (lr 0.01) on mini-batches of 500 for ``--gpytorch-steps`` steps or
   ``--budget`` seconds, whichever comes first: wall time, steps and reconstruction nMSE.
@@ -51,6 +52,10 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     model = GPy.models.SparseGPLVM(Y, Z.shape[1], X=Z.copy(), kernel=kernel,
                                    num_inducing=problem["inducing"].shape[0])
     model.Z[:] = problem["inducing"]
+    # motionlatent's noise floor (1e-5 of the data variance): without it noise-free data
+    # drive the noise, and so the bound, without limit, and bounds would not compare.
+    floor = float(problem["min_noise_variance"])
+    model.likelihood.variance.constrain_bounded(floor, 1e6, warning=False)
     model.likelihood.variance[:] = float(problem["noise_variance"])
     trace: list[tuple[float, float]] = []
     objective = model._objective_grads
@@ -118,7 +123,10 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
 
     with gpytorch.settings.cholesky_jitter(double_value=1e-6):
         model = Model().double()
-        likelihood = gpytorch.likelihoods.GaussianLikelihood(batch_shape=torch.Size([D]))
+        likelihood = gpytorch.likelihoods.GaussianLikelihood(
+            batch_shape=torch.Size([D]),
+            noise_constraint=gpytorch.constraints.GreaterThan(float(problem["min_noise_variance"])),
+        )
         likelihood = likelihood.double()
         elbo = gpytorch.mlls.VariationalELBO(likelihood, model, num_data=N)
         optimizer = torch.optim.Adam(
