@@ -37,9 +37,14 @@ import numpy as np
 
 
 def nmse(prediction: np.ndarray, target: np.ndarray) -> float:
-    """Mean over dimensions of squared error / variance (constant dims: the mean variance)."""
+    """``motionlatent.evaluation.nmse``: squared error / variance per dimension, averaged.
+
+    As there, a dimension whose variance is below 1e-12 of the largest (a joint that the
+    fixed orientation keeps still) is normalised by the mean variance of the others.
+    """
     variance = target.var(axis=0)
-    variance = np.where(variance > 0, variance, variance.mean())
+    constant = variance < 1e-12 * variance.max()
+    variance = np.where(constant, variance[~constant].mean(), variance)
     return float((((prediction - target) ** 2).mean(axis=0) / variance).mean())
 
 
