@@ -1,5 +1,8 @@
-# Adam on mini-batch estimates (model=sparse_gplvm_stochastic): each step sees a fresh
-# batch, so the loss is noisy and the relative-change stop rarely fires; max_steps bounds it.
+# motionlatent.training.fit_gplvm with Adam on mini-batch estimates
+# (model=sparse_gplvm_stochastic): each step sees a fresh batch, so the loss is noisy and the
+# relative-change stop rarely fires; max_steps bounds the fit.
+_target_: motionlatent.training.fit_gplvm
+_partial_: true
 max_steps: 5000
 min_rel_delta: 1.0e-8
 patience: 200
