@@ -67,6 +67,9 @@ APPROXIMATIONS = ("vfe", "dtc", "fitc")
 
 InducingInit = Callable[[torch.Tensor, int], torch.Tensor]
 
+#: Points per chunk of :func:`sparse_rbf_nll_and_gradient` on large problems.
+CHUNK_SIZE = 2048
+
 # Latents used to pick the initial length-scale (median pairwise distance): a subset keeps
 # it O(N) at N = 10^5 (the exact model's all-pairs median would be a 10^10 matrix).
 _MEDIAN_SUBSET = 2000
@@ -138,6 +141,7 @@ def sparse_rbf_nll_and_gradient(
     min_noise_variance: float = 0.0,
     jitter: float = 1e-6,
     trace_term: bool = True,
+    chunk_size: int | None = None,
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
     r"""The VFE (``trace_term=True``) or DTC negative log-likelihood and its gradient, closed form.
 
@@ -153,6 +157,12 @@ def sparse_rbf_nll_and_gradient(
     -L_uu^-T (G_V V^T) L_uu^-1 / 2``, where ``G_V V^T = 2 G_T T + G_y V_y^T`` is ``M x M``.
     Per evaluation: two triangular solves with ``N`` right-hand sides and two ``M x (M + D)
     x N`` products, a few elementwise passes over ``(M, N)``, ``O(M^3)``; no autograd graph.
+    Large problems are taken in chunks of points, in two passes (the statistics ``T``,
+    ``V_y``, then the gradient, recomputing the chunk's ``K_uf`` and ``V``), so the ``(M,
+    chunk)`` temporaries stay in cache: at ``N = 10^5``, ``M = 100`` whole ``(M, N)``
+    matrices are 80 MB each, and chunks of 2048 took 0.78 s of CPU instead of 1.35 s; at
+    ``N = 10^4`` (8 MB) one chunk was faster (60 ms against 76 ms), the recomputation
+    costing more than the cache misses.
     ``V`` is formed by a solve, never ``L_uu^-1 (K_uf K_fu) L_uu^-T``, which would square the
     condition number of ``K_uu`` (at the noise floor of noise-free data that wrecked the
     gradient).
@@ -164,6 +174,8 @@ def sparse_rbf_nll_and_gradient(
         Y: ``(N, D)`` centred data.
         jitter: added to ``diag K_uu`` relative to ``b1``.
         trace_term: ``True`` for Titsias' bound, ``False`` for DTC.
+        chunk_size: data points per chunk; ``None``: all of them while ``M N <= 2^21``
+            (16 MB per matrix), else :data:`CHUNK_SIZE`.
 
     Returns:
         ``(value, (grad_Z, grad_inducing, grad_raw_signal_variance, grad_raw_lengthscale,
@@ -176,14 +188,27 @@ def sparse_rbf_nll_and_gradient(
     N, D = Y.shape
     M = inducing.shape[0]
     eye = torch.eye(M, dtype=Z.dtype, device=Z.device)
-    K_uf = rbf_kernel(inducing, Z, b1, b2)
     k_uu = rbf_kernel(inducing, inducing, b1, b2)
     L_uu, _ = robust_cholesky(k_uu + (jitter * b1) * eye)
-    VY = torch.empty(M + D, N, dtype=Z.dtype, device=Z.device)  # [V; Y^T]
-    torch.linalg.solve_triangular(L_uu, K_uf, upper=False, out=VY[:M])
-    VY[M:] = Y.T
-    V = VY[:M]
-    TVy = V @ VY.T  # [T | V_y]
+    if chunk_size is None:
+        chunk_size = N if M * N <= 2**21 else CHUNK_SIZE
+    chunks = [slice(start, min(start + chunk_size, N)) for start in range(0, N, chunk_size)]
+
+    def v_and_y(rows: slice) -> tuple[torch.Tensor, torch.Tensor]:
+        """``K_uf`` of the chunk and ``[V; Y^T]`` of the chunk (one buffer)."""
+        K_uf = rbf_kernel(inducing, Z[rows], b1, b2)
+        VY = torch.empty(M + D, K_uf.shape[1], dtype=Z.dtype, device=Z.device)
+        torch.linalg.solve_triangular(L_uu, K_uf, upper=False, out=VY[:M])
+        VY[M:] = Y[rows].T
+        return K_uf, VY
+
+    # Pass 1: [T | V_y] = sum over chunks of V [V^T | Y].
+    TVy = torch.zeros(M, M + D, dtype=Z.dtype, device=Z.device)
+    saved = None
+    for rows in chunks:
+        K_uf, VY = v_and_y(rows)
+        TVy.addmm_(VY[:M], VY.T)
+        saved = (K_uf, VY) if len(chunks) == 1 else None  # one chunk: pass 2 reuses it
     T, Vy = TVy[:, :M], TVy[:, M:]
     L_B, _ = robust_cholesky(eye + T / b3)
     c = torch.linalg.solve_triangular(L_B, Vy, upper=False) / b3
@@ -213,16 +238,25 @@ def sparse_rbf_nll_and_gradient(
         grad_b3 -= 0.5 * D * (N * b1 - trace_T) / b3**2
         grad_b1 += 0.5 * D * N / b3
     G_y = -w / b3
-    G_V = torch.cat([2.0 * G_T, G_y], dim=1) @ VY  # (M, N)
-    G_uf = torch.linalg.solve_triangular(L_uu.mT, G_V, upper=True)
-    GVVt = 2.0 * G_T @ T + G_y @ Vy.T
+    # Pass 2, per chunk: G_V = [2 G_T | G_y] [V; Y^T], dnll/dK_uf = L_uu^-T G_V, E = that * K_uf.
+    G_TY = torch.cat([2.0 * G_T, G_y], dim=1)
+    grad_Z = torch.empty_like(Z)
+    grad_inducing = torch.zeros_like(inducing)
+    grad_b2 = 0.0
+    for rows in chunks:
+        K_uf, VY = saved if saved is not None else v_and_y(rows)
+        E = torch.linalg.solve_triangular(L_uu.mT, G_TY @ VY, upper=True).mul_(K_uf)
+        grad_Z[rows], grad_chunk, grad_b2_chunk = _cross_kernel_gradient(
+            E, inducing, Z[rows], b2
+        )
+        grad_inducing += grad_chunk
+        grad_b2 += grad_b2_chunk
+        grad_b1 += float(E.sum()) / b1
+    GVVt = 2.0 * G_T @ T + G_y @ Vy.T  # G_V V^T, (M, M)
     G_uu = torch.linalg.solve_triangular(
         L_uu.mT, torch.linalg.solve_triangular(L_uu.mT, GVVt, upper=True).mT, upper=True
     )
     G_uu = -0.25 * (G_uu + G_uu.mT)  # -L^-T (G_V V^T) L^-1 / 2, symmetrised
-    E = G_uf.mul_(K_uf)
-    grad_Z, grad_inducing, grad_b2 = _cross_kernel_gradient(E, inducing, Z, b2)
-    grad_b1 += float(E.sum()) / b1
     # K_uu = k(Z_u, Z_u) + jitter b1 I: both arguments move, so twice the cross-kernel chain.
     E_uu = G_uu * k_uu
     _, grad_uu, grad_b2_uu = _cross_kernel_gradient(E_uu, inducing, inducing, b2)

@@ -24,6 +24,7 @@ from motionlatent.gplvm import (
     inducing_kmeans,
     inducing_subset,
 )
+from motionlatent.gplvm.sparse import sparse_rbf_nll_and_gradient
 from motionlatent.training import fit_gplvm
 from motionlatent.training.fit import LatentSpaceFitter
 
@@ -154,6 +155,19 @@ def test_closed_form_gradient_matches_autograd(approximation):
     model.nll().backward()
     for parameter, gradient in gradients.items():
         torch.testing.assert_close(parameter.grad, gradient, rtol=1e-12, atol=1e-12)
+
+
+def test_chunked_evaluation_is_the_same_sum():
+    """Two passes over chunks of 7 of 30 points (the last one short) give the same numbers."""
+    model = SparseGPLVM(_noisy_spiral(30), 2, num_inducing=6, noise_variance=0.03)
+    arguments = (model.latents, model.inducing, model.raw_signal_variance,
+                 model.raw_lengthscale, model.raw_noise_variance, model.Y,
+                 float(model.min_noise_variance), model.jitter, True)
+    whole_value, whole = sparse_rbf_nll_and_gradient(*arguments)
+    chunked_value, chunked = sparse_rbf_nll_and_gradient(*arguments, chunk_size=7)
+    assert float(chunked_value) == pytest.approx(float(whole_value), rel=1e-13)
+    for got, want in zip(chunked, whole, strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-11, atol=1e-12)
 
 
 class _Call(torch.nn.Module):
