@@ -248,6 +248,8 @@ def main() -> None:
     parser.add_argument("--cache", default=None, help="folder to keep the generated data in")
     parser.add_argument("--exact-max", type=int, default=2000,
                         help="largest N for the exact model's figures")
+    parser.add_argument("--evaluation-only", action="store_true",
+                        help="only the evaluation timings and their slopes (no fits)")
     parser.add_argument("--quick", action="store_true", help="N = 1000, 2000 only, short fits")
     args = parser.parse_args()
     set_num_threads(1)
@@ -289,6 +291,9 @@ def main() -> None:
                 model = SparseGPLVM(Y, 2, num_inducing=M, scale_data=scale_data)
                 figures["evaluation_s"][str(M)] = evaluation_seconds(model, args.repeats)
             progress(data=name, N=N, evaluation_s=figures["evaluation_s"])
+            if args.evaluation_only:
+                entry["sizes"][str(N)] = figures
+                continue
             if N <= args.exact_max:
                 exact = GPLVM(Y, 2, scale_data=scale_data)
                 figures["exact"] = {"evaluation_s": evaluation_seconds(exact, args.repeats)}
