@@ -8,6 +8,9 @@ import torch
 from motionlatent import load_latent_space
 from motionlatent.gplvm import SparseGPLVM, StochasticSparseGPLVM
 
+# Short fits on purpose: the "stopped at max_steps" advice is not what these tests check.
+pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
+
 TINY = ["experiment=puma_parallel", "dataset.num_steps=30", "dataset.num_reaches=5",
         "dataset.spacing=0.075", "model.num_inducing=40", "plots=false"]
 

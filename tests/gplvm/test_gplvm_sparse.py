@@ -30,6 +30,9 @@ from motionlatent.training.fit import LatentSpaceFitter
 
 
 
+# Short fits on purpose: the "stopped at max_steps" advice is not what these tests check.
+pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
+
 def _noisy_spiral(num_points: int = 40) -> torch.Tensor:
     """``(N, 4)``: a noisy 1.5-turn spiral of growing radius (a 1-D curve in 4-D)."""
     t = torch.linspace(0, 1, num_points, dtype=torch.float64)
