@@ -40,7 +40,9 @@ def _sweep(launcher: list[str], sweep: Path, cwd: Path) -> dict:
         capture_output=True, text=True, timeout=120,
     )
     assert agg.returncode == 0, agg.stderr
-    return json.loads(agg.stdout)
+    summary = json.loads(agg.stdout)
+    assert summary["failed"] == []
+    return summary["groups"]
 
 
 @pytest.mark.slow
