@@ -277,7 +277,9 @@ class _SparseRBFNLL(torch.autograd.Function):
     """:func:`sparse_rbf_nll_and_gradient` as one autograd node (for models with priors)."""
 
     @staticmethod
-    def forward(ctx, Z, inducing, raw1, raw2, raw3, Y, floor, jitter, trace):  # type: ignore[override]
+    def forward(  # type: ignore[override]
+        ctx, Z, inducing, raw1, raw2, raw3, Y, floor, jitter, trace
+    ):
         value, gradients = sparse_rbf_nll_and_gradient(
             Z, inducing, raw1, raw2, raw3, Y, floor, jitter, trace
         )

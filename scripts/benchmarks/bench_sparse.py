@@ -59,6 +59,7 @@ import torch
 from _timing import median_seconds
 
 import motionlatent as ml
+from motionlatent._io import save_torch
 from motionlatent.data import read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
@@ -204,16 +205,16 @@ def run_peers(python: str, Y: torch.Tensor, model: SparseGPLVM, budget_s: float,
               gpytorch_steps: int) -> dict:
     """``bench_sparse_peers.py`` under ``python`` on the model's data and initial state."""
     with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp) / "problem.npz"
-        np.savez(
-            data,
-            Y=model.Y.numpy(), Z=model.Z.detach().numpy(), inducing=model.inducing.detach().numpy(),
-            signal_variance=float(model.signal_variance.detach()),
-            lengthscale=float(model.lengthscale.detach()),
-            noise_variance=float(model.noise_variance.detach()),
-            min_noise_variance=float(model.min_noise_variance), data_scale=model.data_scale.numpy(),
-            data_mean=model.data_mean.numpy(),
-        )
+        data = Path(tmp) / "problem.pt"
+        problem = {
+            "Y": model.Y, "Z": model.Z.detach(), "inducing": model.inducing.detach(),
+            "signal_variance": model.signal_variance.detach(),
+            "lengthscale": model.lengthscale.detach(),
+            "noise_variance": model.noise_variance.detach(),
+            "min_noise_variance": model.min_noise_variance,
+            "data_scale": model.data_scale, "data_mean": model.data_mean,
+        }
+        save_torch(problem, data)
         command = [python, str(HERE / "bench_sparse_peers.py"), str(data), "--budget",
                    str(budget_s), "--gpytorch-steps", str(gpytorch_steps)]
         done = subprocess.run(command, capture_output=True, text=True,
@@ -280,8 +281,7 @@ def main() -> None:
             data = (puma_movements(max(sizes)) if name == "puma"
                     else skeleton_movements(bvh, max(sizes)))
             if cache is not None:
-                cache.parent.mkdir(parents=True, exist_ok=True)
-                torch.save(data, cache)
+                save_torch(data, cache)
         scale_data = name == "skeleton"
         entry: dict = {"data_dim": data.shape[1], "sizes": {}}
         for N in sizes:

@@ -7,7 +7,8 @@ gpytorch are never motionlatent dependencies), e.g.::
     .venv-peers/bin/pip install -c constraints.txt torch gpytorch GPy
 
 Reads the problem (normalised data ``Y``, initial latents ``Z``, inducing inputs and kernel
-hyperparameters of motionlatent's ``SparseGPLVM``) from an ``.npz`` file and prints one JSON
+hyperparameters of motionlatent's ``SparseGPLVM``) from a ``torch.save`` file of tensors
+(read with ``weights_only=True``) and prints one JSON
 object:
 
 - ``gpy_sparse_gplvm``: ``GPy.models.SparseGPLVM`` (Titsias' collapsed bound, the objective
@@ -170,7 +171,9 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=300.0)
     parser.add_argument("--gpytorch-steps", type=int, default=3000)
     args = parser.parse_args()
-    problem = dict(np.load(args.problem))
+    import torch
+
+    problem = {k: v.numpy() for k, v in torch.load(args.problem, weights_only=True).items()}
     result = {}
     for name, run in (
         ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
