@@ -29,6 +29,8 @@ pipeline:
   held_out: 2
   interpolate_in_task_space: true
 plots: true
+# File format of the run's figures: png (raster), pdf or svg (vector, for papers).
+plot_format: png
 # movements.gif (+ .mp4 where ffmpeg exists): the arm or skeleton playing demonstrations,
 # fitted, modulated and interpolated movements side by side. Off by default: it costs
 # about 3-6 s, a third to a half of the default job.

@@ -185,3 +185,31 @@ def test_figures_take_the_format_of_their_suffix(tmp_path, suffix, magic):
     rows = [{"fit": f, "step": s, "train/nll": 10.0 / s + f} for f in (1, 2) for s in (1, 2, 3)]
     path = plot_loss_curves(rows, tmp_path / f"loss{suffix}")
     assert path.read_bytes().startswith(magic)
+
+
+def test_a_run_writes_its_figures_in_the_asked_format(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from motionlatent._paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=puma_parallel", *TINY,
+                                           "trainer.max_steps=3", "plot_format=svg"])
+    torch.set_num_threads(1)
+    with pytest.warns(UserWarning, match="max_steps"):
+        run(cfg, tmp_path, "puma_parallel")
+    for name in ("trajectories", "loss"):
+        assert (tmp_path / f"{name}.svg").read_bytes().startswith(b"<?xml"), name
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_an_unknown_plot_format_fails_before_any_work(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from motionlatent._paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=[*TINY, "plot_format=bmp"])
+    with pytest.raises(ValueError, match="plot_format='bmp': pick one of png, pdf, svg"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()

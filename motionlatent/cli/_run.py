@@ -30,6 +30,9 @@ from motionlatent.training.fit import LatentSpaceFitter, check_fitter, fit_optio
 
 log = logging.getLogger("motionlatent.cli.app")
 
+#: Figure formats a run can write (`plot_format`): raster PNG, or vector PDF and SVG.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
 
 def _loggers(cfg: DictConfig, out: Path) -> list[Logger]:
     """The ``logger`` group's loggers (partials completed with the run directory)."""
@@ -70,6 +73,8 @@ def run(
     device = torch.device(cfg.device)  # a bad string fails here, naming it
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError(f"device={cfg.device} but torch sees no CUDA GPU; use device=cpu")
+    if cfg.plot_format not in PLOT_FORMATS:
+        raise ValueError(f"plot_format={cfg.plot_format!r}: pick one of {', '.join(PLOT_FORMATS)}")
     robot = instantiate(cfg.robot)
     dataset = instantiate(cfg.dataset)
     loggers = _loggers(cfg, out)
@@ -90,11 +95,12 @@ def run(
     setup = ExperimentSetup(robot=robot, dataset=dataset, fitter=fitter,
                             policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
     runner = instantiate(cfg.runner)
-    result, robot = runner(setup, out, plots=cfg.plots, title=experiment)
+    result, robot = runner(setup, out, plots=cfg.plots, title=experiment,
+                           plot_format=cfg.plot_format)
     if cfg.animation:
         _animate(result, robot, out)
     if loggers and cfg.plots:
-        plot_loss_curves(loggers[0].rows, out / "loss.png")
+        plot_loss_curves(loggers[0].rows, out / f"loss.{cfg.plot_format}")
     metrics = result.metrics()
     resolved = OmegaConf.to_container(cfg, resolve=True)
     write_json(out / "metrics.json", metrics)

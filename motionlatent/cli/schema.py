@@ -35,6 +35,7 @@ class AppSchema:
     fixed_orientation: bool = False
     pipeline: PipelineSchema = field(default_factory=PipelineSchema)
     plots: bool = True
+    plot_format: str = "png"
     animation: bool = False
     robot: Any = None
     dataset: Any = None

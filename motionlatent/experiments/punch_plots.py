@@ -118,13 +118,15 @@ def plot_latent_topology(result: PunchResult, path: str | Path) -> Path:
     return save_figure(fig, path, dpi=110)
 
 
-def plot_punches(result: PunchResult, directory: str | Path) -> list[Path]:
-    """Write every punch figure into ``directory``; returns the paths."""
+def plot_punches(result: PunchResult, directory: str | Path,
+                 plot_format: str = "png") -> list[Path]:
+    """Write every punch figure into ``directory`` as ``plot_format`` files (png, pdf, svg);
+    returns the paths."""
     directory = Path(directory)
     return [
-        plot_trajectories(result.pipeline, directory / "trajectories.png",
+        plot_trajectories(result.pipeline, directory / f"trajectories.{plot_format}",
                           labels=result.labels, title=f"punches, {result.main} latent space",
                           joint_label="joint value (rad; root offset m)"),
-        plot_hand_paths(result, directory / "hand_paths.png"),
-        plot_latent_topology(result, directory / "latent_topology.png"),
+        plot_hand_paths(result, directory / f"hand_paths.{plot_format}"),
+        plot_latent_topology(result, directory / f"latent_topology.{plot_format}"),
     ]

@@ -2,9 +2,10 @@
 
 A preset picks its runner by ``_target_`` (``runner: grid`` for the latent grids of Fig. 2,
 ``trajectories`` for Table 2's reaches and figure-8s, ``punch`` for the motion capture).
-Each runner is called as ``runner(setup, output_dir, plots=..., title=...)`` with the parts
-the other config groups built (:class:`ExperimentSetup`), runs its experiment, writes its
-figures (and, for punches, BVH files) into ``output_dir`` and returns the result (whose
+Each runner is called as ``runner(setup, output_dir, plots=..., title=..., plot_format=...)``
+with the parts the other config groups built (:class:`ExperimentSetup`), runs its experiment,
+writes its figures (as ``plot_format`` files: png, pdf or svg) and, for punches, BVH files into
+``output_dir``, and returns the result (whose
 ``metrics()`` the app writes) and the robot whose task space the result lives in. The app
 (``motionlatent.cli``) writes ``metrics.json``, ``table.md``, ``config.yaml`` and the
 exported latent space for every runner alike. Runners leave the thread count alone
@@ -60,22 +61,23 @@ def _check_dataset(setup: ExperimentSetup, kind: type, runner: str) -> None:
 
 
 def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool = True,
-                title: str | None = None) -> tuple[GridResult, Robot]:
-    """The latent space of a task-space grid (``run_grid``); plots ``latent_grid.png``."""
+                title: str | None = None, plot_format: str = "png"
+                ) -> tuple[GridResult, Robot]:
+    """The latent space of a task-space grid (``run_grid``); plots ``latent_grid.<format>``."""
     _check_dataset(setup, GridDataset, "grid")
     result = run_grid(setup.robot, setup.dataset, fit_model=setup.fitter,
                       ik_options=setup.ik_options, num_threads=None)
     if plots:
-        plot_grids([result], [title or "latent space"], Path(output_dir) / "latent_grid.png")
+        plot_grids([result], [title or "latent space"], Path(output_dir) / f"latent_grid.{plot_format}")
     return result, setup.robot
 
 
 def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, representative: int,
                       held_out: int, interpolate_in_task_space: bool = True,
-                      plots: bool = True, title: str | None = None
+                      plots: bool = True, title: str | None = None, plot_format: str = "png"
                       ) -> tuple[PipelineResult, Robot]:
     """The seven steps on task-space movements (``run_pipeline``, its arguments); plots
-    ``trajectories.png``."""
+    ``trajectories.<format>``."""
     _check_dataset(setup, TrajectoryDataset, "trajectories")
     result = run_pipeline(
         setup.robot, setup.dataset, fit_model=setup.fitter, policy=setup.policy,
@@ -84,12 +86,13 @@ def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, represe
         num_threads=None,
     )
     if plots:
-        plot_trajectories(result, Path(output_dir) / "trajectories.png")
+        plot_trajectories(result, Path(output_dir) / f"trajectories.{plot_format}")
     return result, setup.robot
 
 
 def punch_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool = True,
-                 title: str | None = None, **options: Any) -> tuple[PunchResult, Robot]:
+                 title: str | None = None, plot_format: str = "png", **options: Any
+                 ) -> tuple[PunchResult, Robot]:
     """The punch experiment (``run_punch`` with ``options``: roles, variants, ...) on the
     capture's skeleton; writes the generated and captured punches as BVH and its figures."""
     _check_dataset(setup, PunchSet, "punch")
@@ -98,5 +101,5 @@ def punch_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool 
                        num_threads=None, **options)
     result.export_bvh(output_dir)
     if plots:
-        plot_punches(result, output_dir)
+        plot_punches(result, output_dir, plot_format=plot_format)
     return result, setup.dataset.robot
