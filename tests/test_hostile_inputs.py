@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import torch
 
-from _writer_cases import small_bvh
+from helpers.writer_cases import small_bvh
 from motionlatent._io import path_within, safe_filename, unique_filenames
 from motionlatent.data import load_punches
 from motionlatent.data.bvh import format_bvh, parse_bvh, read_bvh

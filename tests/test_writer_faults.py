@@ -1,6 +1,6 @@
 """Fault injection for every writer: a write that fails half-way, a full disk, a SIGKILL.
 
-Each writer of ``tests/_writer_cases.py`` first writes an "old" file into a run folder,
+Each writer of ``tests/helpers/writer_cases.py`` first writes an "old" file into a run folder,
 then tries to replace it while the fault strikes. Afterwards the old file must be
 byte-identical, the run folder must hold nothing else (no fragment, no temporary file;
 after a SIGKILL see below) and nothing may appear outside it.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from _writer_cases import WRITERS, _pause_mid_write
+from helpers.writer_cases import WRITERS, HandleProxy, _pause_mid_write
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -29,11 +29,12 @@ REPO = TESTS.parent
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-class _Faulty:
+class _Faulty(HandleProxy):
     """A binary handle that writes the first ``limit`` bytes, then raises ``error``."""
 
     def __init__(self, handle, limit: int, error: BaseException) -> None:
-        self._handle, self._limit, self._error, self.written = handle, limit, error, 0
+        super().__init__(handle)
+        self._limit, self._error, self.written = limit, error, 0
 
     def write(self, data) -> int:
         room = self._limit - self.written
@@ -43,15 +44,6 @@ class _Faulty:
             raise self._error
         self.written += len(data)
         return self._handle.write(data)
-
-    def __getattr__(self, name):
-        return getattr(self._handle, name)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return self._handle.__exit__(*exc)
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:

@@ -146,6 +146,22 @@ WRITERS: dict[str, tuple[str, Callable[[int], Writer]]] = {
 }
 
 
+class HandleProxy:
+    """A file handle that forwards everything to ``handle``; subclasses replace ``write``."""
+
+    def __init__(self, handle) -> None:
+        self._handle = handle
+
+    def __getattr__(self, name):
+        return getattr(self._handle, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return self._handle.__exit__(*exc)
+
+
 def _pause_mid_write(signal_fd: int) -> None:
     """Make the next file write stop half-way through its first chunk and wait forever.
 
@@ -157,10 +173,7 @@ def _pause_mid_write(signal_fd: int) -> None:
 
     real_fdopen = os.fdopen
 
-    class Pausing:
-        def __init__(self, handle):
-            self._handle = handle
-
+    class Pausing(HandleProxy):
         def write(self, data):
             half = max(1, len(data) // 2)
             self._handle.write(bytes(data[:half]))
@@ -169,14 +182,5 @@ def _pause_mid_write(signal_fd: int) -> None:
             os.write(signal_fd, b"paused\n")
             time.sleep(600)
             raise AssertionError("not killed")
-
-        def __getattr__(self, name):
-            return getattr(self._handle, name)
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return self._handle.__exit__(*exc)
 
     os.fdopen = lambda fd, *args, **kwargs: Pausing(real_fdopen(fd, *args, **kwargs))
