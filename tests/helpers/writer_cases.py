@@ -110,6 +110,32 @@ def _checkpoint(variant: int) -> Writer:
     return trainer.save_checkpoint
 
 
+def _generated(variant: int) -> Writer:
+    """``GeneratedMovement.write``: three CSVs (latent, joint, task); the case's file is the
+    first one written, so a fault strikes before the others are touched."""
+    import torch
+
+    from motionlatent.export import TaskSpace
+    from motionlatent.generation import GeneratedMovement
+    from motionlatent.kinematics import Robot
+
+    robot = Robot.load("planar3")
+    t = torch.linspace(0.0, 1.0, 300, dtype=torch.float64)[:, None]
+    q = torch.cat([t, -t, 0.5 * t], dim=1) * (1 + variant)
+    movement = GeneratedMovement(Z=torch.cat([t, t.square()], dim=1), Y=q, q=q,
+                                 x=robot.fk(q), dt=0.01,
+                                 task_space=TaskSpace(robot))
+    suffix = "_latent.csv"
+    return lambda path: movement.write(path.parent, path.name[:-len(suffix)])
+
+
+def _loss_curve(variant: int) -> Writer:
+    from motionlatent.plotting import plot_loss_curves
+
+    rows = [{"step": step, "train/nll": 10.0 / (step + 1 + variant)} for step in range(50)]
+    return lambda path: plot_loss_curves(rows, path)
+
+
 def _logger(kind: str) -> Callable[[int], Writer]:
     def prepare(variant: int) -> Writer:
         from motionlatent.training import loggers
@@ -143,6 +169,8 @@ WRITERS: dict[str, tuple[str, Callable[[int], Writer]]] = {
     "Trainer.save_checkpoint": ("last.ckpt", _checkpoint),
     "CSVLogger.save": ("metrics.csv", _logger("CSVLogger")),
     "JSONLogger.save": ("log.json", _logger("JSONLogger")),
+    "GeneratedMovement.write": ("generated_latent.csv", _generated),
+    "plot_loss_curves": ("loss.png", _loss_curve),
 }
 
 
