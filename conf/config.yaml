@@ -20,7 +20,8 @@ defaults:
 seed: 0
 # Intra-op threads per run; why one: motionlatent/threads.py.
 threads: 1
-# Where the GPLVM fits run (torch device string: cpu, cuda, cuda:1).
+# Where IK, the GPLVM fits, the DMPs and decoding run (cpu, cuda, cuda:1); results come
+# back to the CPU for plots and files (motionlatent.devices says what runs where).
 device: cpu
 # Extra keyword arguments of Robot.ik (e.g. weights: [4, 1, 1] for the weighted planar IK).
 ik: {}

@@ -15,6 +15,7 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from motionlatent import devices
 from motionlatent._io import write_json, write_text
 from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
@@ -70,9 +71,7 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     set_num_threads(cfg.threads)
-    device = torch.device(cfg.device)  # a bad string fails here, naming it
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device={cfg.device} but torch sees no CUDA GPU; use device=cpu")
+    device = devices.resolve(cfg.device)  # a bad device fails here, before any work
     if cfg.plot_format not in PLOT_FORMATS:
         raise ValueError(f"plot_format={cfg.plot_format!r}: pick one of {', '.join(PLOT_FORMATS)}")
     robot = instantiate(cfg.robot)
@@ -80,10 +79,8 @@ def run(
     loggers = _loggers(cfg, out)
     trainer = fit_options(instantiate(cfg.trainer, _convert_="all"))
     # The run-level `threads` key governs: the fits do not choose their own thread count.
-    # `device`: where the GPLVM fits run (the model comes back to the CPU for the pipeline).
     trainer.update(num_threads=None, default_root_dir=out, logger=loggers,
-                   callbacks=[*trainer.get("callbacks", []), *_callbacks(cfg)],
-                   device=None if device.type == "cpu" else device)
+                   callbacks=[*trainer.get("callbacks", []), *_callbacks(cfg)])
     fitter = LatentSpaceFitter(model=instantiate(cfg.model), init=instantiate(cfg.init),
                                trainer=trainer, seed=cfg.seed)
     num_points = _num_training_points(dataset, cfg.pipeline.held_out)
@@ -95,8 +92,11 @@ def run(
     setup = ExperimentSetup(robot=robot, dataset=dataset, fitter=fitter,
                             policy=instantiate(cfg.policy), ik_options=ik_options, seed=cfg.seed)
     runner = instantiate(cfg.runner)
-    result, robot = runner(setup, out, plots=cfg.plots, title=experiment,
-                           plot_format=cfg.plot_format)
+    # `device`: IK, the fits, the DMPs and decoding run there (motionlatent.devices); the
+    # result comes back to the CPU before the runner plots it and this function writes it.
+    with devices.using(device):
+        result, robot = runner(setup, out, plots=cfg.plots, title=experiment,
+                               plot_format=cfg.plot_format)
     if cfg.animation:
         _animate(result, robot, out)
     if loggers and cfg.plots:
