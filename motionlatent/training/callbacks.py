@@ -300,9 +300,9 @@ class EarlyStopping(Callback):
 class ModelCheckpoint(Callback):
     """Write resumable checkpoints: ``last.ckpt`` and ``best.ckpt`` (lowest monitored value).
 
-    Checks every ``every_n_steps`` steps and when training ends. Files are Lightning-shaped
-    dicts (``Trainer.save_checkpoint``), written atomically, and resume with
-    ``Trainer.fit(..., ckpt_path=...)``.
+    Checks every ``every_n_steps`` steps (at the trainer's read-backs) and when training
+    ends. Files are Lightning-shaped dicts (``Trainer.save_checkpoint``), written
+    atomically, and resume with ``Trainer.fit(..., ckpt_path=...)``.
 
     Args:
         dirpath: directory; ``None`` uses ``<trainer.default_root_dir>/checkpoints``.
@@ -337,6 +337,7 @@ class ModelCheckpoint(Callback):
         self.best_model_path: str | None = None
         self.last_model_path: str | None = None
         self._saved_step: int | None = None
+        self._previous_step: int | None = None  # global_step at the last call
 
     def _directory(self, trainer: Trainer) -> Path:
         if self.dirpath is None:
@@ -373,9 +374,17 @@ class ModelCheckpoint(Callback):
         batch: Any,
         batch_idx: int,
     ) -> None:
-        """Save every ``every_n_steps`` steps."""
-        if trainer.global_step % self.every_n_steps == 0:
+        """Save when a multiple of ``every_n_steps`` was reached since the last call (every
+        such step when the trainer reads back every step; else at the read-back after it)."""
+        previous = (trainer.global_step - 1 if self._previous_step is None
+                    else self._previous_step)
+        self._previous_step = trainer.global_step
+        if trainer.global_step // self.every_n_steps > previous // self.every_n_steps:
             self._check(trainer)
+
+    def on_train_start(self, trainer: Trainer, pl_module: LitModule) -> None:
+        """Note the step the fit starts at (a resumed fit's)."""
+        self._previous_step = trainer.global_step
 
     def on_train_end(self, trainer: Trainer, pl_module: LitModule) -> None:
         """Save the final state."""

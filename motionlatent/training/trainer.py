@@ -6,6 +6,18 @@ step (its line search), Adam once. Metrics are therefore recorded once per step,
 loss ``step`` returns (the loss at the start of the step, as in Lightning), never inside
 the closure. A module with ``automatic_optimization = False`` runs the step itself in
 ``training_step`` (Lightning's manual optimization).
+
+Host synchronisation: a step's metrics stay tensors on the module's device until they are
+*read back*, all of them at once (one device-to-host copy, ``devices.read_back``), every
+``sync_every_n_steps`` steps and at the last step. Callbacks run, and the finiteness check
+and the loggers see the buffered steps, at those read-backs only. On the CPU reading back
+costs nothing, so the interval is 1 there (every step, as before); on a GPU a read-back
+every step would stall the host until the device finished the step, leaving the GPU idle
+while Python queues the next one, so an Adam fit reads back every
+:data:`DEVICE_SYNC_INTERVAL` steps. Its price: a stop condition (a plateau, a NaN) is seen
+up to that many steps late, and callbacks see every that-many-th step. L-BFGS reads back
+every step on every device: its line search synchronises several times per step anyway
+(``training.lbfgs``).
 """
 
 from __future__ import annotations
@@ -19,6 +31,7 @@ from typing import Any
 
 import torch
 
+from motionlatent import devices
 from motionlatent._io import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, load_versioned, save_torch
 from motionlatent._version import __version__
 from motionlatent.training.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
@@ -26,9 +39,14 @@ from motionlatent.training.loggers import Logger
 from motionlatent.training.module import LitModule
 from motionlatent.training.seed import seed_everything
 
-__all__ = ["Trainer"]
+__all__ = ["DEVICE_SYNC_INTERVAL", "Trainer"]
 
 log = logging.getLogger(__name__)
+
+#: Steps between metric read-backs of a first-order fit off the CPU (``sync_every_n_steps=
+#: "auto"``): one host synchronisation per 10 steps instead of one per step, at the price of
+#: stopping up to 9 steps late.
+DEVICE_SYNC_INTERVAL = 10
 
 
 def _first_batch(data: Any) -> Any:
@@ -92,13 +110,18 @@ class Trainer:
         dtype: cast the module's floating parameters/buffers (``None``: leave them).
         log_every_n_steps: send metrics to the loggers every this many steps.
         flush_every_n_steps: rewrite the loggers' files every this many steps.
+        sync_every_n_steps: read the metrics back to the host (and run the callbacks)
+            every this many steps (module docstring); ``"auto"``: 1 for a module on the
+            CPU or an L-BFGS optimizer, else :data:`DEVICE_SYNC_INTERVAL`.
 
     Attributes:
         global_step: steps taken (restored on resume).
         num_evaluations: closure calls in this ``fit`` (loss + gradient evaluations); a
             module with manual optimization counts its own.
         should_stop: set by callbacks to end ``fit`` after the current step.
-        callback_metrics: the latest value of every recorded metric (floats).
+        callback_metrics: the latest read-back value of every recorded metric (floats).
+        sync_interval: the read-back interval of the current ``fit`` (``sync_every_n_steps``
+            resolved).
     """
 
     def __init__(
@@ -114,11 +137,14 @@ class Trainer:
         dtype: torch.dtype | None = None,
         log_every_n_steps: int = 1,
         flush_every_n_steps: int = 100,
+        sync_every_n_steps: int | str = "auto",
     ) -> None:
         for name, value in (
             ("max_steps", max_steps),
             ("log_every_n_steps", log_every_n_steps),
             ("flush_every_n_steps", flush_every_n_steps),
+            *((("sync_every_n_steps", sync_every_n_steps),)
+              if sync_every_n_steps != "auto" else ()),
         ):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -151,6 +177,8 @@ class Trainer:
         self.dtype = dtype
         self.log_every_n_steps = log_every_n_steps
         self.flush_every_n_steps = flush_every_n_steps
+        self.sync_every_n_steps = sync_every_n_steps
+        self.sync_interval = 1
 
         self.lightning_module: LitModule | None = None
         self.optimizers: list[torch.optim.Optimizer] = []
@@ -159,7 +187,7 @@ class Trainer:
         self.num_evaluations = 0
         self.should_stop = False
         self.callback_metrics: dict[str, float] = {}
-        self._step_metrics: dict[str, float] = {}
+        self._step_metrics: dict[str, torch.Tensor | float] = {}
         self._batch: Any = None
 
     @property
@@ -168,10 +196,42 @@ class Trainer:
         return self.loggers[0] if self.loggers else None
 
     def record_metric(self, name: str, value: torch.Tensor | float) -> None:
-        """Record a scalar for the current step (``LitModule.log`` lands here)."""
-        value = float(value.detach()) if isinstance(value, torch.Tensor) else float(value)
+        """Record a scalar for the current step (``LitModule.log`` lands here).
+
+        A number goes to ``callback_metrics`` at once; a tensor is kept (detached, on its
+        device) until the next read-back, so logging one costs no host synchronisation.
+        """
+        if isinstance(value, torch.Tensor):
+            if value.numel() != 1:
+                raise ValueError(f"metric {name!r} must be a scalar, got a tensor of shape "
+                                 f"{tuple(value.shape)}")
+            self._step_metrics[name] = value.detach()
+            return
+        value = float(value)
         self._step_metrics[name] = value
         self.callback_metrics[name] = value
+
+    def _sync_interval(self, module: LitModule) -> int:
+        """``sync_every_n_steps`` resolved for this module and optimizer."""
+        if self.sync_every_n_steps != "auto":
+            return int(self.sync_every_n_steps)
+        parameter = next(iter(module.parameters()), None)
+        on_cpu = parameter is None or parameter.device.type == "cpu"
+        if on_cpu or isinstance(self.optimizers[0], torch.optim.LBFGS):
+            return 1
+        return DEVICE_SYNC_INTERVAL
+
+    def _read_back(self, steps: Sequence[dict[str, torch.Tensor | float]]) -> None:
+        """Replace the tensors in ``steps``' metrics by floats (one synchronisation) and
+        bring ``callback_metrics`` up to date, the latest step last."""
+        slots = [(metrics, name) for metrics in steps for name, value in metrics.items()
+                 if isinstance(value, torch.Tensor)]
+        if slots:
+            for (metrics, name), number in zip(
+                    slots, devices.read_back([metrics[name] for metrics, name in slots])):
+                metrics[name] = number
+        for metrics in steps:
+            self.callback_metrics.update(metrics)  # type: ignore[arg-type]
 
     # -- fit -------------------------------------------------------------------------------
 
@@ -239,6 +299,7 @@ class Trainer:
         self._batch = batch
         module.train()
         self._configure_optimizers(module)
+        self.sync_interval = self._sync_interval(module)
         if ckpt_path is not None:
             self._restore(module, ckpt_path, batch)
         for item in self.loggers:
@@ -276,6 +337,7 @@ class Trainer:
             self.num_evaluations += 1
             return loss
 
+        pending: list[tuple[int, dict[str, torch.Tensor | float]]] = []
         while self.global_step < self.max_steps and not self.should_stop:
             self._step_metrics = {}
             module.on_train_batch_start(batch, 0)
@@ -287,16 +349,24 @@ class Trainer:
             for scheduler in self.lr_schedulers:
                 scheduler.step()
             self.global_step += 1
-            value = float(loss.detach())
-            self.record_metric("train/nll", value)
+            self.record_metric("train/nll", loss)
             module.on_train_batch_end(loss, batch, 0)
+            pending.append((self.global_step, self._step_metrics))
+            if (self.global_step % self.sync_interval and self.global_step < self.max_steps
+                    and not self.should_stop):
+                continue  # no read-back, no callbacks: the device keeps running
+            self._read_back([metrics for _, metrics in pending])
             self._call("on_train_batch_end", loss, batch, 0)
-            if self.global_step % self.log_every_n_steps == 0:
-                for item in self.loggers:
-                    item.log_metrics(self._step_metrics, self.global_step)
-            if self.global_step % self.flush_every_n_steps == 0:
+            self._read_back([self._step_metrics])  # what the callbacks logged
+            for step, metrics in pending:
+                if step % self.log_every_n_steps == 0:
+                    for item in self.loggers:
+                        item.log_metrics(metrics, step)
+            if any(step % self.flush_every_n_steps == 0 for step, _ in pending):
                 for item in self.loggers:
                     item.save()
+            pending = []
+            value = self.callback_metrics["train/nll"]
             if not math.isfinite(value) and not self.should_stop:
                 raise FloatingPointError(
                     f"training loss is {value} at step {self.global_step}; add "
