@@ -21,6 +21,14 @@ the closure again (one evaluation in 21 at 20 iterations per step). Everything e
 (arguments, the strong-Wolfe line search, the stopping rules, which pairs are stored) is
 torch's, so the iterates agree with ``torch.optim.LBFGS`` up to rounding (checked in the
 tests).
+
+Host synchronisation is inherent here: the curvature test, the descent test, the
+strong-Wolfe conditions and the stopping rules compare scalars on the host. Scalars that
+are ready together are read in one ``devices.read_back`` (s^T y with y^T y; the two terms
+of the new ``R^-1`` column; the gradient and step norms of the stopping test), which leaves
+about 8 host reads per iteration at 20 iterations per step (a fresh step: ~11), one of
+them per closure call (``tests/training/test_host_syncs.py`` measures and bounds it).
+Against a GPU evaluation of a few milliseconds each costs some microseconds.
 """
 
 from __future__ import annotations
@@ -30,6 +38,8 @@ from collections.abc import Mapping
 
 import torch
 from torch.optim.lbfgs import _strong_wolfe  # torch's line search, reused unchanged
+
+from motionlatent import devices
 
 __all__ = ["CompactLBFGS"]
 
@@ -124,7 +134,8 @@ class CompactLBFGS(torch.optim.LBFGS):
             pairs = pairs[2 * first:2 * end + 2]
             products = pairs @ torch.stack((y, g), dim=1)  # (s_i, y_i) . (y, g)
             YY[end, live] = YY[live, end] = products[1::2, 0]
-            sy = float(products[-2, 0])
+            # One host read for both scalars: s^T y and the newest s_i . g.
+            sy, sg_newest = devices.read_back([products[-2, 0], products[-2, 1]])
             state["D"][end] = sy
             Sg, Yg = products[0::2, 1], products[1::2, 1]
             # [[R, c], [0, sy]]^-1 = [[R^-1, w], [0, 1 / sy]],  w = -R^-1 c / sy
@@ -134,7 +145,7 @@ class CompactLBFGS(torch.optim.LBFGS):
             R_inv[end, first:end] = 0.0
             R_inv[end, end] = 1.0 / sy
             R_inv = R_inv[live, live]
-            u = torch.cat((old[:, 1].add_(w, alpha=float(Sg[-1])), Sg[-1:] / sy))
+            u = torch.cat((old[:, 1].add_(w, alpha=sg_newest), Sg[-1:] / sy))
             state["first"], state["num_pairs"] = first, m + 1
         YY, D = state["YY"][live, live], state["D"][live]
         rhs = (D * u).addmv_(YY, u, alpha=gamma).sub_(Yg, alpha=gamma)
@@ -232,9 +243,9 @@ class CompactLBFGS(torch.optim.LBFGS):
             state["func_evals"] += 1
             flat_grad = self._gather_flat_grad()
             x = torch.cat([p.detach().reshape(-1) for p in params])
-        loss = float(orig_loss)
+        loss, grad_max = devices.read_back([orig_loss, flat_grad.abs().max()])
         current_evals = 1  # as torch: the starting point counts against max_eval
-        if flat_grad.abs().max() <= tolerance_grad:
+        if grad_max <= tolerance_grad:
             self._last_evaluation = (self._versions(), orig_loss.detach(), flat_grad, x)
             return orig_loss
 
@@ -268,11 +279,11 @@ class CompactLBFGS(torch.optim.LBFGS):
                 if scale is not None:
                     y.mul_(scale)
                 s = d_scaled.mul(t)
-                ys = float(y.dot(s))
+                ys, yy = devices.read_back([y.dot(s), y.dot(y)])  # one host read
                 pair = None
                 if ys > 1e-10:  # torch's curvature condition for storing a pair
                     pair = (s, y)
-                    gamma = ys / float(y.dot(y))
+                    gamma = ys / yy
                 if pair is not None or state.get("num_pairs", 0):
                     d_scaled = self._inverse_hessian_times(
                         state, g_scaled, gamma, history, pair
@@ -311,9 +322,12 @@ class CompactLBFGS(torch.optim.LBFGS):
                     at_x = False  # loss and flat_grad are still those of the previous x
             current_evals += ls_func_evals
 
-            if (n_iter == max_iter or current_evals >= max_eval
-                    or flat_grad.abs().max() <= tolerance_grad
-                    or d.mul(t).abs().max() <= tolerance_change
+            if n_iter == max_iter or current_evals >= max_eval:
+                break
+            # torch's remaining stopping tests, from one host read.
+            grad_max, step_max = devices.read_back([flat_grad.abs().max(),
+                                                    d.mul(t).abs().max()])
+            if (grad_max <= tolerance_grad or step_max <= tolerance_change
                     or abs(loss - prev_loss) < tolerance_change):
                 break
 
