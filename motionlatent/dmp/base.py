@@ -18,7 +18,13 @@ import torch
 from torch import nn
 
 from motionlatent._checks import as_float_tensor, check_broadcastable, check_positive
-from motionlatent.dmp.functional import INTEGRATORS, Integrator, discretise, propagate
+from motionlatent.dmp.functional import (
+    HOST,
+    INTEGRATORS,
+    Integrator,
+    discretise,
+    propagate,
+)
 
 
 def _stable(a_v: float, b_v: float, h: float, integrator: Integrator, substeps: int) -> bool:
@@ -303,16 +309,16 @@ class DMPBase(nn.Module):
         like = dict(dtype=coefficients.dtype, device=coefficients.device)
 
         # Input gains of every step per unit forcing weight: (K, S, 2), S = warmup + T - 1.
-        u = h * (torch.arange(-warmup, num_steps - 1, dtype=torch.float64)[:, None] + offsets)
+        u = h * (torch.arange(-warmup, num_steps - 1, **HOST)[:, None] + offsets)
         gains = torch.einsum("sek,ej->ksj", self._features(u), gamma)
         num_basis = gains.shape[0]
         # Unit columns: one per forcing weight (zero state, unit input), then for the
         # discrete form the two unit initial states (no input).
-        unit_states = torch.zeros(coefficients.shape[-1], 2, dtype=torch.float64)
-        unit_gains = torch.zeros(coefficients.shape[-1], *gains.shape[1:], dtype=torch.float64)
+        unit_states = torch.zeros(coefficients.shape[-1], 2, **HOST)
+        unit_gains = torch.zeros(coefficients.shape[-1], *gains.shape[1:], **HOST)
         unit_gains[:num_basis] = gains
         if self._homogeneous_columns():
-            unit_states[num_basis:] = torch.eye(2, dtype=torch.float64)
+            unit_states[num_basis:] = torch.eye(2, **HOST)
         response = propagate(phi, unit_states, unit_gains)[:, warmup:].to(**like)  # (C, T, 2)
 
         if perturbation is None:

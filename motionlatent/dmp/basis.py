@@ -12,6 +12,8 @@ import math
 import torch
 from torch import nn
 
+from motionlatent.dmp.functional import HOST
+
 
 def _check_basis_args(num_basis: int, overlap: float) -> None:
     if not isinstance(num_basis, int) or num_basis < 2:
@@ -43,7 +45,7 @@ class GaussianBasis(nn.Module):
         _check_basis_args(num_basis, overlap)
         if not a_xi > 0.0:
             raise ValueError(f"a_xi must be > 0, got {a_xi!r}")
-        centres = torch.exp(-a_xi * torch.linspace(0.0, 1.0, num_basis, dtype=torch.float64))
+        centres = torch.exp(-a_xi * torch.linspace(0.0, 1.0, num_basis, **HOST))
         spacing = centres[:-1] - centres[1:]
         spacing = torch.cat((spacing, spacing[-1:]))
         self.register_buffer("centres", centres)
@@ -86,10 +88,10 @@ class VonMisesBasis(nn.Module):
     def __init__(self, num_basis: int, overlap: float = 0.5) -> None:
         super().__init__()
         _check_basis_args(num_basis, overlap)
-        centres = 2.0 * math.pi * torch.arange(num_basis, dtype=torch.float64) / num_basis
+        centres = 2.0 * math.pi * torch.arange(num_basis, **HOST) / num_basis
         width = -math.log(overlap) / (1.0 - math.cos(2.0 * math.pi / num_basis))
         self.register_buffer("centres", centres)
-        self.register_buffer("widths", torch.full((num_basis,), width, dtype=torch.float64))
+        self.register_buffer("widths", torch.full((num_basis,), width, **HOST))
 
     @property
     def num_basis(self) -> int:

@@ -9,6 +9,7 @@ import torch
 from motionlatent.dmp.base import DMPBase, Perturbation, check_demonstrations
 from motionlatent.dmp.basis import GaussianBasis
 from motionlatent.dmp.functional import (
+    HOST,
     Integrator,
     central_initial_velocity,
     forcing_regression,
@@ -163,7 +164,7 @@ class DiscreteDMP(DMPBase):
             # Fit at tau = 1: the demonstration spans normalised time [0, 1].
             h = 1.0 / (num_samples - 1)
             self._check_stable_at(h)
-            features = self._features(h * torch.arange(num_samples, dtype=torch.float64))
+            features = self._features(h * torch.arange(num_samples, **HOST))
             features = features.to(Y.device)
             weights = forcing_regression(
                 Y, g, scale, features, h, self.a_v, self.b_v, self.ridge

@@ -20,6 +20,13 @@ from typing import Literal
 
 import torch
 
+#: Where the DMPs' time grids, basis features, transition matrices and unit responses are
+#: computed: float64 on the CPU, whatever device a policy's data are on. They are tiny and
+#: sequential (a rollout's unit response is a ``T``-step recurrence of 2x2 matrices: ``T``
+#: kernel launches on a GPU); their products with the data run on the data's device
+#: (``motionlatent.devices``).
+HOST = {"dtype": torch.float64, "device": "cpu"}
+
 Integrator = Literal["central", "euler", "rk4"]
 
 INTEGRATORS: tuple[str, ...] = ("central", "euler", "rk4")
@@ -175,7 +182,7 @@ _SUBSTEPS = {"central": _central_substep, "euler": _euler_substep, "rk4": _rk4_s
 
 def system_matrix(a_v: float, b_v: float) -> torch.Tensor:
     """``(2, 2)`` float64 matrix ``M`` of the free system ``dx/du = M x``, ``x = (e, v)``."""
-    return torch.tensor([[0.0, 1.0], [-a_v * b_v, -a_v]], dtype=torch.float64)
+    return torch.tensor([[0.0, 1.0], [-a_v * b_v, -a_v]], **HOST)
 
 
 def discretise(
@@ -214,17 +221,17 @@ def discretise(
     hs = h / substeps
     # Rows 0 and 1 follow the unit states with no input, row 2 + j the zero state driven by
     # a unit forcing sample j.
-    x = torch.zeros(2 + num_eval, 2, dtype=torch.float64)
+    x = torch.zeros(2 + num_eval, 2, **HOST)
     x[0, 0] = x[1, 1] = 1.0
     for step in range(substeps):
-        forcing = torch.zeros(2 + num_eval, len(local), dtype=torch.float64)
+        forcing = torch.zeros(2 + num_eval, len(local), **HOST)
         for i in range(len(local)):
             forcing[2 + step * len(local) + i, i] = 1.0
         x = _SUBSTEPS[integrator](x, forcing, m, hs)
     phi = x[:2].T.contiguous()
     gamma = x[2:].contiguous()
     offsets = torch.tensor(
-        [(step + c) / substeps for step in range(substeps) for c in local], dtype=torch.float64
+        [(step + c) / substeps for step in range(substeps) for c in local], **HOST
     )
     radius = torch.linalg.eigvals(phi).abs().max().item()
     if radius >= 1.0:
@@ -324,10 +331,10 @@ def estimate_frequency(
     # factor of it that has few columns, whatever the batch size.
     reduced = _column_space(series)
     num_fft = 8 * 2 ** math.ceil(math.log2(num_samples))
-    frequencies = 2.0 * math.pi * torch.fft.rfftfreq(num_fft, d=dt, dtype=torch.float64)
+    frequencies = 2.0 * math.pi * torch.fft.rfftfreq(num_fft, d=dt, **HOST)
     power = torch.fft.rfft(reduced, n=num_fft, dim=0).abs().square().sum(dim=1)
     omega_peak = frequencies[1 + int(torch.argmax(power[1:]).item())].item()
-    window = torch.hann_window(num_samples, periodic=False, dtype=torch.float64)[:, None]
+    window = torch.hann_window(num_samples, periodic=False, **HOST)[:, None]
     windowed = torch.fft.rfft(reduced * window, n=num_fft, dim=0).abs().square().sum(dim=1)
     cumulative = windowed.cumsum(0) / windowed.sum()
     top = frequencies[int(torch.searchsorted(cumulative, 1.0 - 1e-8).clamp(max=num_fft // 2))]
@@ -336,10 +343,10 @@ def estimate_frequency(
     # A period longer than the record fits any smooth signal: search at most one sample
     # beyond it (a record of exactly one period, endpoint excluded, lies at T * dt).
     slowest = 2.0 * math.pi / ((num_samples + 1) * dt)
-    t = torch.arange(num_samples, dtype=torch.float64) * dt
+    t = torch.arange(num_samples, **HOST) * dt
 
     def residuals(omegas: torch.Tensor, num_harmonics: int) -> torch.Tensor:
-        harmonics = torch.arange(1, num_harmonics + 1, dtype=torch.float64)
+        harmonics = torch.arange(1, num_harmonics + 1, **HOST)
         phase = omegas[:, None, None] * t[:, None] * harmonics  # (G, T, H)
         design = torch.cat((torch.ones_like(phase[..., :1]), phase.cos(), phase.sin()), dim=-1)
         # Normal equations by Cholesky (a Fourier design over >= 1 period is well
@@ -388,7 +395,7 @@ def _zoom_minimum(
     Returns:
         ``(x, fn(x))`` at the minimiser.
     """
-    grid = torch.linspace(lo, hi, 65, dtype=torch.float64)
+    grid = torch.linspace(lo, hi, 65, **HOST)
     previous = math.inf
     for _ in range(60):
         values = fn(grid)
@@ -402,8 +409,8 @@ def _zoom_minimum(
             break
         previous = x
         left, right = grid[max(i - 1, 0)].item(), grid[min(i + 1, grid.numel() - 1)].item()
-        grid = torch.linspace(left, right, 9, dtype=torch.float64)
-    return x, fn(torch.tensor([x], dtype=torch.float64)).item()
+        grid = torch.linspace(left, right, 9, **HOST)
+    return x, fn(torch.tensor([x], **HOST)).item()
 
 
 def _column_space(series: torch.Tensor) -> torch.Tensor:

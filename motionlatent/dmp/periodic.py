@@ -12,6 +12,7 @@ from motionlatent._checks import check_positive
 from motionlatent.dmp.base import DMPBase, Perturbation, check_demonstrations
 from motionlatent.dmp.basis import VonMisesBasis
 from motionlatent.dmp.functional import (
+    HOST,
     Integrator,
     estimate_frequency,
     forcing_regression,
@@ -164,7 +165,7 @@ class PeriodicDMP(DMPBase):
         with torch.no_grad():
             Y = Y.detach()
             z_m = Y.mean(dim=1, dtype=torch.float64)
-            features = self._features(h * torch.arange(num_samples, dtype=torch.float64))
+            features = self._features(h * torch.arange(num_samples, **HOST))
             weights = forcing_regression(
                 Y, z_m, None, features.to(Y.device), h, self.a_v, self.b_v, self.ridge
             )

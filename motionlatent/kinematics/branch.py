@@ -95,8 +95,9 @@ class ArmBranch:
             raise ValueError(f"arm branches need a 6-joint revolute arm with a spherical "
                              f"wrist; robot {robot.name!r} has {robot.dof} joints "
                              f"(revolute: {robot.joint_is_revolute.tolist()})")
-        q = torch.linspace(-2.0, 2.0, 6, dtype=torch.float64) * torch.arange(
-            1, 5, dtype=torch.float64).unsqueeze(-1)
+        # A check of the robot's description: on the CPU, where the robot's data live.
+        q = torch.linspace(-2.0, 2.0, 6, dtype=torch.float64, device="cpu") * torch.arange(
+            1, 5, dtype=torch.float64, device="cpu").unsqueeze(-1)
         moved = q.clone()
         moved[:, 3:] = q.flip(0)[:, 3:]
         if (robot.fk(moved) - robot.fk(q)).abs().max() > 1e-9:

@@ -47,7 +47,7 @@ def _uniform(robot: Robot, num: int, generator: torch.Generator) -> torch.Tensor
     lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
     lower = torch.where(torch.isfinite(robot.joint_limits[:, 0]), robot.joint_limits[:, 0], lower)
     upper = torch.where(torch.isfinite(robot.joint_limits[:, 1]), robot.joint_limits[:, 1], upper)
-    unit = torch.rand(num, robot.dof, generator=generator, dtype=torch.float64)
+    unit = torch.rand(num, robot.dof, generator=generator, dtype=torch.float64, device="cpu")
     return lower + unit * (upper - lower)
 
 
@@ -112,7 +112,8 @@ def nearest_seeds(robot: Robot, tables: SeedTables, x: torch.Tensor,
             rotation.repeat(num, 1, 1))
         wrist = _nearest(relative.flatten(-2), tables.wrist_rot.flatten(-2), num)
         rank = torch.arange(num, device=x.device).repeat_interleave(x.shape[0])
-        seeds[..., 3:] = tables.wrist_q[wrist[torch.arange(len(rank)), rank]].reshape(num, -1, 3)
+        rows = torch.arange(len(rank), device=x.device)
+        seeds[..., 3:] = tables.wrist_q[wrist[rows, rank]].reshape(num, -1, 3)
     return seeds
 
 

@@ -665,8 +665,8 @@ class InverseKinematics:
             robot = self.robot
             generator = torch.Generator().manual_seed(0)
             lower, upper = robot.joint_limits.clamp(-math.pi, math.pi).unbind(-1)
-            q = lower + torch.rand(16, robot.dof, generator=generator,
-                                   dtype=_DTYPE) * (upper - lower)
+            q = lower + torch.rand(16, robot.dof, generator=generator, dtype=_DTYPE,
+                                   device="cpu") * (upper - lower)
             sv = torch.linalg.svdvals(robot.jacobian(q)[:, :task_rows])
             self._cache[key] = int((sv > 1e-9 * sv[:, :1]).sum(-1).max())
         return self._cache[key]
