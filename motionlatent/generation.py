@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from motionlatent import devices
 from motionlatent._io import write_text
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.export import TaskSpace
@@ -66,7 +67,7 @@ class GeneratedMovement:
         ``<name>_task.csv`` (metres) and, for a skeleton, ``<name>.bvh``; returns the paths.
         Each CSV has a header and a time column ``t`` in seconds."""
         directory = Path(directory)
-        t = torch.arange(len(self.Z), dtype=torch.float64) * self.dt
+        t = torch.arange(len(self.Z), dtype=torch.float64, device="cpu") * self.dt
         robot = self.task_space.robot
         tables = {
             "latent": (self.Z, [f"z{k}" for k in range(self.Z.shape[1])]),
@@ -116,7 +117,7 @@ def _policy(metadata: dict[str, Any], periodic: bool | None) -> DiscreteDMP | Pe
 
 
 def _latent_point(value: Any, like: torch.Tensor, name: str) -> torch.Tensor:
-    point = torch.as_tensor(value, dtype=like.dtype).reshape(-1)
+    point = torch.as_tensor(value, dtype=like.dtype, device=like.device).reshape(-1)
     if point.shape != like.shape:
         raise ValueError(f"{name} must have {like.numel()} latent coordinates, got "
                          f"{point.numel()}: {value!r}")
@@ -135,6 +136,7 @@ def generate(
     tau: float = 1.0,
     num_steps: int | None = None,
     periodic: bool | None = None,
+    device: torch.device | str | None = None,
 ) -> GeneratedMovement:
     """A new movement of the latent space's class (see the module docstring).
 
@@ -149,11 +151,33 @@ def generate(
         tau: temporal scale (2: half speed, twice the samples by default).
         num_steps: samples to roll out (default: the movement's, times ``tau``).
         periodic: force the policy's form (default: the export run's policy).
+        device: fit and roll out the DMP, decode and run FK there (``space`` is moved there
+            for the call and back); the movement comes back on the CPU. ``None``: the
+            ``devices.using`` block's, else where ``space`` is.
 
     Raises:
         ValueError: on a bad movement index, options of the other policy form, or latent
             points of the wrong size.
     """
+    target = devices.requested(device)
+    if target is None:
+        return _generate(space, movement, start, goal, goal_offset, amplitude, baseline, tau,
+                         num_steps, periodic)
+    home = space.Y.device
+    space.to(target)
+    try:
+        made = _generate(space, movement, start, goal, goal_offset, amplitude, baseline, tau,
+                         num_steps, periodic)
+    finally:
+        space.to(home)
+    return GeneratedMovement(Z=made.Z.cpu(), Y=made.Y.cpu(), q=made.q.cpu(), x=made.x.cpu(),
+                             dt=made.dt, task_space=made.task_space)
+
+
+def _generate(space: GPLVM, movement: int, start: Sequence[float] | None,
+              goal: Sequence[float] | None, goal_offset: Sequence[float] | None,
+              amplitude: float | None, baseline: Sequence[float] | None, tau: float,
+              num_steps: int | None, periodic: bool | None) -> GeneratedMovement:
     metadata = getattr(space, "metadata", None) or {}
     paths = movement_latents(space)
     if not 0 <= movement < len(paths):

@@ -12,18 +12,24 @@
 
 ``run_pipeline`` chains them, evaluates nMSE (``motionlatent.evaluation``) in latent, joint
 and task space and returns a ``PipelineResult`` holding every intermediate tensor.
+
+Devices: given a ``device`` (or inside a ``devices.using`` block), the runners move their
+inputs there, run IK, the fit, the DMPs, decoding, FK and the evaluation on it, and return
+their result on the CPU, ready for plots and files (``motionlatent.devices`` says what runs
+where and why). Without one they compute where their inputs are and return it there.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import torch
+from torch import nn
 
-from motionlatent import threads
+from motionlatent import devices, threads
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.evaluation import (
@@ -80,6 +86,18 @@ def require_ik(
 solve_ik = require_ik
 
 
+def _moved(value: Any, device: torch.device) -> Any:
+    """``value`` with every tensor in it on ``device``: tensors, lists, tuples and dicts
+    (new containers), modules (moved in place)."""
+    if isinstance(value, (torch.Tensor, nn.Module)):
+        return value.to(device)
+    if isinstance(value, (list, tuple)):
+        return type(value)(_moved(item, device) for item in value)
+    if isinstance(value, dict):
+        return {key: _moved(item, device) for key, item in value.items()}
+    return value
+
+
 def decode(model: GPLVM, Z: torch.Tensor) -> torch.Tensor:
     """GPLVM posterior mean in data units for latents ``Z (..., T, q)`` -> ``(..., T, D)``."""
     flat = Z.reshape(-1, Z.shape[-1])
@@ -121,6 +139,13 @@ class PipelineResult:
     x_interpolated: torch.Tensor
     errors: dict[str, dict[str, torch.Tensor | None]] = field(default_factory=dict)
 
+    def to(self, device: torch.device | str) -> PipelineResult:
+        """Every tensor, the model and the policy on ``device`` (the model and the policy
+        are moved in place); returns ``self``."""
+        for item in fields(self):
+            setattr(self, item.name, _moved(getattr(self, item.name), torch.device(device)))
+        return self
+
     def metrics(self) -> dict[str, Any]:
         """``{column: {space: {"mean", "std"}}}`` in units of 1e-3, plus units and normaliser."""
         out: dict[str, Any] = summarise_cells(self.errors)
@@ -149,6 +174,7 @@ def run_pipeline(
     interpolate_in_task_space: bool = True,
     ik_options: dict[str, Any] | None = None,
     num_threads: int | str | None = "auto",
+    device: torch.device | str | None = None,
 ) -> PipelineResult:
     """IK of task-space demonstrations, then ``run_latent_pipeline`` with FK as task map.
 
@@ -168,14 +194,23 @@ def run_pipeline(
         num_threads: intra-op threads for the whole run (restored afterwards): an int,
             ``"auto"`` (``threads.recommended_threads`` of the number of samples: one for
             the paper's data sets) or ``None`` to keep the current setting.
+        device: run IK, the fit, the DMPs, decoding, FK and the evaluation there and return
+            the result on the CPU (module docstring); ``None``: the ``devices.using``
+            block's, else where ``dataset.x`` is.
+
+    Raises:
+        ValueError: a bad ``device`` or one this machine lacks, a policy of the wrong form
+            or bad movement roles (all before IK runs).
     """
+    target = devices.requested(device)
     if num_threads == "auto":
         num_threads = threads.recommended_threads(dataset.x.shape[0] * dataset.x.shape[1])
-    with threads.num_threads(num_threads):
-        return _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
-                             representative=representative, held_out=held_out,
-                             interpolate_in_task_space=interpolate_in_task_space,
-                             ik_options=ik_options)
+    with threads.num_threads(num_threads), devices.using(target):
+        result = _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
+                               representative=representative, held_out=held_out,
+                               interpolate_in_task_space=interpolate_in_task_space,
+                               ik_options=ik_options, device=target)
+    return result
 
 
 def _run_pipeline(
@@ -188,6 +223,7 @@ def _run_pipeline(
     held_out: int,
     interpolate_in_task_space: bool,
     ik_options: dict[str, Any] | None,
+    device: torch.device | None,
 ) -> PipelineResult:
     if isinstance(policy, PeriodicDMP) != dataset.periodic:
         raise ValueError(
@@ -200,17 +236,21 @@ def _run_pipeline(
             f"neighbours): need 0 < held_out < {dataset.x.shape[0] - 1}, got {held_out}"
         )
     ik_options = dict(ik_options or {})
-    q = require_ik(robot, dataset.x, trajectory=True, **ik_options)
+    if device is not None:
+        ik_options = _moved(ik_options, device)
+    x = dataset.x if device is None else dataset.x.to(device)
+    q = require_ik(robot, x, trajectory=True, **ik_options)
     neighbours = (held_out - 1, held_out + 1)
     interpolation_ends = None
     if interpolate_in_task_space and not dataset.periodic:
-        ends = dataset.x[list(neighbours)][:, [0, -1]].mean(dim=0)  # (2, 3): start, goal
+        ends = x[list(neighbours)][:, [0, -1]].mean(dim=0)  # (2, 3): start, goal
         q_guess = q[list(neighbours)][:, [0, -1]].mean(dim=0)
         interpolation_ends = require_ik(robot, ends, trajectory=False, q0=q_guess, **ik_options)
     return run_latent_pipeline(
-        list(q), list(dataset.x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
+        list(q), list(x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
         policy=policy, representative=representative, held_out=held_out,
         neighbours=neighbours, interpolation_ends=interpolation_ends, name=dataset.name,
+        device=device,
     )
 
 
@@ -228,6 +268,7 @@ def run_latent_pipeline(
     neighbours: tuple[int, int],
     interpolation_ends: torch.Tensor | None = None,
     name: str = "movements",
+    device: torch.device | str | None = None,
 ) -> PipelineResult:
     """Steps 2-7 on joint-space movements, evaluated by nMSE in latent, joint and task space.
 
@@ -250,7 +291,42 @@ def run_latent_pipeline(
             new movement's start and goal, projected into the latent space (instead of
             averaging the neighbours' latent starts and goals).
         name: data set name for reports.
+        device: move the movements and the model (in place) there, run steps 2-7 and the
+            evaluation there (the policy is fitted on the latents' device) and return the
+            result, the model and the policy on the CPU
+            (``to_task`` must follow its input's device, as ``Robot.fk`` does); ``None``:
+            the ``devices.using`` block's, else where the inputs are.
     """
+    target = devices.requested(device)
+    if target is None:
+        return _run_latent_pipeline(
+            q, x, dt=dt, to_task=to_task, fit_model=fit_model, model=model, policy=policy,
+            representative=representative, held_out=held_out, neighbours=neighbours,
+            interpolation_ends=interpolation_ends, name=name)
+    with devices.using(target):
+        result = _run_latent_pipeline(
+            _moved(list(q), target), _moved(list(x), target), dt=dt, to_task=to_task,
+            fit_model=fit_model, model=_moved(model, target), policy=policy,
+            representative=representative, held_out=held_out, neighbours=neighbours,
+            interpolation_ends=_moved(interpolation_ends, target), name=name)
+    return result.to("cpu")
+
+
+def _run_latent_pipeline(
+    q: list[torch.Tensor],
+    x: list[torch.Tensor],
+    *,
+    dt: float,
+    to_task: Callable[[torch.Tensor], torch.Tensor],
+    fit_model: Callable[..., GPLVM] | None,
+    model: GPLVM | None,
+    policy: DiscreteDMP | PeriodicDMP,
+    representative: int,
+    held_out: int | None,
+    neighbours: tuple[int, int],
+    interpolation_ends: torch.Tensor | None,
+    name: str,
+) -> PipelineResult:
     num_movements = len(q)
     roles = (("representative", representative), ("held_out", held_out),
              ("neighbours[0]", neighbours[0]), ("neighbours[1]", neighbours[1]))
@@ -277,7 +353,7 @@ def run_latent_pipeline(
             f"sequences {model.sequence_lengths}, but the training movements {train} are "
             f"{tuple(Y_train.shape)} in sequences {lengths}"
         )
-    Z: list[torch.Tensor] = [torch.empty(0)] * num_movements
+    Z: list[torch.Tensor] = [torch.empty(0, device=Y_train.device)] * num_movements
     for m, Z_m in zip(train, model.Z.detach().split(lengths)):
         Z[m] = Z_m
     if held_out is not None:
@@ -393,20 +469,30 @@ def run_grid(
     fit_model: Callable[..., GPLVM],
     ik_options: dict[str, Any] | None = None,
     num_threads: int | str | None = "auto",
+    device: torch.device | str | None = None,
 ) -> GridResult:
     """IK of a task-space grid, a GPLVM on the joint data, and its reconstruction/topology.
 
-    ``num_threads`` as in :func:`run_pipeline`.
+    ``num_threads`` and ``device`` as in :func:`run_pipeline` (the result, its model
+    included, comes back on the CPU when a device is given).
     """
+    target = devices.requested(device)
     if num_threads == "auto":
         num_threads = threads.recommended_threads(dataset.x.reshape(-1, 3).shape[0])
-    with threads.num_threads(num_threads):
-        q = require_ik(robot, dataset.x, trajectory=False, **dict(ik_options or {}))
+    ik_options = dict(ik_options or {})
+    x = dataset.x
+    if target is not None:
+        ik_options, x = _moved(ik_options, target), x.to(target)
+    with threads.num_threads(num_threads), devices.using(target):
+        q = require_ik(robot, x, trajectory=False, **ik_options)
         model = fit_model(q)
-    Z = model.Z.detach()
-    with torch.no_grad():
-        q_rec = model.reconstruct()
-        x_rec = robot.fk(q_rec)
+        Z = model.Z.detach()
+        with torch.no_grad():
+            q_rec = model.reconstruct()
+            x_rec = robot.fk(q_rec)
+    if target is not None:
+        q, Z, q_rec, x_rec = (value.cpu() for value in (q, Z, q_rec, x_rec))
+        model.cpu()
     return GridResult(
         dataset=dataset, q=q, model=model, Z=Z, q_reconstructed=q_rec, x_reconstructed=x_rec,
         topology=grid_topology(Z, dataset.shape),

@@ -194,7 +194,7 @@ class GPLVM(nn.Module):
             raise ValueError(
                 f"min_noise_variance must be in [0, noise_variance = {b3:.3g}), got {floor!r}"
             )
-        self.register_buffer("min_noise_variance", torch.tensor(floor, dtype=dtype))
+        self.register_buffer("min_noise_variance", Y.new_tensor(floor, dtype=dtype))
         raw = functools.partial(positive_parameter, dtype=dtype, device=Y.device)
         self.raw_signal_variance = raw(b1)
         self.raw_lengthscale = raw(b2)

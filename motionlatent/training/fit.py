@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from motionlatent import threads
+from motionlatent import devices, threads
 from motionlatent._checks import as_matrix
 from motionlatent.gplvm.init import check_laplacian_options, init_laplacian, order_sequences
 from motionlatent.gplvm.model import GPLVM
@@ -92,11 +92,18 @@ def fit_gplvm(
             size) or ``None`` (leave torch's and the BLAS's settings alone).
         default_root_dir: where ``ModelCheckpoint(dirpath=None)`` writes.
         name: what progress lines call this fit.
-        device: fit on this device (e.g. ``"cuda"``; ``None``: where the model is). The
-            model comes back on the device it came on, so the pipeline around the fit (IK,
-            DMPs, decoding on CPU tensors) is unchanged; the likelihood makes no host
-            synchronisation per evaluation off the CPU (``gplvm.likelihood``).
+        device: fit on this device (e.g. ``"cuda"``; ``None``: the :func:`devices.using`
+            block's, else where the model is). The model comes back on the device it came
+            on (it is trained in place, and its caller holds it there). Off the CPU the
+            likelihood makes no host synchronisation per evaluation
+            (``gplvm.likelihood``); the L-BFGS line search makes a few per iteration
+            (``training.lbfgs``) and Adam one per ``DEVICE_SYNC_INTERVAL`` steps
+            (``training.trainer``).
+
+    Raises:
+        ValueError: a bad ``device``, or one this machine lacks (before any work).
     """
+    target = devices.requested(device)
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     extra = list(callbacks)
     if enable_progress_bar is None:
@@ -115,8 +122,8 @@ def fit_gplvm(
     if num_threads == "auto":
         num_threads = threads.recommended_threads(model.num_data)
     home = model.Y.device
-    if device is not None:
-        model.to(device)
+    if target is not None:
+        model.to(target)
     with threads.num_threads(num_threads):
         trainer.fit(module, ckpt_path=ckpt_path)
         with torch.no_grad():
@@ -154,6 +161,7 @@ def fit_latent_space(
     sequence_lengths: Sequence[int] | None = None,
     scale_data: bool = False,
     seed: int = 0,
+    device: str | torch.device | None = None,
     **training_options: Any,
 ) -> GPLVM:
     """Fit a GPLVM to ``Y (N, D)`` with sensible defaults and return it.
@@ -171,6 +179,9 @@ def fit_latent_space(
         sequence_lengths: lengths of the stacked sequences (for the dynamics prior).
         scale_data: scale each data dimension to unit variance.
         seed: ``seed_everything(seed)`` before the model is built (random inits).
+        device: build, initialise and fit the model on this device and return it there
+            (``None``: the :func:`devices.using` block's, else ``Y``'s device). A bad
+            device, or ``"cuda"`` without a GPU, raises ``ValueError`` before any work.
         **training_options: keyword arguments of :func:`fit_gplvm` (``max_steps``,
             ``optimizer``, ``callbacks``, ``logger``, ...).
 
@@ -180,6 +191,9 @@ def fit_latent_space(
         >>> model.Z.shape
         torch.Size([30, 1])
     """
+    target = devices.requested(device)
+    if target is not None:
+        Y = as_matrix(Y, "Y", device=target)
     seed_everything(seed)
     model = GPLVM(
         Y,
