@@ -138,3 +138,31 @@ def test_cuda_pipeline_matches_the_cpu_pipeline(puma, periodic) -> None:
     for column in ("reconstruction", "fitted", "modulated", "interpolated"):
         torch.testing.assert_close(gpu.errors[column]["joint"], cpu.errors[column]["joint"],
                                    rtol=1e-6, atol=1e-10)
+
+
+@pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
+def test_fit_and_generate_follow_the_requested_device(puma, monkeypatch, tmp_path) -> None:
+    """``fit_latent_space(device=)`` builds and fits there; ``generate(device=)`` moves the
+    space there for the call and back, and returns the movement on the CPU."""
+    from motionlatent.export import export_latent_space, load_latent_space, robot_metadata
+
+    result = run_pipeline(puma, _reaches(), fit_model=FIT, policy=DiscreteDMP(),
+                          representative=0, held_out=1,
+                          ik_options={"orientation": puma.default_rotation})
+    path = tmp_path / "latent_space.pt"
+    export_latent_space(result.model, path, metadata={
+        **robot_metadata(puma), "dt": 0.05, "movement_lengths": result.model.sequence_lengths})
+    space = load_latent_space(path)
+    reference = generate(space, goal_offset=[0.1, 0.0])
+    monkeypatch.setattr(likelihood, "_sync_free", lambda tensor: True)
+    with FactoryCalls() as factories:
+        made = generate(space, goal_offset=[0.1, 0.0], device=torch.device("cpu"))
+        model = fit_latent_space(torch.cat(result.q_reconstructed), device="cpu",
+                                 max_steps=2, enable_progress_bar=False)
+    stray = {site: n for site, n in factories.sites.items() if not site.startswith(ALLOWED)}
+    assert not stray, f"tensor factories without a device: {stray}"
+    assert model.Y.device.type == "cpu" and space.Y.device.type == "cpu"
+    for name in ("Z", "Y", "q", "x"):
+        value = getattr(made, name)
+        assert value.device.type == "cpu"
+        torch.testing.assert_close(value, getattr(reference, name), rtol=1e-9, atol=1e-12)

@@ -297,8 +297,10 @@ def build_serial_chain(description: URDFDescription) -> tuple[pk.SerialChain, np
     parent = root
     for spec in description.path[:last + 1]:
         joint = pk.Joint(spec.name,
-                         offset=pk.Transform3d(matrix=torch.tensor(spec.origin, dtype=dtype)),
-                         joint_type=spec.joint_type, axis=torch.tensor(spec.axis, dtype=dtype),
+                         offset=pk.Transform3d(matrix=torch.tensor(spec.origin, dtype=dtype,
+                                                                   device="cpu")),
+                         joint_type=spec.joint_type,
+                         axis=torch.tensor(spec.axis, dtype=dtype, device="cpu"),
                          dtype=dtype, limits=(spec.lower, spec.upper))
         frame = _PathFrame(spec.child, link=pk.Link(spec.child), joint=joint)
         parent.add_child(frame)

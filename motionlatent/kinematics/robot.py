@@ -25,6 +25,9 @@ logger = logging.getLogger(__name__)
 # Rows per pytorch-kinematics Jacobian call: it materialises (num_frames, B, 4, 4)
 # temporaries, and blocks of this size stay in cache (~2x faster than one call at 100k).
 _CHUNK = 2048
+#: The robot's description (limits, default pose, weights, the master chain) lives on the
+#: CPU; FK, Jacobians and IK follow their input's device (a chain copy per dtype and device).
+_HOST = {"dtype": torch.float64, "device": "cpu"}
 
 
 class Robot:
@@ -73,12 +76,12 @@ class Robot:
         self.dof = len(joints)
         self.joint_names = [j.name for j in joints]
         self.joint_links = [j.child for j in joints]
-        self.joint_is_revolute = torch.tensor([j.joint_type == "revolute" for j in joints])
-        self.joint_limits = torch.tensor([[j.lower, j.upper] for j in joints],
-                                         dtype=torch.float64)
+        self.joint_is_revolute = torch.tensor([j.joint_type == "revolute" for j in joints],
+                                            device="cpu")
+        self.joint_limits = torch.tensor([[j.lower, j.upper] for j in joints], **_HOST)
         metadata = dict(description.metadata)
         self._movable = description.movable_joints
-        zeros = torch.zeros(self.dof, dtype=torch.float64)
+        zeros = torch.zeros(self.dof, **_HOST)
         self.default_q = self._metadata_vector(metadata.pop("default_q", None), "default_q",
                                                zeros.clamp(*self.joint_limits.T))
         if ((self.default_q < self.joint_limits[:, 0])
@@ -86,7 +89,7 @@ class Robot:
             raise ValueError(f"URDF {description.source}: default_q {self.default_q.tolist()} "
                              f"is outside the joint limits {self.joint_limits.tolist()}")
         self.ik_weights = self._metadata_vector(metadata.pop("ik_weights", None), "ik_weights",
-                                                torch.ones(self.dof, dtype=torch.float64))
+                                                torch.ones(self.dof, **_HOST))
         if not (self.ik_weights > 0).all():
             raise ValueError(f"URDF {description.source}: ik_weights must be positive, got "
                              f"{self.ik_weights.tolist()}")
@@ -101,8 +104,8 @@ class Robot:
         self._chains = {(torch.float64, torch.device("cpu")): chain}
         self._serial_fk = SerialFK(description.path)
         # Fixed end-effector offset from the last movable joint's link (None: identity).
-        tail = torch.from_numpy(tail)
-        self._tail = None if torch.equal(tail, torch.eye(4, dtype=torch.float64)) else tail
+        tail = torch.as_tensor(tail, device="cpu")
+        self._tail = None if torch.equal(tail, torch.eye(4, **_HOST)) else tail
         self._ik: InverseKinematics | None = None  # built on first use (ik_solver)
         self.default_rotation = self.fk_pose(self.default_q)[:3, :3]
         self.branch = None if branch is None else ArmBranch.from_metadata(branch)
@@ -123,7 +126,7 @@ class Robot:
                              f"{len(self._movable)} finite numbers (one per movable joint, in "
                              f"document order: {self._movable}), got {entry}")
         by_name = dict(zip(self._movable, values))
-        return torch.tensor([by_name[name] for name in self.joint_names], dtype=torch.float64)
+        return torch.tensor([by_name[name] for name in self.joint_names], **_HOST)
 
     # ------------------------------------------------------------------ construction
     @classmethod

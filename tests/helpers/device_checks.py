@@ -6,7 +6,7 @@ fails there:
 - :class:`FactoryCalls`: a tensor made by a factory (``torch.zeros``, ``torch.tensor``,
   ``torch.arange``, ...) without ``device=`` lands on the default device (the CPU), whatever
   device the data are on; on a GPU run it is then a CPU tensor among CUDA ones. The mode
-  records every such call made from ``motionlatent`` (file and line), so a test can demand
+  records every such call made by ``motionlatent`` itself (file and line), so a test can demand
   that none happens: a tensor meant for the CPU says ``device="cpu"`` and one meant for the
   data's device says ``device=x.device``. ``torch.from_numpy`` (always CPU) is recorded too.
 - :class:`HostSyncs`: ``.item()``, ``float(t)``, ``bool(t)``, ``int(t)`` and ``if t:`` all
@@ -34,11 +34,17 @@ _SYNCING = {"aten._local_scalar_dense", "aten.item", "aten.nonzero", "aten.equal
             "aten.is_nonzero"}
 
 
-def _caller() -> str | None:
-    """``file:line`` of the innermost ``motionlatent`` frame on the stack (not tests)."""
+def _caller(direct: bool = False) -> str | None:
+    """``file:line`` of the innermost ``motionlatent`` frame on the stack (not tests); with
+    ``direct``, only if the innermost frame outside torch is one (a factory that
+    pytorch-kinematics calls inside is that library's business)."""
     for frame in reversed(traceback.extract_stack()[:-2]):
+        if "/torch/" in frame.filename and direct:
+            continue
         if _PACKAGE in frame.filename and "/tests/" not in frame.filename:
             return f"{frame.filename.rsplit(_PACKAGE, 1)[1]}:{frame.lineno}"
+        if direct:
+            return None
     return None
 
 
@@ -54,7 +60,7 @@ class FactoryCalls(TorchFunctionMode):
         kwargs = kwargs or {}
         if func in self._constructors and (func is torch.from_numpy
                                            or kwargs.get("device") is None):
-            site = _caller()
+            site = _caller(direct=True)
             if site is not None:
                 self.sites[site] += 1
         return func(*args, **kwargs)
