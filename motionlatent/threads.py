@@ -49,9 +49,13 @@ def recommended_threads(num_data: int) -> int:
     second thread gains little there and, on a busy machine, costs far more: on a loaded
     2-core machine the README's API example (500 points) took 52 s with torch's default
     of two threads and 20 s on one (``scripts/benchmarks/bench_api.py``; the pipeline's IK
-    and DMP steps are small batched tensor work too). The threshold itself is a judgement,
-    not a measurement: at 4096 points a factorisation is ~1 GFLOP, where threads start to
-    pay on an idle machine; pass ``num_threads`` explicitly to decide otherwise.
+    and DMP steps are small batched tensor work too). Measured per GPLVM evaluation on a
+    2-core machine at load 5 (``bench_api.py --thread-scan``, ``scripts/benchmarks/NOTES.md``):
+    two threads were slower at every size, 130x at N = 256 and still 5x at N = 4096, the
+    gap halving with each doubling of N. So under load one thread wins for every exact
+    GPLVM; the threshold is where a second thread can start to pay on an *idle* machine
+    (a 4096-point factorisation is ~20 GFLOP), which that machine could not measure. On a
+    shared machine pass ``num_threads=1``; pass ``num_threads`` to decide otherwise.
     """
     if num_data < SERIAL_BELOW:
         return 1

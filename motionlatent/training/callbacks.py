@@ -209,7 +209,9 @@ class EarlyStopping(Callback):
     (for ``mode="min"``; an increase never counts as an improvement); after ``patience``
     steps in a row without improvement the trainer stops. The relative test makes the
     criterion independent of the scale of the NLL (which grows with ``N D``). A
-    non-finite loss stops at once (``check_finite``).
+    non-finite loss stops at once (``check_finite``). A "step" here is a trainer read-back:
+    every step unless the trainer reads back less often (``Trainer.sync_every_n_steps``,
+    e.g. every 10 steps for Adam on a GPU), when the values compared lie that far apart.
 
     Args:
         monitor: metric in ``trainer.callback_metrics`` to watch.
