@@ -78,15 +78,20 @@ def test_adam_fit_reads_back_only_every_sync_interval(make_model, sync_free,
 
 
 def test_sync_interval_defaults(make_model) -> None:
-    """``"auto"``: every step on the CPU and for L-BFGS; 1 of 10 steps for Adam off it."""
-    lbfgs = Trainer(max_steps=1, enable_progress_bar=False)
-    lbfgs.fit(GPLVMLitModule(make_model()))
-    assert lbfgs.sync_interval == 1
-    adam = Trainer(max_steps=1, enable_progress_bar=False)
-    adam.fit(GPLVMLitModule(make_model(),
-                            optimizer=functools.partial(torch.optim.Adam, lr=0.01)))
-    assert adam.sync_interval == 1  # on the CPU
-    assert trainer_module.DEVICE_SYNC_INTERVAL == 10
+    """``"auto"``: every step on the CPU and for L-BFGS; every ``DEVICE_SYNC_INTERVAL``
+    steps for a first-order optimizer off the CPU (a ``meta`` module stands in for a GPU:
+    only its parameters' device is read)."""
+    adam = functools.partial(torch.optim.Adam, lr=0.01)
+    cpu = Trainer(max_steps=1, enable_progress_bar=False)
+    cpu.fit(GPLVMLitModule(make_model(), optimizer=adam))
+    assert cpu.sync_interval == 1
+    off_cpu = torch.nn.Linear(3, 1, device="meta")
+    for optimizer, expected in ((adam, trainer_module.DEVICE_SYNC_INTERVAL),
+                                (CompactLBFGS, 1), (torch.optim.LBFGS, 1)):
+        trainer = Trainer(enable_progress_bar=False)
+        trainer.optimizers = [optimizer(off_cpu.parameters())]
+        assert trainer._sync_interval(off_cpu) == expected, optimizer
+    assert Trainer(sync_every_n_steps=3)._sync_interval(off_cpu) == 3
     with pytest.raises(ValueError, match="sync_every_n_steps"):
         Trainer(sync_every_n_steps=0)
 
