@@ -124,3 +124,6 @@ def test_generate_command_line(exports, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "motionlatent", "generate", str(path),
                           "--amplitude", "2"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "discrete policy takes start / goal" in bad.stderr
+    typo = subprocess.run([sys.executable, "-m", "motionlatent", "generate", str(path),
+                           "--device", "cdua"], capture_output=True, text=True, timeout=300)
+    assert typo.returncode == 2 and "cdua" in typo.stderr, typo.stderr[-2000:]

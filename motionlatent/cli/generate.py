@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     periodic.add_argument("--baseline", type=float, nargs="+", help="new latent centre")
     parser.add_argument("--tau", type=float, default=1.0, help="temporal scale (2: half speed)")
     parser.add_argument("--num-steps", type=int, help="samples (default: the movement's x tau)")
+    parser.add_argument("--device", default=None,
+                        help="fit, roll out, decode and run FK there (e.g. cuda; default: cpu); "
+                             "the files are written from the CPU")
     return parser
 
 
@@ -54,7 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         space = load_latent_space(args.latent_space, map_location="cpu")
         movement = generate(space, movement=args.movement, start=args.start, goal=args.goal,
                             goal_offset=args.goal_offset, amplitude=args.amplitude,
-                            baseline=args.baseline, tau=args.tau, num_steps=args.num_steps)
+                            baseline=args.baseline, tau=args.tau, num_steps=args.num_steps,
+                            device=args.device)
     except ValueError as err:
         parser.error(str(err))
     paths = movement.write(args.out, args.name)
