@@ -20,6 +20,8 @@ from motionlatent.experiments.generalisation import (
     make_case,
     registered_nmse,
     run_generalisation,
+    similarity_map,
+    similarity_transfer,
 )
 from motionlatent.kinematics import Robot
 
@@ -118,6 +120,53 @@ def test_task_dmp_transfers_a_straight_reach_exactly():
     expected = reach_path(new_start, new_goal, duration=1.2, dt=0.02)
     torch.testing.assert_close(out, expected, rtol=0, atol=1e-3)
     assert float((out[:, 0] - 0.6).abs().max()) < 1e-9  # the weight fit's round-off
+
+
+def test_similarity_map_turns_and_scales_in_the_plane_of_the_two_vectors():
+    u = torch.tensor([1.0, 2.0, -0.5], dtype=torch.float64)
+    v = torch.tensor([-0.3, 0.4, 2.0], dtype=torch.float64)
+    A = similarity_map(u, v)
+    torch.testing.assert_close(A @ u, v, rtol=0, atol=1e-12)
+    s = float(v.norm() / u.norm())
+    torch.testing.assert_close(A.T @ A, s**2 * torch.eye(3, dtype=torch.float64), rtol=0,
+                               atol=1e-12)
+    assert float(torch.linalg.det(A / s)) == pytest.approx(1.0, abs=1e-12)  # a rotation
+    normal = torch.linalg.cross(u, v)
+    torch.testing.assert_close(A @ normal, s * normal, rtol=0, atol=1e-12)  # axis kept
+    # 2-D: the rotation by the angle between the vectors (atan2), scaled.
+    a, b = torch.tensor([1.0, 0.0], dtype=torch.float64), torch.tensor([0.0, 3.0],
+                                                                       dtype=torch.float64)
+    torch.testing.assert_close(similarity_map(a, b), torch.tensor(
+        [[0.0, -3.0], [3.0, 0.0]], dtype=torch.float64), rtol=0, atol=1e-12)
+    # Opposite directions: a half turn, still A u = v.
+    torch.testing.assert_close(similarity_map(u, -2 * u) @ u, -2 * u, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="non-zero"):
+        similarity_map(u, torch.zeros(3, dtype=torch.float64))
+
+
+def test_similarity_transfer_is_the_scaled_dmp_for_parallel_displacements_and_axis_free():
+    # A curved latent path: along the displacement a minimum-jerk ramp, across it a bulge.
+    s = minimum_jerk(51).double()
+    demo = torch.stack([2 * s, 0.3 * torch.sin(math.pi * s)], -1)
+    start = torch.tensor([0.5, -1.0], dtype=torch.float64)
+    goal = start + 1.5 * (demo[-1] - demo[0])  # parallel, 1.5x as long
+    from motionlatent.dmp import DiscreteDMP
+
+    # The second axis barely moves net, so the scaled DMP is unusable there; compare with
+    # the scaled DMP on a demonstration whose axes both move (a rotated copy).
+    turn = torch.tensor([[0.6, -0.8], [0.8, 0.6]], dtype=torch.float64)
+    demo_r, start_r, goal_r = demo @ turn.T, start @ turn.T, goal @ turn.T
+    scaled = DiscreteDMP().fit(demo_r[None], dt=0.02).modulate(
+        z0=start_r[None], g=goal_r[None]).rollout(num_steps=51)[0][0]
+    ours = similarity_transfer(demo_r, 0.02, start_r, goal_r, 51)
+    torch.testing.assert_close(ours, scaled, rtol=0, atol=1e-9)
+    # Axis-free: rotating the inputs rotates the output.
+    torch.testing.assert_close(similarity_transfer(demo, 0.02, start, goal, 51) @ turn.T,
+                               ours, rtol=0, atol=1e-9)
+    # The bulge keeps its shape, scaled 1.5x: no per-axis ratio blows it up.
+    expected = start + 1.5 * (demo - demo[0])
+    torch.testing.assert_close(similarity_transfer(demo, 0.02, start, goal, 51), expected,
+                               rtol=0, atol=2e-3)
 
 
 def test_dtw_aligns_a_retimed_copy():

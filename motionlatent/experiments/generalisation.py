@@ -18,10 +18,15 @@ Methods (:data:`METHODS`; all run on the same cases by the same code):
 ``default``               the library's default (``run_pipeline``): as ``paper``, but start
                           and goal from the *task-space endpoints* (IK, then
                           ``GPLVM.project``); periodic families have no endpoints (n/a)
+``similarity``            as ``default``, but the representative's CP is carried to the
+                          task-space endpoints by a similarity (rotation and uniform scale,
+                          :func:`similarity_transfer`) instead of the per-axis scaled forcing
 ``conditioned``           GPLVM; the CP is fitted to the time-normalised blend of the two
                           neighbours' latent paths (the policy is conditioned on the task
-                          parameters instead of one representative) and modulated to the
-                          task-space endpoints (discrete) or rolled out as fitted (periodic)
+                          parameters instead of one representative) and carried to the
+                          task-space endpoints by the same similarity (the per-axis scaled
+                          forcing blows up where the blend barely moves along one latent
+                          axis) (discrete), or rolled out as fitted (periodic)
 ``pca``                   ``conditioned`` with a 2-D PCA instead of the GPLVM
 ``task_dmp_ik``           a DMP in task space fitted to the representative, modulated to the
                           new start/goal (amplitude/centre), then IK
@@ -37,7 +42,8 @@ set of the case, every movement): ``interpolated`` is the held-out movement (joi
 and ``task_plane``: task error over the two in-plane coordinates the task varies in);
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
-``paper``, ``default`` and ``conditioned`` have the same modulated column). Noise cells
+``paper`` and ``default`` share the scaled forcing's, ``similarity``, ``conditioned`` and,
+in its PCA space, ``pca`` the similarity's). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, or the neighbours' blended progress)
@@ -100,6 +106,8 @@ __all__ = [
     "make_case",
     "registered_nmse",
     "run_generalisation",
+    "similarity_map",
+    "similarity_transfer",
 ]
 
 log = logging.getLogger(__name__)
@@ -211,12 +219,13 @@ VARIATIONS: dict[str, Variation] = {
     )
 }
 
-METHODS = ("paper", "default", "conditioned", "pca", "task_dmp_ik", "joint_dmp", "blend",
-           "nearest")
+METHODS = ("paper", "default", "similarity", "conditioned", "pca", "task_dmp_ik", "joint_dmp",
+           "blend", "nearest")
 #: Report labels; every table names the interpolation reading of the latent methods.
 METHOD_LABELS = {
     "paper": "GPLVM+CP, latent averaging (paper)",
     "default": "GPLVM+CP, task-space endpoints (library default)",
+    "similarity": "GPLVM+CP, task-space endpoints, similarity modulation",
     "conditioned": "GPLVM, neighbour-conditioned CP, task-space endpoints",
     "pca": "PCA, neighbour-conditioned CP, task-space endpoints",
     "task_dmp_ik": "DMP in task space + IK",
@@ -225,10 +234,10 @@ METHOD_LABELS = {
     "nearest": "nearest demonstration",
 }
 BASELINES = ("pca", "task_dmp_ik", "joint_dmp", "blend", "nearest")
-CANDIDATES = ("default", "conditioned")
+CANDIDATES = ("default", "similarity", "conditioned")
 #: Methods with a modulated column: the representative's CP modulated to the other training
 #: movements (the latent ones share it within one latent space).
-MODULATED_METHODS = ("paper", "default", "conditioned", "pca", "joint_dmp")
+MODULATED_METHODS = ("paper", "default", "similarity", "conditioned", "pca", "joint_dmp")
 
 
 @dataclass
@@ -405,14 +414,21 @@ def _tau(case: Case, length: int, demo_length: int) -> float:
     return (length - 1) / (demo_length - 1)
 
 
-def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
-    """Joint paths of the training movements from the representative's latent CP."""
+def _modulated(case: Case, space: _Space, similarity: bool) -> dict[int, torch.Tensor]:
+    """Joint paths of the training movements from the representative's latent CP, carried
+    to each one's latent start and goal by the scaled forcing or (``similarity``, discrete
+    families) by :func:`similarity_transfer`."""
     rep = case.representative
     policy = (PeriodicDMP().fit(space.Z[rep][None], dt=case.dt, period=case.period)
               if case.periodic else DiscreteDMP().fit(space.Z[rep][None], dt=case.dt))
     out = {}
     for m in case.train:
         if m == rep:
+            continue
+        if similarity and not case.periodic:
+            Z_m = space.Z[m]
+            out[m] = space.decode(similarity_transfer(space.Z[rep], case.dt, Z_m[0], Z_m[-1],
+                                                      len(Z_m)))
             continue
         est = policy.estimate_modulation(space.Z[m][None])
         Z, _ = policy.modulate(**est).rollout(num_steps=len(space.Z[m]))
@@ -422,10 +438,11 @@ def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
 
 def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | None:
     """Joint path of the held-out movement; ``reading``: ``latent_average``,
-    ``task_ends`` (representative CP) or ``conditioned`` (neighbour-blend CP)."""
+    ``task_ends`` (representative CP, scaled forcing), ``similarity`` (representative CP,
+    :func:`similarity_transfer`) or ``conditioned`` (neighbour-blend CP, similarity)."""
     rep, (a, b), w, steps = case.representative, case.neighbours, case.weight, case.num_steps
     if case.periodic:
-        if reading == "task_ends":
+        if reading in ("task_ends", "similarity"):
             return None  # no endpoints to ask for
         if reading == "conditioned":
             Z_blend = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
@@ -439,15 +456,68 @@ def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | 
         demo = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
     else:
         demo = space.Z[rep]
-    policy = DiscreteDMP().fit(demo[None], dt=case.dt)
     if reading == "latent_average":
         z0 = (1 - w) * space.Z[a][0] + w * space.Z[b][0]
         g = (1 - w) * space.Z[a][-1] + w * space.Z[b][-1]
     else:
         z0, g = space.project(case.target["q_ends"])
     tau = _tau(case, steps, len(demo))
+    if reading in ("conditioned", "similarity"):
+        return space.decode(similarity_transfer(demo, case.dt, z0, g, steps))
+    policy = DiscreteDMP().fit(demo[None], dt=case.dt)
     Z, _ = policy.modulate(z0=z0[None], g=g[None], tau=tau).rollout(num_steps=steps)
     return space.decode(Z[0].detach())
+
+
+def similarity_map(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """The ``(D, D)`` similarity ``A = (|v| / |u|) R`` with ``A u = v``: ``R`` the rotation
+    in the plane of ``u`` and ``v`` that turns ``u``'s direction into ``v``'s (the identity
+    on the complement; for opposite directions, a half turn in the plane of ``u`` and the
+    coordinate axis least aligned with it).
+
+    Raises:
+        ValueError: if ``u`` or ``v`` is (near) zero: no direction to turn.
+    """
+    nu, nv = torch.linalg.vector_norm(u), torch.linalg.vector_norm(v)
+    scale = float(torch.maximum(u.abs().max(), v.abs().max()))
+    if min(float(nu), float(nv)) <= 1e-12 * max(scale, 1e-300):
+        raise ValueError(f"similarity_map needs non-zero vectors, got |u| = {float(nu):.3g}, "
+                         f"|v| = {float(nv):.3g}")
+    a, b = u / nu, v / nv
+    cos = float(a @ b)
+    if cos < -1 + 1e-12:  # opposite: any plane through u works; pick one deterministically
+        axis = torch.zeros_like(a)
+        axis[int(a.abs().argmin())] = 1.0
+        b_perp = axis - (axis @ a) * a
+        b_perp = b_perp / torch.linalg.vector_norm(b_perp)
+        R = torch.eye(len(a), dtype=a.dtype) - 2 * (torch.outer(a, a) + torch.outer(b_perp, b_perp))
+    else:
+        K = torch.outer(b, a) - torch.outer(a, b)
+        R = torch.eye(len(a), dtype=a.dtype) + K + K @ K / (1 + cos)
+    return (nv / nu) * R
+
+
+def similarity_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
+                        num_steps: int) -> torch.Tensor:
+    """A DMP fitted to ``demo (T, D)``, rolled out for ``num_steps`` and mapped by the
+    similarity (rotation and uniform scale, :func:`similarity_map`) that takes the
+    demonstration's start -> goal displacement to ``goal - start``, placed at ``start``.
+
+    The scaled forcing of a DMP (``s = g - z0`` per dimension) makes its modulated rollout
+    the *per-axis* affine image ``z0' + (g' - z0') / (g - z0) * (z - z0)``: it depends on
+    the axes, and where the demonstration barely moves along one (its displacement is
+    small next to its excursion) the ratio multiplies the excursion many times over and
+    can flip its sign. A GPLVM's latent axes are arbitrary (its likelihood is invariant to
+    rotations of the latent space), so the benchmark's latent policies use the axis-free
+    map instead: it equals the scaled forcing's image when the two displacements are
+    parallel and scaled alike in every axis, and its gain is ``|g' - z0'| / |g - z0|``
+    however the displacement sits among the axes.
+    """
+    policy = DiscreteDMP(scale_forcing=False).fit(demo[None], dt=dt)
+    tau = (num_steps - 1) / (len(demo) - 1)
+    Z, _ = policy.modulate(tau=tau).rollout(num_steps=num_steps)
+    A = similarity_map(demo[-1] - demo[0], goal - start)
+    return start + (Z[0].detach() - demo[0]) @ A.T
 
 
 # -- methods -------------------------------------------------------------------------------
@@ -467,17 +537,18 @@ class _Runner:
     def __init__(self, case: Case, robot: Robot, ik_options: dict[str, Any], max_steps: int):
         self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
         self._spaces: dict[str, _Space] = {}
-        self._modulated: dict[str, dict[int, torch.Tensor]] = {}
+        self._modulated: dict[tuple[str, bool], dict[int, torch.Tensor]] = {}
 
     def space(self, kind: str) -> _Space:
         if kind not in self._spaces:
             self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
         return self._spaces[kind]
 
-    def modulated(self, kind: str) -> dict[int, torch.Tensor]:
-        if kind not in self._modulated:
-            self._modulated[kind] = _modulated(self.case, self.space(kind))
-        return self._modulated[kind]
+    def modulated(self, kind: str, similarity: bool) -> dict[int, torch.Tensor]:
+        if (kind, similarity) not in self._modulated:
+            self._modulated[kind, similarity] = _modulated(self.case, self.space(kind),
+                                                           similarity)
+        return self._modulated[kind, similarity]
 
     def ik_path(self, x: torch.Tensor) -> torch.Tensor:
         return require_ik(self.robot, x, trajectory=True, **self.ik_options)
@@ -485,13 +556,14 @@ class _Runner:
     def __call__(self, method: str) -> Prediction:
         c = self.case
         rep, (a, b), w, steps = c.representative, c.neighbours, c.weight, c.num_steps
-        if method in ("paper", "default", "conditioned", "pca"):
+        if method in ("paper", "default", "similarity", "conditioned", "pca"):
             kind = "pca" if method == "pca" else "gplvm"
-            reading = {"paper": "latent_average", "default": "task_ends"}.get(
-                method, "conditioned")
+            reading = {"paper": "latent_average", "default": "task_ends",
+                       "similarity": "similarity"}.get(method, "conditioned")
             held = _latent_held_out(c, self.space(kind), reading)
-            return Prediction(held, self.modulated(kind) if method in MODULATED_METHODS
-                              else None)
+            similarity = reading in ("similarity", "conditioned")
+            return Prediction(held, self.modulated(kind, similarity)
+                              if method in MODULATED_METHODS else None)
         if method == "blend":
             return Prediction(blend([c.q[a], c.q[b]], [1 - w, w], steps))
         if method == "nearest":
@@ -744,11 +816,11 @@ class GeneralisationReport:
 
     def overview(self) -> str:
         """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
-        reading, the library default, ``conditioned`` and the best baseline, and the winner."""
+        reading, the library default, ``similarity``, ``conditioned`` and the best baseline, and the winner."""
         summary = self.summary()
         lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
-                 "conditioned | best baseline | winner joint / task |",
-                 "| --- | --- | --- | --- | --- | --- |"]
+                 "similarity | conditioned | best baseline | winner joint / task |",
+                 "| --- | --- | --- | --- | --- | --- | --- |"]
         for key, cell in summary.items():
             def pair(method: str) -> str:
                 cols = cell["methods"].get(method, {}).get("interpolated", {})
@@ -759,7 +831,7 @@ class GeneralisationReport:
                     if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
             best = min(base, key=base.get) if base else None
             lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
-                         f"{pair('conditioned')} | "
+                         f"{pair('similarity')} | {pair('conditioned')} | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
         return "\n".join(lines)
@@ -777,7 +849,8 @@ class GeneralisationReport:
             "movement, synthesised from the other demonstrations and its own task "
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
-            "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: "
+            "CP, carried to each one's latent endpoints by the scaled forcing (paper, default) "
+            "or the similarity (similarity, conditioned, pca). GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
