@@ -14,6 +14,7 @@ from motionlatent.evaluation import baselines
 from motionlatent.experiments.generalisation import (
     FAMILIES,
     METHODS,
+    VARIATIONS,
     dtw_path,
     evaluate_case,
     load_report,
@@ -231,3 +232,71 @@ def test_periodic_baselines_and_the_exact_task_space_transfer(robot):
     assert scores["task_dmp_ik"]["task"] < 1e-6
     assert all(np.isfinite(list(s.values())).all() for s in scores.values())
     assert scores["nearest"]["task"] > scores["blend"]["task"]
+
+
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    import motionlatent.cli  # noqa: F401  (registers the app schema)
+    from motionlatent._paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose("config", overrides=["experiment=generalisation", *overrides])
+
+
+def test_hydra_preset_runs_the_benchmark_as_the_api_does(tmp_path, robot):
+    import json
+
+    from motionlatent.cli.app import run
+
+    cfg = _compose(["runner.families=parallel_vertical", "runner.variations=[off_midway]",
+                    "runner.seeds=1", "runner.max_steps=2",
+                    "runner.methods=[default,conditioned,blend]", "plot_format=svg"])
+    metrics, report = run(cfg, tmp_path, "generalisation")
+    # The preset's keys reach the benchmark: one family (a bare name), one cell, one seed.
+    assert report.cells() == [("parallel_vertical", "off_midway")]
+    assert [r["method"] for r in report.records] == ["default", "conditioned", "blend"]
+    written = json.loads((tmp_path / "generalisation.json").read_text())
+    assert written["records"] == json.loads(json.dumps(report.records))
+    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(
+        json.dumps(metrics))
+    assert "## Targets (issue 12) for `conditioned`" in (
+        tmp_path / "generalisation.md").read_text()
+    assert (tmp_path / "generalisation_parallel_vertical.svg").stat().st_size > 10_000
+    assert not (tmp_path / "latent_space.pt").exists()  # one latent space per case: none
+    # The same cell through the API (its default IK options are the preset's robot's).
+    api = run_generalisation(["parallel_vertical"], ["off_midway"], [0],
+                             ["default", "conditioned", "blend"], robot=robot, max_steps=2)
+    for ours, theirs in zip(report.records, api.records):
+        assert ours["interpolated"] == pytest.approx(theirs["interpolated"], rel=1e-9)
+
+
+def test_hydra_preset_keys_default_to_the_full_benchmark():
+    cfg = _compose([])
+    assert list(cfg.runner.families) == list(FAMILIES)
+    assert list(cfg.runner.variations) == list(VARIATIONS)
+    assert list(cfg.runner.methods) == list(METHODS)
+    assert cfg.runner.seeds == 10
+
+
+@pytest.mark.slow
+def test_hydra_sweep_runs_one_family_per_job(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    sweep = tmp_path / "sweep"
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionlatent", "-m", "experiment=generalisation",
+         "runner.families=parallel_vertical,figure8", "runner.variations=[clean]",
+         "runner.seeds=1", "runner.methods=[blend,nearest]", "plots=false",
+         f"hydra.sweep.dir={sweep}"],
+        cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True,
+        timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    jobs = sorted(sweep.rglob("generalisation.json"))
+    families = [json.loads(p.read_text())["settings"]["families"] for p in jobs]
+    assert families == [["parallel_vertical"], ["figure8"]]
+    merged = load_report(*jobs)
+    assert merged.cells() == [("parallel_vertical", "clean"), ("figure8", "clean")]

@@ -19,6 +19,7 @@ from motionlatent._io import write_json, write_text
 from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.evaluation import comparison_table
+from motionlatent.experiments.generalisation import GeneralisationReport
 from motionlatent.experiments.punch import PunchResult
 from motionlatent.experiments.runners import ExperimentSetup
 from motionlatent.export import export_latent_space, robot_metadata
@@ -64,7 +65,8 @@ def _num_training_points(dataset: Any, held_out: int) -> int | None:
 
 def run(
     cfg: DictConfig, output_dir: str | Path, experiment: str | None = None
-) -> tuple[dict[str, Any], PipelineResult | GridResult | PunchResult]:
+) -> tuple[dict[str, Any],
+           PipelineResult | GridResult | PunchResult | GeneralisationReport]:
     """See ``motionlatent.cli.app.run``."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -97,13 +99,19 @@ def run(
     runner = instantiate(cfg.runner)
     result, robot = runner(setup, out, plots=cfg.plots, title=experiment,
                            plot_format=cfg.plot_format)
+    metrics = result.metrics()
+    write_json(out / "metrics.json", metrics)
+    if getattr(result, "model", None) is None:
+        # A benchmark (one latent space per case, none to export or animate): its runner
+        # wrote its own report.
+        write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        log.info("results in %s", out)
+        return metrics, result
     if cfg.animation:
         _animate(result, robot, out)
     if loggers and cfg.plots:
         plot_loss_curves(loggers[0].rows, out / f"loss.{cfg.plot_format}")
-    metrics = result.metrics()
     resolved = OmegaConf.to_container(cfg, resolve=True)
-    write_json(out / "metrics.json", metrics)
     write_text(out / "table.md", comparison_table(metrics, _paper_key(experiment)) + "\n")
     write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     export_latent_space(

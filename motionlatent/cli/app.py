@@ -32,6 +32,7 @@ from motionlatent._paths import conf_dir
 from motionlatent.cli import schema as _schema  # noqa: F401  (registers app_schema)
 
 if TYPE_CHECKING:
+    from motionlatent.experiments.generalisation import GeneralisationReport
     from motionlatent.experiments.punch import PunchResult
     from motionlatent.pipeline import GridResult, PipelineResult
 
@@ -68,7 +69,8 @@ def config_path() -> str:
 
 def run(
     cfg: DictConfig, output_dir: str | Path, experiment: str | None = None
-) -> tuple[dict[str, Any], PipelineResult | GridResult | PunchResult]:
+) -> tuple[dict[str, Any],
+           PipelineResult | GridResult | PunchResult | GeneralisationReport]:
     """Run the experiment described by ``cfg`` and write its outputs into ``output_dir``.
 
     Args:
@@ -77,7 +79,9 @@ def run(
         experiment: the preset's name, used to pick the paper's table for ``table.md``.
 
     Returns:
-        The metrics (also written to ``metrics.json``) and the full result object.
+        The metrics (also written to ``metrics.json``) and the full result object (a
+        benchmark's, ``experiment=generalisation``, is its report: no latent space is
+        exported, its runner wrote ``generalisation.json``/``.md`` and its figures).
     """
     from motionlatent.cli._run import run as _run
 

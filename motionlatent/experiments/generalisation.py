@@ -816,7 +816,8 @@ class GeneralisationReport:
 
     def overview(self) -> str:
         """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
-        reading, the library default, ``similarity``, ``conditioned`` and the best baseline, and the winner."""
+        reading, the library default, ``similarity``, ``conditioned`` and the best baseline,
+        and the winner."""
         summary = self.summary()
         lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
                  "similarity | conditioned | best baseline | winner joint / task |",
@@ -902,9 +903,9 @@ class GeneralisationReport:
             lines.append("")
         return "\n".join(lines)
 
-    def plot(self, directory: str | Path) -> list[Path]:
-        """One PNG per family: interpolated joint and task nMSE per variation and method
-        (mean, 95 % interval), log scale."""
+    def plot(self, directory: str | Path, plot_format: str = "png") -> list[Path]:
+        """One figure per family (``generalisation_<family>.<plot_format>``): interpolated
+        joint and task nMSE per variation and method (mean, 95 % interval), log scale."""
         # Built without pyplot (as motionlatent.plotting): the user's backend is left alone.
         from matplotlib.figure import Figure
 
@@ -939,21 +940,27 @@ class GeneralisationReport:
             axes[1].legend(fontsize=7, loc="best")
             fig.suptitle(f"{family}: mean and 95 % interval over seeds")
             fig.tight_layout()
-            paths.append(save_figure(fig, Path(directory) / f"generalisation_{family}.png",
-                                     dpi=110))
+            paths.append(save_figure(
+                fig, Path(directory) / f"generalisation_{family}.{plot_format}", dpi=110))
         return paths
 
-    def save(self, directory: str | Path) -> list[Path]:
-        """Write ``generalisation.json`` (records, summary, targets), ``generalisation.md``
-        and the PNGs into ``directory``."""
+    def metrics(self) -> dict[str, Any]:
+        """What was run, the units, the summary and every candidate's targets (the JSON
+        report without the per-seed records; the Hydra app's ``metrics.json``)."""
+        return {"settings": self.settings, "units": "1e-3 (nMSE)",
+                "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
+                "targets": {c: self.targets(c) for c in CANDIDATES}}
+
+    def save(self, directory: str | Path, plot_format: str = "png", plots: bool = True
+             ) -> list[Path]:
+        """Write ``generalisation.json`` (:meth:`metrics` and the records),
+        ``generalisation.md`` and (``plots``) one figure per family into ``directory``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        data = {"settings": self.settings, "units": "1e-3 (nMSE)",
-                "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
-                "targets": {c: self.targets(c) for c in CANDIDATES}, "records": self.records}
-        paths = [write_json(directory / "generalisation.json", data),
+        paths = [write_json(directory / "generalisation.json",
+                            {**self.metrics(), "records": self.records}),
                  write_text(directory / "generalisation.md", self.markdown() + "\n")]
-        return paths + self.plot(directory)
+        return paths + (self.plot(directory, plot_format) if plots else [])
 
 
 def load_report(*paths: str | Path) -> GeneralisationReport:
@@ -1028,9 +1035,11 @@ def run_generalisation(
     methods: Sequence[str] = METHODS,
     *,
     robot: Robot | None = None,
+    ik_options: dict[str, Any] | None = None,
     max_steps: int = 30,
-    threads: int = 1,
+    threads: int | None = 1,
     out_dir: str | Path | None = None,
+    plot_format: str = "png",
 ) -> GeneralisationReport:
     """Run every (family, variation) cell that applies, for every seed and method.
 
@@ -1038,12 +1047,16 @@ def run_generalisation(
         families, variations: keys of :data:`FAMILIES` and :data:`VARIATIONS`.
         seeds: data-set seeds (placement jitter, noise, drawn profiles and durations).
         methods: keys of :data:`METHODS`.
-        robot: default ``Robot.load("puma560")`` at its default end-effector rotation.
+        robot: default ``Robot.load("puma560")``.
+        ik_options: keyword arguments of ``Robot.ik``; default the robot's default
+            end-effector rotation held fixed (``{"orientation": robot.default_rotation}``).
         max_steps: L-BFGS trainer steps per GPLVM fit (bounded for the benchmark's budget).
         threads: torch and BLAS threads (``motionlatent.threads``; one avoids the BLAS
-            pool's oversubscription stalls: 4x faster fits on a loaded 2-core machine).
+            pool's oversubscription stalls: 4x faster fits on a loaded 2-core machine);
+            ``None`` leaves the current setting (the Hydra app's ``threads`` key set it).
         out_dir: when given, the report so far is saved there after every cell (a long run
             that is stopped keeps its finished cells) and at the end.
+        plot_format: file format of the figures (png, pdf, svg).
 
     Returns:
         The :class:`GeneralisationReport`.
@@ -1058,9 +1071,11 @@ def run_generalisation(
     for name in methods:
         if name not in METHODS:
             raise ValueError(f"unknown method {name!r}; choose from {list(METHODS)}")
-    set_num_threads(threads)
+    if threads is not None:
+        set_num_threads(threads)
     robot = Robot.load("puma560") if robot is None else robot
-    ik_options = {"orientation": robot.default_rotation}
+    ik_options = ({"orientation": robot.default_rotation} if ik_options is None
+                  else dict(ik_options))
     report = GeneralisationReport([], {"families": families, "variations": variations,
                                        "seeds": seeds, "methods": list(methods),
                                        "max_steps": max_steps, "robot": robot.name})
@@ -1078,7 +1093,7 @@ def run_generalisation(
             write_json(Path(out_dir) / "generalisation.json",
                        {"settings": report.settings, "records": report.records})
     if out_dir is not None:
-        report.save(out_dir)
+        report.save(out_dir, plot_format)
     return report
 
 

@@ -1,19 +1,22 @@
 """The experiment runners the config names (``conf/runner/``): one per kind of data set.
 
 A preset picks its runner by ``_target_`` (``runner: grid`` for the latent grids of Fig. 2,
-``trajectories`` for Table 2's reaches and figure-8s, ``punch`` for the motion capture).
+``trajectories`` for Table 2's reaches and figure-8s, ``punch`` for the motion capture,
+``generalisation`` for issue 12's benchmark of held-out synthetic movements).
 Each runner is called as ``runner(setup, output_dir, plots=..., title=..., plot_format=...)``
 with the parts the other config groups built (:class:`ExperimentSetup`), runs its experiment,
 writes its figures (as ``plot_format`` files: png, pdf or svg) and, for punches, BVH files into
 ``output_dir``, and returns the result (whose
 ``metrics()`` the app writes) and the robot whose task space the result lives in. The app
 (``motionlatent.cli``) writes ``metrics.json``, ``table.md``, ``config.yaml`` and the
-exported latent space for every runner alike. Runners leave the thread count alone
+exported latent space for every runner whose result has one latent space (``model``); the
+benchmark fits one per case and writes its own report instead. Runners leave the thread count alone
 (``num_threads=None``): the app's ``threads`` key has set it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +24,7 @@ from typing import Any
 from motionlatent.data.punches import PunchSet
 from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.experiments.generalisation import GeneralisationReport, run_generalisation
 from motionlatent.experiments.punch import PunchResult, run_punch
 from motionlatent.experiments.punch_plots import plot_punches
 from motionlatent.kinematics import Robot
@@ -28,7 +32,8 @@ from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipe
 from motionlatent.plotting import plot_grids, plot_trajectories
 from motionlatent.training.fit import LatentSpaceFitter
 
-__all__ = ["ExperimentSetup", "grid_runner", "punch_runner", "trajectory_runner"]
+__all__ = ["ExperimentSetup", "generalisation_runner", "grid_runner", "punch_runner",
+           "trajectory_runner"]
 
 
 @dataclass
@@ -103,3 +108,29 @@ def punch_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool 
     if plots:
         plot_punches(result, output_dir, plot_format=plot_format)
     return result, setup.dataset.robot
+
+
+def generalisation_runner(setup: ExperimentSetup, output_dir: str | Path, *,
+                          families: str | Sequence[str], variations: str | Sequence[str],
+                          seeds: int | Sequence[int], methods: str | Sequence[str],
+                          max_steps: int, plots: bool = True, title: str | None = None,
+                          plot_format: str = "png") -> tuple[GeneralisationReport, Robot]:
+    """The generalisation benchmark (``run_generalisation``) on the ``robot`` choice with
+    its IK options; writes ``generalisation.json``, ``generalisation.md`` and (``plots``)
+    one figure per family into ``output_dir``.
+
+    ``families``, ``variations`` and ``methods`` take one name or a list (so that a sweep
+    ``runner.families=star,figure8`` runs one family per job); ``seeds`` is a count
+    (seeds ``0 .. N-1``) or a list. The ``dataset``, ``model``, ``init`` and ``trainer``
+    choices are not used: every case generates its own data and fits its own latent spaces
+    (L-BFGS, ``max_steps``).
+    """
+    def names(value: str | Sequence[str]) -> list[str]:
+        return [value] if isinstance(value, str) else list(value)
+
+    report = run_generalisation(
+        names(families), names(variations),
+        range(seeds) if isinstance(seeds, int) else list(seeds), names(methods),
+        robot=setup.robot, ik_options=setup.ik_options, max_steps=max_steps, threads=None)
+    report.save(output_dir, plot_format, plots=plots)
+    return report, setup.robot
