@@ -15,14 +15,17 @@ from motionlatent.experiments.generalisation import (
     FAMILIES,
     METHODS,
     VARIATIONS,
+    common_phase,
     dtw_path,
     evaluate_case,
     load_report,
     make_case,
     registered_nmse,
+    retime,
     run_generalisation,
     similarity_map,
     similarity_transfer,
+    task_progress,
 )
 from motionlatent.kinematics import Robot
 
@@ -170,6 +173,37 @@ def test_similarity_transfer_is_the_scaled_dmp_for_parallel_displacements_and_ax
                                rtol=0, atol=2e-3)
 
 
+def test_time_registration_recovers_velocity_profiles_and_replays_paths_along_them():
+    start = torch.tensor([0.6, -0.1, 0.0], dtype=torch.float64)
+    goal = torch.tensor([0.6, 0.2, 0.1], dtype=torch.float64)
+    s = minimum_jerk(51).double()
+    reaches = {p: reach_path(start, goal, duration=1.0, dt=0.02, power=p).double()
+               for p in (0.8, 1.25)}
+    for p, x in reaches.items():  # a straight reach's progress is its profile s^p
+        torch.testing.assert_close(task_progress(x), s**p, rtol=0, atol=1e-12)
+    # Noise cannot step progress back; it still runs from 0 to 1.
+    jitter = 1e-3 * torch.randn(51, 3, dtype=torch.float64)
+    noisy = task_progress(reaches[0.8] + jitter)
+    assert float(noisy[0]) == 0.0 and float(noisy[-1]) == 1.0
+    assert bool((noisy[1:] >= noisy[:-1]).all())
+    # The common phase is the mean profile, also across sample counts (to interpolation).
+    phase = common_phase([s**0.8, s**1.25], 51)
+    torch.testing.assert_close(phase, (s**0.8 + s**1.25) / 2, rtol=0, atol=1e-12)
+    long = minimum_jerk(101).double()
+    torch.testing.assert_close(common_phase([long**0.8, s**1.25], 51),
+                               (s**0.8 + s**1.25) / 2, rtol=0, atol=1e-3)
+    # Replaying the s^0.8 reach along the common phase gives the reach with that phase
+    # (to the linear interpolation between samples), and back again.
+    x = reaches[0.8]
+    along = retime(x, s**0.8, phase)
+    torch.testing.assert_close(along, start + phase[:, None] * (goal - start), rtol=0,
+                               atol=2e-4)
+    torch.testing.assert_close(retime(x, s**0.8, s**0.8), x, rtol=0, atol=1e-9)
+    torch.testing.assert_close(retime(along, phase, s**0.8), x, rtol=0, atol=4e-4)
+    with pytest.raises(ValueError, match="goal differs"):
+        task_progress(torch.zeros(5, 3, dtype=torch.float64))
+
+
 def test_dtw_aligns_a_retimed_copy():
     s = minimum_jerk(60).numpy()
     path = np.stack([s, 2 * s], axis=-1)
@@ -191,7 +225,13 @@ def test_case_variations(robot):
     # offsets -0.075, -0.03, 0.075: (0.045 / 0.15) of the way.
     assert off.weight == pytest.approx(0.3, abs=1e-9)
     velocity = make_case("star", "velocity_profiles", 2, robot, ik)
-    assert set(velocity.floors) == {"rep_timing", "neighbour_timing"}
+    assert set(velocity.floors) == {"rep_timing", "neighbour_timing", "mean_timing"}
+    # The mean timing is the mean of the training reaches' progress along their chords.
+    mean_path, _ = velocity.floors["mean_timing"]
+    start, goal = velocity.target["start"], velocity.target["goal"]
+    progress = [task_progress(velocity.x[m]) for m in velocity.train]
+    torch.testing.assert_close(mean_path, start + torch.stack(progress).mean(0)[:, None]
+                               * (goal - start), rtol=0, atol=1e-12)
     durations = make_case("parallel_long", "durations", 3, robot, ik)
     lengths = [len(x) for x in durations.x]
     assert len(set(lengths)) > 1 and all(41 <= n <= 61 for n in lengths)

@@ -27,6 +27,12 @@ Methods (:data:`METHODS`; all run on the same cases by the same code):
                           task-space endpoints by the same similarity (the per-axis scaled
                           forcing blows up where the blend barely moves along one latent
                           axis) (discrete), or rolled out as fitted (periodic)
+``registered``            ``conditioned`` on time-registered demonstrations: each reach's joint
+                          path replayed along the *common phase* (the mean of the training
+                          reaches' task-space progress, :func:`task_progress`,
+                          :func:`common_phase`, :func:`retime`) before the GPLVM and the CP;
+                          the new movement comes out with that common timing (periodic
+                          families: as ``conditioned``)
 ``pca``                   ``conditioned`` with a 2-D PCA instead of the GPLVM
 ``task_dmp_ik``           a DMP in task space fitted to the representative, modulated to the
                           new start/goal (amplitude/centre), then IK
@@ -46,7 +52,8 @@ and ``task_plane``: task error over the two in-plane coordinates the task varies
 in its PCA space, ``pca`` the similarity's). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
-the timing a method can know: the representative's, or the neighbours' blended progress)
+the timing a method can know: the representative's, the neighbours' blended progress, or
+the mean progress of the training reaches)
 and a *registered* nMSE (after a monotone time alignment, DTW, to the ground truth).
 
 ``run_generalisation`` runs a grid of cells x seeds and returns a
@@ -83,6 +90,7 @@ from motionlatent.evaluation.baselines import (
     dmp_transfer,
     nearest,
     periodic_transfer,
+    resample,
 )
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
@@ -100,14 +108,17 @@ __all__ = [
     "Family",
     "GeneralisationReport",
     "Variation",
+    "common_phase",
     "dtw_path",
     "load_report",
     "main",
     "make_case",
     "registered_nmse",
+    "retime",
     "run_generalisation",
     "similarity_map",
     "similarity_transfer",
+    "task_progress",
 ]
 
 log = logging.getLogger(__name__)
@@ -219,14 +230,15 @@ VARIATIONS: dict[str, Variation] = {
     )
 }
 
-METHODS = ("paper", "default", "similarity", "conditioned", "pca", "task_dmp_ik", "joint_dmp",
-           "blend", "nearest")
+METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca", "task_dmp_ik",
+           "joint_dmp", "blend", "nearest")
 #: Report labels; every table names the interpolation reading of the latent methods.
 METHOD_LABELS = {
     "paper": "GPLVM+CP, latent averaging (paper)",
     "default": "GPLVM+CP, task-space endpoints (library default)",
     "similarity": "GPLVM+CP, task-space endpoints, similarity modulation",
     "conditioned": "GPLVM, neighbour-conditioned CP, task-space endpoints",
+    "registered": "time-registered GPLVM, neighbour-conditioned CP, task-space endpoints",
     "pca": "PCA, neighbour-conditioned CP, task-space endpoints",
     "task_dmp_ik": "DMP in task space + IK",
     "joint_dmp": "DMP in joint space",
@@ -234,10 +246,15 @@ METHOD_LABELS = {
     "nearest": "nearest demonstration",
 }
 BASELINES = ("pca", "task_dmp_ik", "joint_dmp", "blend", "nearest")
-CANDIDATES = ("default", "similarity", "conditioned")
+CANDIDATES = ("default", "similarity", "conditioned", "registered")
+#: The timing floor each candidate is held to: the timing its held-out movement comes out
+#: with (``rep_timing`` where not listed).
+TIMINGS = {"default": "rep_timing", "conditioned": "neighbour_timing",
+           "registered": "mean_timing"}
 #: Methods with a modulated column: the representative's CP modulated to the other training
 #: movements (the latent ones share it within one latent space).
-MODULATED_METHODS = ("paper", "default", "similarity", "conditioned", "pca", "joint_dmp")
+MODULATED_METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca",
+                     "joint_dmp")
 
 
 @dataclass
@@ -376,7 +393,9 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
         steps = case.num_steps
         s = minimum_jerk(steps)
         known = {"rep_timing": s ** powers[family.representative],
-                 "neighbour_timing": (1 - weight) * s ** powers[a] + weight * s ** powers[b]}
+                 "neighbour_timing": (1 - weight) * s ** powers[a] + weight * s ** powers[b],
+                 "mean_timing": common_phase([task_progress(x[m]) for m in case.train],
+                                             steps)}
         for name, progress in known.items():
             path = target["start"] + progress[:, None] * (target["goal"] - target["start"])
             case.floors[name] = (path, ik([path])[0])
@@ -395,10 +414,14 @@ class _Space:
     decode: Callable[[torch.Tensor], torch.Tensor]
 
 
-def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
+def _fit_space(case: Case, kind: str, max_steps: int,
+               q: dict[int, torch.Tensor] | None = None) -> _Space:
+    """``kind``: ``gplvm`` or ``pca``, fitted to the training movements' joint paths ``q``
+    (default: as seen; the ``registered`` method passes them time-registered)."""
     train = case.train
-    lengths = [len(case.q[m]) for m in train]
-    Y = torch.cat([case.q[m] for m in train])
+    q = {m: case.q[m] for m in train} if q is None else q
+    lengths = [len(q[m]) for m in train]
+    Y = torch.cat([q[m] for m in train])
     if kind == "gplvm":
         model = fit_latent_space(Y, 2, sequence_lengths=lengths, seed=case.seed,
                                  max_steps=max_steps)
@@ -408,6 +431,58 @@ def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
                       lambda Z_new: decode(model, Z_new).detach())
     pca = PCA(2).fit(Y)
     return _Space(dict(zip(train, pca.Z.split(lengths))), pca.project, pca.predict)
+
+
+# -- time registration -------------------------------------------------------------------
+
+
+def task_progress(x: torch.Tensor) -> torch.Tensor:
+    """Progress ``(T,)`` of a reach ``x (T, 3)`` along its chord, in [0, 1].
+
+    The projection of ``x - x[0]`` onto ``x[-1] - x[0]``, made monotone (running maximum:
+    noise cannot step it back) and normalised to run from 0 to 1. For a straight reach
+    ``start + s(t) (goal - start)`` it is ``s(t)`` exactly (a clean velocity profile).
+
+    Raises:
+        ValueError: if the reach ends where it starts (no chord to progress along).
+    """
+    chord = x[-1] - x[0]
+    length2 = float(chord @ chord)
+    if length2 <= 1e-24:
+        raise ValueError("task_progress needs a reach whose goal differs from its start")
+    s = torch.cummax((x - x[0]) @ chord / length2, dim=0).values
+    return (s - s[0]) / (s[-1] - s[0])
+
+
+def common_phase(progress: Sequence[torch.Tensor], num_steps: int) -> torch.Tensor:
+    """The mean of progress profiles (each ``(T_m,)``) in normalised time, ``(num_steps,)``:
+    the timing a method knows best for a new movement when its own is unknown (the mean
+    of the demonstrations' timings)."""
+    return torch.stack([resample(p[:, None], num_steps)[:, 0] for p in progress]).mean(0)
+
+
+def retime(Y: torch.Tensor, progress: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
+    """``Y (T, D)``, whose samples have made ``progress (T,)`` (monotone, 0 to 1), replayed
+    along ``phase (S,)``: sample ``k`` is ``Y`` (linearly interpolated) where its progress
+    reaches ``phase[k]``. ``retime(Y, p, p)`` is ``Y``; ``retime(retime(Y, p, r), r, p)``
+    is ``Y`` up to the interpolation."""
+    index = np.arange(len(Y), dtype=np.float64)
+    # Strictly increasing for the inversion (the running maximum leaves flat stretches).
+    known = progress.detach().cpu().numpy().astype(np.float64) + 1e-12 * index
+    position = torch.as_tensor(np.interp(phase.detach().cpu().numpy(), known, index),
+                               dtype=Y.dtype)
+    lower = position.floor().long().clamp(0, len(Y) - 2)
+    return torch.lerp(Y[lower], Y[lower + 1], (position - lower)[:, None])
+
+
+def _registered(case: Case) -> tuple[dict[int, torch.Tensor], dict[int, torch.Tensor],
+                                     dict[int, torch.Tensor]]:
+    """Training joint paths registered to their common phase: ``(q, progress, phase)``,
+    each ``{m: ...}`` (``phase[m]``: the common phase at movement ``m``'s length)."""
+    progress = {m: task_progress(case.x[m]) for m in case.train}
+    phase = {m: common_phase(list(progress.values()), len(case.q[m])) for m in case.train}
+    q = {m: retime(case.q[m], progress[m], phase[m]) for m in case.train}
+    return q, progress, phase
 
 
 def _tau(case: Case, length: int, demo_length: int) -> float:
@@ -538,11 +613,22 @@ class _Runner:
         self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
         self._spaces: dict[str, _Space] = {}
         self._modulated: dict[tuple[str, bool], dict[int, torch.Tensor]] = {}
+        self._registration: tuple[dict[int, torch.Tensor], ...] | None = None
 
     def space(self, kind: str) -> _Space:
+        """``gplvm``, ``pca`` or ``registered`` (a GPLVM on the time-registered paths)."""
         if kind not in self._spaces:
-            self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
+            if kind == "registered":
+                q, _, _ = self.registration()
+                self._spaces[kind] = _fit_space(self.case, "gplvm", self.max_steps, q)
+            else:
+                self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
         return self._spaces[kind]
+
+    def registration(self) -> tuple[dict[int, torch.Tensor], ...]:
+        if self._registration is None:
+            self._registration = _registered(self.case)
+        return self._registration
 
     def modulated(self, kind: str, similarity: bool) -> dict[int, torch.Tensor]:
         if (kind, similarity) not in self._modulated:
@@ -556,7 +642,15 @@ class _Runner:
     def __call__(self, method: str) -> Prediction:
         c = self.case
         rep, (a, b), w, steps = c.representative, c.neighbours, c.weight, c.num_steps
-        if method in ("paper", "default", "similarity", "conditioned", "pca"):
+        if method == "registered" and not c.periodic:
+            _, progress, phase = self.registration()
+            held = _latent_held_out(c, self.space("registered"), "conditioned")
+            # The training movements' own timings are known: each modulated one is
+            # replayed along its own progress.
+            modulated = {m: retime(q_m, phase[m], progress[m])
+                         for m, q_m in self.modulated("registered", True).items()}
+            return Prediction(held, modulated)
+        if method in ("paper", "default", "similarity", "conditioned", "pca", "registered"):
             kind = "pca" if method == "pca" else "gplvm"
             reading = {"paper": "latent_average", "default": "task_ends",
                        "similarity": "similarity"}.get(method, "conditioned")
@@ -755,7 +849,7 @@ class GeneralisationReport:
                          for m, s in cell["methods"].items() if space in s["interpolated"]}
                 cell["winner"][space] = min(means, key=means.get) if means else None
             floors = {}
-            for timing in ("rep_timing", "neighbour_timing"):
+            for timing in TIMINGS.values():
                 for space in ("joint", "task"):
                     vals = self.floor_values(family, variation, timing, space)
                     if vals:
@@ -796,7 +890,7 @@ class GeneralisationReport:
                             "value": f"max {max(vals):.3g}, mean {mean:.3g}",
                             "passed": max(vals) <= 1.0 and max(vals) <= 2 * mean})
             if variation == "velocity_profiles" and "floor" in cell:
-                timing = "neighbour_timing" if candidate in ("conditioned",) else "rep_timing"
+                timing = TIMINGS.get(candidate, "rep_timing")
                 for space in ("joint", "task"):
                     reg = self.values(family, variation, candidate, "interpolated",
                                       f"{space}_registered")
@@ -816,12 +910,12 @@ class GeneralisationReport:
 
     def overview(self) -> str:
         """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
-        reading, the library default, ``similarity``, ``conditioned`` and the best baseline,
-        and the winner."""
+        reading, the library default, the other candidates and the best baseline, and the
+        winner."""
         summary = self.summary()
         lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
-                 "similarity | conditioned | best baseline | winner joint / task |",
-                 "| --- | --- | --- | --- | --- | --- | --- |"]
+                 "similarity | conditioned | registered | best baseline | winner joint / task |",
+                 "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for key, cell in summary.items():
             def pair(method: str) -> str:
                 cols = cell["methods"].get(method, {}).get("interpolated", {})
@@ -833,6 +927,7 @@ class GeneralisationReport:
             best = min(base, key=base.get) if base else None
             lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
                          f"{pair('similarity')} | {pair('conditioned')} | "
+                         f"{pair('registered')} | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
         return "\n".join(lines)
