@@ -330,8 +330,13 @@ def _weight(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 def make_case(family: Family | str, variation: Variation | str, seed: int, robot: Robot,
-              ik_options: dict[str, Any] | None = None) -> Case:
+              ik_options: dict[str, Any] | None = None,
+              ik_cache: dict[bytes, list[torch.Tensor]] | None = None) -> Case:
     """Generate, solve IK for and describe one case (no method has run yet).
+
+    ``ik_cache``: joint paths of task paths solved before, keyed by the paths' bytes (one
+    dict per robot and IK options): the noise cells' clean movements are the clean cell's,
+    solved once. IK is deterministic, so the cache changes no result.
 
     Raises:
         ValueError: if the variation does not apply to the family.
@@ -364,10 +369,18 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
     else:
         x_clean, x = list(clean.x), list(data.x)
 
-    def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
+    def solve(paths: list[torch.Tensor]) -> list[torch.Tensor]:
         if len({len(p) for p in paths}) == 1:
             return list(require_ik(robot, torch.stack(paths), trajectory=True, **ik_options))
         return [require_ik(robot, p, trajectory=True, **ik_options) for p in paths]
+
+    def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
+        if ik_cache is None:
+            return solve(paths)
+        key = b"".join(p.numpy().tobytes() + bytes(str(p.shape), "ascii") for p in paths)
+        if key not in ik_cache:
+            ik_cache[key] = solve(paths)
+        return ik_cache[key]
 
     q = ik(x)
     q_clean = ik(x_clean) if variation.noise_std > 0 else q
@@ -475,12 +488,16 @@ def retime(Y: torch.Tensor, progress: torch.Tensor, phase: torch.Tensor) -> torc
     return torch.lerp(Y[lower], Y[lower + 1], (position - lower)[:, None])
 
 
-def _registered(case: Case) -> tuple[dict[int, torch.Tensor], dict[int, torch.Tensor],
+def _registered(case: Case) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
                                      dict[int, torch.Tensor]]:
     """Training joint paths registered to their common phase: ``(q, progress, phase)``,
-    each ``{m: ...}`` (``phase[m]``: the common phase at movement ``m``'s length)."""
+    each ``{m: ...}`` (``phase[m]``: the common phase at movement ``m``'s length); ``q`` is
+    ``None`` where every reach already follows the common phase (to 1e-12: registering
+    would change nothing but round-off, and the unregistered GPLVM fit is shared)."""
     progress = {m: task_progress(case.x[m]) for m in case.train}
     phase = {m: common_phase(list(progress.values()), len(case.q[m])) for m in case.train}
+    if all(float((progress[m] - phase[m]).abs().max()) <= 1e-12 for m in case.train):
+        return None, progress, phase
     q = {m: retime(case.q[m], progress[m], phase[m]) for m in case.train}
     return q, progress, phase
 
@@ -613,19 +630,21 @@ class _Runner:
         self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
         self._spaces: dict[str, _Space] = {}
         self._modulated: dict[tuple[str, bool], dict[int, torch.Tensor]] = {}
-        self._registration: tuple[dict[int, torch.Tensor], ...] | None = None
+        self._registration: tuple[Any, ...] | None = None
 
     def space(self, kind: str) -> _Space:
         """``gplvm``, ``pca`` or ``registered`` (a GPLVM on the time-registered paths)."""
         if kind not in self._spaces:
             if kind == "registered":
                 q, _, _ = self.registration()
-                self._spaces[kind] = _fit_space(self.case, "gplvm", self.max_steps, q)
+                self._spaces[kind] = (self.space("gplvm") if q is None else
+                                      _fit_space(self.case, "gplvm", self.max_steps, q))
             else:
                 self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
         return self._spaces[kind]
 
-    def registration(self) -> tuple[dict[int, torch.Tensor], ...]:
+    def registration(self) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
+                                    dict[int, torch.Tensor]]:
         if self._registration is None:
             self._registration = _registered(self.case)
         return self._registration
@@ -1177,9 +1196,10 @@ def run_generalisation(
     cells = [(f, v) for f in families for v in variations
              if VARIATIONS[v].applies_to(FAMILIES[f])]
     started = time.perf_counter()
+    ik_cache: dict[bytes, list[torch.Tensor]] = {}  # a few MB for the full grid
     for k, (family, variation) in enumerate(cells):
         for seed in seeds:
-            case = make_case(family, variation, seed, robot, ik_options)
+            case = make_case(family, variation, seed, robot, ik_options, ik_cache)
             report.records += evaluate_case(case, robot, methods, ik_options=ik_options,
                                             max_steps=max_steps)
         log.info("cell %d/%d %s/%s done (%d seeds, %.0f s so far)", k + 1, len(cells), family,
