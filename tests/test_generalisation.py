@@ -12,6 +12,7 @@ import torch
 from motionlatent.data.synthetic import minimum_jerk, parallel_reaches, reach_path
 from motionlatent.evaluation import baselines
 from motionlatent.experiments.generalisation import (
+    EXTRA_FAMILIES,
     FAMILIES,
     METHODS,
     VARIATIONS,
@@ -243,6 +244,9 @@ def test_case_variations(robot):
     with pytest.raises(ValueError, match="does not apply"):
         make_case("figure8", "durations", 0, robot, ik)
     assert FAMILIES["figure8"].periodic
+    curved = EXTRA_FAMILIES["parallel_curved"]
+    assert [v for v in VARIATIONS if VARIATIONS[v].applies_to(curved)] == [
+        "clean", "noise_1mm", "noise_3mm", "off_midway"]
 
 
 def test_generators_keep_their_defaults_and_validate_new_options():
@@ -255,6 +259,18 @@ def test_generators_keep_their_defaults_and_validate_new_options():
         parallel_reaches(profile_powers=[1.0, 2.0])
     with pytest.raises(ValueError, match="offsets"):
         parallel_reaches(offsets=[0.0])
+    # A bow of bulge + growth * v^2 along v at mid-progress (s = 1/2 at the middle sample
+    # of 51), none at the ends; bulge 0 is the straight family, to the bit.
+    straight = parallel_reaches(num_reaches=5, spacing=0.075, num_steps=51)
+    bowed = parallel_reaches(num_reaches=5, spacing=0.075, num_steps=51, bulge=0.02,
+                             bulge_growth=2.0)
+    v = torch.tensor([-0.15, -0.075, 0.0, 0.075, 0.15], dtype=torch.float64)
+    side = bowed.params["plane"][1]
+    torch.testing.assert_close(bowed.x[:, 25] - straight.x[:, 25],
+                               (0.02 + 2.0 * v**2)[:, None] * side, rtol=0, atol=1e-12)
+    torch.testing.assert_close(bowed.x[:, [0, -1]], straight.x[:, [0, -1]], rtol=0,
+                               atol=1e-12)
+    torch.testing.assert_close(parallel_reaches(bulge=0.0).x, base.x, rtol=0, atol=0)
     path = reach_path(torch.zeros(3), torch.ones(3), duration=0.8, dt=0.02, power=1.2)
     assert path.shape == (41, 3) and float(path[-1].sum()) == pytest.approx(3.0)
     assert math.isclose(float(path[0].abs().sum()), 0.0)

@@ -211,10 +211,15 @@ def _reaches(
     name: str,
     profile_powers: Sequence[float] | None = None,
     noise_in_plane: bool = False,
+    bulges: torch.Tensor | None = None,
 ) -> TrajectoryDataset:
     powers = _powers(profile_powers, len(starts_uv))
     s = minimum_jerk(num_steps)[None, :, None] ** powers[:, None, None]
-    uv = starts_uv[:, None] + s * (goals_uv - starts_uv)[:, None]
+    chord = goals_uv - starts_uv
+    uv = starts_uv[:, None] + s * chord[:, None]
+    if bulges is not None:  # sideways (the chord turned a quarter) by bulge * sin(pi s)
+        side = torch.stack([-chord[:, 1], chord[:, 0]], -1) / chord.norm(dim=-1, keepdim=True)
+        uv = uv + bulges[:, None, None] * torch.sin(math.pi * s) * side[:, None]
     x = place(uv, noise_std, noise_in_plane)
     clean_ends = place(torch.stack([starts_uv, goals_uv], dim=1), 0.0)  # (M, 2, 3)
     return TrajectoryDataset(
@@ -225,7 +230,9 @@ def _reaches(
         name=name,
         params={"start": x[:, 0].clone(), "goal": x[:, -1].clone(),
                 "target_start": clean_ends[:, 0], "target_goal": clean_ends[:, 1],
-                "profile_power": powers, "plane": torch.stack([place.axis_u, place.axis_v])},
+                "profile_power": powers, "plane": torch.stack([place.axis_u, place.axis_v]),
+                "bulge": (torch.zeros(len(starts_uv), dtype=torch.float64) if bulges is None
+                          else bulges)},
     )
 
 
@@ -245,6 +252,8 @@ def parallel_reaches(
     offsets: Sequence[float] | None = None,
     profile_powers: Sequence[float] | None = None,
     noise_in_plane: bool = False,
+    bulge: float = 0.0,
+    bulge_growth: float = 0.0,
 ) -> TrajectoryDataset:
     """Straight, parallel minimum-jerk reaches of ``length`` m along the plane's u axis.
 
@@ -256,6 +265,12 @@ def parallel_reaches(
     last samples, noisy if ``noise_std > 0``), the noise-free ``target_start``/
     ``target_goal``, ``profile_power`` and the task ``plane`` axes ``(2, 3)``.
     ``noise_in_plane`` draws the noise along the plane's two axes only (default: 3-D).
+
+    ``bulge`` (m) and ``bulge_growth`` (1/m) bow each reach sideways (along v) by
+    ``(bulge + bulge_growth * v_m^2) * sin(pi s)`` at progress ``s``, ``v_m`` its offset:
+    a bow that grows nonlinearly with the task parameter, so the reaches are no longer
+    affine images of one another (no single-demonstration transfer is exact); 0 (default):
+    straight. ``params["bulge"]`` holds each reach's bow.
     """
     check_count(num_reaches, "num_reaches", 3)
     check_positive(spacing, "spacing")
@@ -271,8 +286,9 @@ def parallel_reaches(
                              f"{list(offsets)}")
     starts = torch.stack([torch.full_like(v, -length / 2), v], dim=-1)
     goals = torch.stack([torch.full_like(v, length / 2), v], dim=-1)
+    bulges = bulge + bulge_growth * v**2 if (bulge or bulge_growth) else None
     return _reaches(starts, goals, duration, num_steps, place, noise_std, "parallel",
-                    profile_powers, noise_in_plane)
+                    profile_powers, noise_in_plane, bulges)
 
 
 def star(

@@ -100,6 +100,7 @@ from motionlatent.threads import set_num_threads
 from motionlatent.training import fit_latent_space
 
 __all__ = [
+    "EXTRA_FAMILIES",
     "FAMILIES",
     "METHODS",
     "METHOD_LABELS",
@@ -137,6 +138,9 @@ class Family:
         off_midway: generator options that move ``held_out`` off the middle of its
             neighbours (weight 0.3 towards the upper neighbour).
         description: one line for reports.
+        straight: whether its reaches are straight: the timing variations (and their
+            floors) replay a reach's straight path with another timing, so they apply to
+            straight families only.
     """
 
     name: str
@@ -146,6 +150,7 @@ class Family:
     held_out: int
     off_midway: dict[str, Any]
     description: str
+    straight: bool = True
 
     @property
     def periodic(self) -> bool:
@@ -175,8 +180,10 @@ class Variation:
     description: str = ""
 
     def applies_to(self, family: Family) -> bool:
-        """Timing variations are defined for reaches only (a figure-8 has no profile)."""
-        return not (family.periodic and (self.profile_powers or self.durations))
+        """Timing variations are defined for straight reaches only (a figure-8 has no
+        profile; a bowed reach's path is not rebuilt from its endpoints)."""
+        timing = bool(self.profile_powers or self.durations)
+        return not (timing and (family.periodic or not family.straight))
 
 
 _DT = 0.02  # 51 samples per 1 s reach: small GPLVM fits (4 x 51 training points)
@@ -215,6 +222,21 @@ FAMILIES: dict[str, Family] = {
                "figure-8s of amplitude 0.06, 0.12, 0.18 m (one 2 s period, 100 samples)"),
     )
 }
+#: Families beyond issue 12's grid, reported on their own (``run_generalisation`` runs
+#: :data:`FAMILIES` unless told otherwise).
+EXTRA_FAMILIES: dict[str, Family] = {
+    family.name: family for family in (
+        Family("parallel_curved", parallel_reaches,
+               dict(num_reaches=5, spacing=0.075, length=0.3, num_steps=51,
+                    centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, bulge=0.02,
+                    bulge_growth=2.0, **_JITTER),
+               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               "parallel_vertical's reaches bowed sideways by 0.02 + 2 v^2 m (v: the "
+               "reach's offset; 0.065 m at the outer reaches, 0.02 m at the middle one): "
+               "not affine images of one reach", straight=False),
+    )
+}
+_ALL_FAMILIES = {**FAMILIES, **EXTRA_FAMILIES}
 
 VARIATIONS: dict[str, Variation] = {
     v.name: v for v in (
@@ -342,7 +364,7 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
         ValueError: if the variation does not apply to the family.
         RuntimeError: if IK fails (``require_ik``).
     """
-    family = FAMILIES[family] if isinstance(family, str) else family
+    family = _ALL_FAMILIES[family] if isinstance(family, str) else family
     variation = VARIATIONS[variation] if isinstance(variation, str) else variation
     if not variation.applies_to(family):
         raise ValueError(f"variation {variation.name!r} does not apply to {family.name!r}")
@@ -978,7 +1000,7 @@ class GeneralisationReport:
         for key in summary:
             by_family.setdefault(key.split("/")[0], []).append(key)
         for family, keys in by_family.items():
-            lines += [f"## {family}", "", FAMILIES[family].description, ""]
+            lines += [f"## {family}", "", _ALL_FAMILIES[family].description, ""]
             lines += ["| variation | method | interp. joint | interp. task | interp. task "
                       "(plane) | modulated joint | modulated task |",
                       "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -1025,7 +1047,7 @@ class GeneralisationReport:
 
         summary = self.summary()
         paths = []
-        families = sorted({k.split("/")[0] for k in summary}, key=list(FAMILIES).index)
+        families = sorted({k.split("/")[0] for k in summary}, key=list(_ALL_FAMILIES).index)
         methods = self.settings["methods"]
         for family in families:
             keys = [k for k in summary if k.startswith(family + "/")]
@@ -1158,7 +1180,8 @@ def run_generalisation(
     """Run every (family, variation) cell that applies, for every seed and method.
 
     Args:
-        families, variations: keys of :data:`FAMILIES` and :data:`VARIATIONS`.
+        families, variations: keys of :data:`FAMILIES` (or :data:`EXTRA_FAMILIES`) and
+            :data:`VARIATIONS`.
         seeds: data-set seeds (placement jitter, noise, drawn profiles and durations).
         methods: keys of :data:`METHODS`.
         robot: default ``Robot.load("puma560")``.
@@ -1177,8 +1200,8 @@ def run_generalisation(
     """
     families, variations, seeds = list(families), list(variations), list(seeds)
     for name in families:
-        if name not in FAMILIES:
-            raise ValueError(f"unknown family {name!r}; choose from {list(FAMILIES)}")
+        if name not in _ALL_FAMILIES:
+            raise ValueError(f"unknown family {name!r}; choose from {list(_ALL_FAMILIES)}")
     for name in variations:
         if name not in VARIATIONS:
             raise ValueError(f"unknown variation {name!r}; choose from {list(VARIATIONS)}")
@@ -1194,7 +1217,7 @@ def run_generalisation(
                                        "seeds": seeds, "methods": list(methods),
                                        "max_steps": max_steps, "robot": robot.name})
     cells = [(f, v) for f in families for v in variations
-             if VARIATIONS[v].applies_to(FAMILIES[f])]
+             if VARIATIONS[v].applies_to(_ALL_FAMILIES[f])]
     started = time.perf_counter()
     ik_cache: dict[bytes, list[torch.Tensor]] = {}  # a few MB for the full grid
     for k, (family, variation) in enumerate(cells):
@@ -1222,7 +1245,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                              "instead of running")
     parser.add_argument("--quick", action="store_true",
                         help="2 seeds, parallel_vertical and figure8, clean and off_midway")
-    parser.add_argument("--families", nargs="+", choices=list(FAMILIES))
+    parser.add_argument("--families", nargs="+", choices=list(_ALL_FAMILIES))
     parser.add_argument("--variations", nargs="+", choices=list(VARIATIONS))
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
