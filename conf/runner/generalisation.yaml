@@ -2,7 +2,9 @@
 # family x variation cell and seed, one movement is held out and synthesised by every method
 # from the other demonstrations and its task parameters, scored against the generator's
 # ground truth. Writes generalisation.json / .md and one figure per family. Sweep it with
-# `motionlatent -m experiment=generalisation runner.families=star,figure8` (one job each).
+# `motionlatent -m experiment=generalisation runner.families=star,figure8` (one job each) and
+# join the jobs' reports with `motionlatent-generalisation --merge <job>/generalisation.json
+# ... --out <folder>`.
 _target_: motionlatent.experiments.runners.generalisation_runner
 _partial_: true
 _convert_: all

@@ -987,7 +987,7 @@ class GeneralisationReport:
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
             "CP, carried to each one's latent endpoints by the scaled forcing (paper, default) "
-            "or the similarity (similarity, conditioned, pca). GPLVM fits: "
+            "or the similarity (similarity, conditioned, registered, pca). GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
