@@ -356,3 +356,16 @@ def test_hydra_sweep_runs_one_family_per_job(tmp_path):
     assert families == [["parallel_vertical"], ["figure8"]]
     merged = load_report(*jobs)
     assert merged.cells() == [("parallel_vertical", "clean"), ("figure8", "clean")]
+
+
+def test_conditioned_policy_survives_a_latent_axis_the_blend_barely_moves_along(robot):
+    # parallel_radial/off_midway seed 4: the neighbours' latent blend moves (1.74, 0.002)
+    # net while its projected target moves (1.74, -0.012), so the per-axis scaled forcing
+    # multiplied the second axis' excursion by -7.7 (joint nMSE 92e-3). The similarity
+    # turns the path by about half a degree instead; the default reading is the reference.
+    case = make_case("parallel_radial", "off_midway", 4, robot,
+                     {"orientation": robot.default_rotation})
+    records = {r["method"]: r["interpolated"]["joint"]
+               for r in evaluate_case(case, robot, ["default", "conditioned"],
+                                      ik_options={"orientation": robot.default_rotation})}
+    assert records["conditioned"] < 0.1 < records["default"]

@@ -26,6 +26,9 @@ PRESETS = {
     "grid_puma": ["dataset.rows=4"],
     "punch": [],
 }
+#: Presets that export no latent space: the benchmark fits one per case (its own tests,
+#: tests/test_generalisation.py, check that none is written).
+NO_EXPORT = {"generalisation"}
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +52,9 @@ def exports(tmp_path_factory):
 def test_presets_cover_every_experiment():
     from motionlatent._paths import conf_dir
 
-    assert set(PRESETS) == {p.stem for p in (conf_dir() / "experiment").glob("*.yaml")}
+    presets = {p.stem for p in (conf_dir() / "experiment").glob("*.yaml")}
+    assert NO_EXPORT <= presets
+    assert set(PRESETS) == presets - NO_EXPORT
 
 
 def _readme_recipe() -> str:
