@@ -48,8 +48,9 @@ set of the case, every movement): ``interpolated`` is the held-out movement (joi
 and ``task_plane``: task error over the two in-plane coordinates the task varies in);
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
-``paper`` and ``default`` share the scaled forcing's, ``similarity``, ``conditioned`` and,
-in its PCA space, ``pca`` the similarity's). Noise cells
+``paper`` and ``default`` share the scaled forcing's, ``similarity`` and ``conditioned``
+the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` in its
+registered GPLVM, each movement replayed along its own progress). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, the neighbours' blended progress, or
