@@ -12,14 +12,21 @@ import torch
 from motionlatent.data.synthetic import minimum_jerk, parallel_reaches, reach_path
 from motionlatent.evaluation import baselines
 from motionlatent.experiments.generalisation import (
+    EXTRA_FAMILIES,
     FAMILIES,
     METHODS,
+    VARIATIONS,
+    common_phase,
     dtw_path,
     evaluate_case,
     load_report,
     make_case,
     registered_nmse,
+    retime,
     run_generalisation,
+    similarity_map,
+    similarity_transfer,
+    task_progress,
 )
 from motionlatent.kinematics import Robot
 
@@ -120,6 +127,84 @@ def test_task_dmp_transfers_a_straight_reach_exactly():
     assert float((out[:, 0] - 0.6).abs().max()) < 1e-9  # the weight fit's round-off
 
 
+def test_similarity_map_turns_and_scales_in_the_plane_of_the_two_vectors():
+    u = torch.tensor([1.0, 2.0, -0.5], dtype=torch.float64)
+    v = torch.tensor([-0.3, 0.4, 2.0], dtype=torch.float64)
+    A = similarity_map(u, v)
+    torch.testing.assert_close(A @ u, v, rtol=0, atol=1e-12)
+    s = float(v.norm() / u.norm())
+    torch.testing.assert_close(A.T @ A, s**2 * torch.eye(3, dtype=torch.float64), rtol=0,
+                               atol=1e-12)
+    assert float(torch.linalg.det(A / s)) == pytest.approx(1.0, abs=1e-12)  # a rotation
+    normal = torch.linalg.cross(u, v)
+    torch.testing.assert_close(A @ normal, s * normal, rtol=0, atol=1e-12)  # axis kept
+    # 2-D: the rotation by the angle between the vectors (atan2), scaled.
+    a, b = torch.tensor([1.0, 0.0], dtype=torch.float64), torch.tensor([0.0, 3.0],
+                                                                       dtype=torch.float64)
+    torch.testing.assert_close(similarity_map(a, b), torch.tensor(
+        [[0.0, -3.0], [3.0, 0.0]], dtype=torch.float64), rtol=0, atol=1e-12)
+    # Opposite directions: a half turn, still A u = v.
+    torch.testing.assert_close(similarity_map(u, -2 * u) @ u, -2 * u, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="non-zero"):
+        similarity_map(u, torch.zeros(3, dtype=torch.float64))
+
+
+def test_similarity_transfer_is_the_scaled_dmp_for_parallel_displacements_and_axis_free():
+    # A curved latent path: along the displacement a minimum-jerk ramp, across it a bulge.
+    s = minimum_jerk(51).double()
+    demo = torch.stack([2 * s, 0.3 * torch.sin(math.pi * s)], -1)
+    start = torch.tensor([0.5, -1.0], dtype=torch.float64)
+    goal = start + 1.5 * (demo[-1] - demo[0])  # parallel, 1.5x as long
+    from motionlatent.dmp import DiscreteDMP
+
+    # The second axis barely moves net, so the scaled DMP is unusable there; compare with
+    # the scaled DMP on a demonstration whose axes both move (a rotated copy).
+    turn = torch.tensor([[0.6, -0.8], [0.8, 0.6]], dtype=torch.float64)
+    demo_r, start_r, goal_r = demo @ turn.T, start @ turn.T, goal @ turn.T
+    scaled = DiscreteDMP().fit(demo_r[None], dt=0.02).modulate(
+        z0=start_r[None], g=goal_r[None]).rollout(num_steps=51)[0][0]
+    ours = similarity_transfer(demo_r, 0.02, start_r, goal_r, 51)
+    torch.testing.assert_close(ours, scaled, rtol=0, atol=1e-9)
+    # Axis-free: rotating the inputs rotates the output.
+    torch.testing.assert_close(similarity_transfer(demo, 0.02, start, goal, 51) @ turn.T,
+                               ours, rtol=0, atol=1e-9)
+    # The bulge keeps its shape, scaled 1.5x: no per-axis ratio blows it up.
+    expected = start + 1.5 * (demo - demo[0])
+    torch.testing.assert_close(similarity_transfer(demo, 0.02, start, goal, 51), expected,
+                               rtol=0, atol=2e-3)
+
+
+def test_time_registration_recovers_velocity_profiles_and_replays_paths_along_them():
+    start = torch.tensor([0.6, -0.1, 0.0], dtype=torch.float64)
+    goal = torch.tensor([0.6, 0.2, 0.1], dtype=torch.float64)
+    s = minimum_jerk(51).double()
+    reaches = {p: reach_path(start, goal, duration=1.0, dt=0.02, power=p).double()
+               for p in (0.8, 1.25)}
+    for p, x in reaches.items():  # a straight reach's progress is its profile s^p
+        torch.testing.assert_close(task_progress(x), s**p, rtol=0, atol=1e-12)
+    # Noise cannot step progress back; it still runs from 0 to 1.
+    jitter = 1e-3 * torch.randn(51, 3, dtype=torch.float64)
+    noisy = task_progress(reaches[0.8] + jitter)
+    assert float(noisy[0]) == 0.0 and float(noisy[-1]) == 1.0
+    assert bool((noisy[1:] >= noisy[:-1]).all())
+    # The common phase is the mean profile, also across sample counts (to interpolation).
+    phase = common_phase([s**0.8, s**1.25], 51)
+    torch.testing.assert_close(phase, (s**0.8 + s**1.25) / 2, rtol=0, atol=1e-12)
+    long = minimum_jerk(101).double()
+    torch.testing.assert_close(common_phase([long**0.8, s**1.25], 51),
+                               (s**0.8 + s**1.25) / 2, rtol=0, atol=1e-3)
+    # Replaying the s^0.8 reach along the common phase gives the reach with that phase
+    # (to the linear interpolation between samples), and back again.
+    x = reaches[0.8]
+    along = retime(x, s**0.8, phase)
+    torch.testing.assert_close(along, start + phase[:, None] * (goal - start), rtol=0,
+                               atol=2e-4)
+    torch.testing.assert_close(retime(x, s**0.8, s**0.8), x, rtol=0, atol=1e-9)
+    torch.testing.assert_close(retime(along, phase, s**0.8), x, rtol=0, atol=4e-4)
+    with pytest.raises(ValueError, match="goal differs"):
+        task_progress(torch.zeros(5, 3, dtype=torch.float64))
+
+
 def test_dtw_aligns_a_retimed_copy():
     s = minimum_jerk(60).numpy()
     path = np.stack([s, 2 * s], axis=-1)
@@ -141,7 +226,13 @@ def test_case_variations(robot):
     # offsets -0.075, -0.03, 0.075: (0.045 / 0.15) of the way.
     assert off.weight == pytest.approx(0.3, abs=1e-9)
     velocity = make_case("star", "velocity_profiles", 2, robot, ik)
-    assert set(velocity.floors) == {"rep_timing", "neighbour_timing"}
+    assert set(velocity.floors) == {"rep_timing", "neighbour_timing", "mean_timing"}
+    # The mean timing is the mean of the training reaches' progress along their chords.
+    mean_path, _ = velocity.floors["mean_timing"]
+    start, goal = velocity.target["start"], velocity.target["goal"]
+    progress = [task_progress(velocity.x[m]) for m in velocity.train]
+    torch.testing.assert_close(mean_path, start + torch.stack(progress).mean(0)[:, None]
+                               * (goal - start), rtol=0, atol=1e-12)
     durations = make_case("parallel_long", "durations", 3, robot, ik)
     lengths = [len(x) for x in durations.x]
     assert len(set(lengths)) > 1 and all(41 <= n <= 61 for n in lengths)
@@ -153,6 +244,9 @@ def test_case_variations(robot):
     with pytest.raises(ValueError, match="does not apply"):
         make_case("figure8", "durations", 0, robot, ik)
     assert FAMILIES["figure8"].periodic
+    curved = EXTRA_FAMILIES["parallel_curved"]
+    assert [v for v in VARIATIONS if VARIATIONS[v].applies_to(curved)] == [
+        "clean", "noise_1mm", "noise_3mm", "off_midway"]
 
 
 def test_generators_keep_their_defaults_and_validate_new_options():
@@ -165,6 +259,18 @@ def test_generators_keep_their_defaults_and_validate_new_options():
         parallel_reaches(profile_powers=[1.0, 2.0])
     with pytest.raises(ValueError, match="offsets"):
         parallel_reaches(offsets=[0.0])
+    # A bow of bulge + growth * v^2 along v at mid-progress (s = 1/2 at the middle sample
+    # of 51), none at the ends; bulge 0 is the straight family, to the bit.
+    straight = parallel_reaches(num_reaches=5, spacing=0.075, num_steps=51)
+    bowed = parallel_reaches(num_reaches=5, spacing=0.075, num_steps=51, bulge=0.02,
+                             bulge_growth=2.0)
+    v = torch.tensor([-0.15, -0.075, 0.0, 0.075, 0.15], dtype=torch.float64)
+    side = bowed.params["plane"][1]
+    torch.testing.assert_close(bowed.x[:, 25] - straight.x[:, 25],
+                               (0.02 + 2.0 * v**2)[:, None] * side, rtol=0, atol=1e-12)
+    torch.testing.assert_close(bowed.x[:, [0, -1]], straight.x[:, [0, -1]], rtol=0,
+                               atol=1e-12)
+    torch.testing.assert_close(parallel_reaches(bulge=0.0).x, base.x, rtol=0, atol=0)
     path = reach_path(torch.zeros(3), torch.ones(3), duration=0.8, dt=0.02, power=1.2)
     assert path.shape == (41, 3) and float(path[-1].sum()) == pytest.approx(3.0)
     assert math.isclose(float(path[0].abs().sum()), 0.0)
@@ -182,3 +288,84 @@ def test_periodic_baselines_and_the_exact_task_space_transfer(robot):
     assert scores["task_dmp_ik"]["task"] < 1e-6
     assert all(np.isfinite(list(s.values())).all() for s in scores.values())
     assert scores["nearest"]["task"] > scores["blend"]["task"]
+
+
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    import motionlatent.cli  # noqa: F401  (registers the app schema)
+    from motionlatent._paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose("config", overrides=["experiment=generalisation", *overrides])
+
+
+def test_hydra_preset_runs_the_benchmark_as_the_api_does(tmp_path, robot):
+    import json
+
+    from motionlatent.cli.app import run
+
+    cfg = _compose(["runner.families=parallel_vertical", "runner.variations=[off_midway]",
+                    "runner.seeds=1", "runner.max_steps=2",
+                    "runner.methods=[default,conditioned,blend]", "plot_format=svg"])
+    metrics, report = run(cfg, tmp_path, "generalisation")
+    # The preset's keys reach the benchmark: one family (a bare name), one cell, one seed.
+    assert report.cells() == [("parallel_vertical", "off_midway")]
+    assert [r["method"] for r in report.records] == ["default", "conditioned", "blend"]
+    written = json.loads((tmp_path / "generalisation.json").read_text())
+    assert written["records"] == json.loads(json.dumps(report.records))
+    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(
+        json.dumps(metrics))
+    assert "## Targets (issue 12) for `conditioned`" in (
+        tmp_path / "generalisation.md").read_text()
+    assert (tmp_path / "generalisation_parallel_vertical.svg").stat().st_size > 10_000
+    assert not (tmp_path / "latent_space.pt").exists()  # one latent space per case: none
+    # The same cell through the API (its default IK options are the preset's robot's).
+    api = run_generalisation(["parallel_vertical"], ["off_midway"], [0],
+                             ["default", "conditioned", "blend"], robot=robot, max_steps=2)
+    for ours, theirs in zip(report.records, api.records):
+        assert ours["interpolated"] == pytest.approx(theirs["interpolated"], rel=1e-9)
+
+
+def test_hydra_preset_keys_default_to_the_full_benchmark():
+    cfg = _compose([])
+    assert list(cfg.runner.families) == list(FAMILIES)
+    assert list(cfg.runner.variations) == list(VARIATIONS)
+    assert list(cfg.runner.methods) == list(METHODS)
+    assert cfg.runner.seeds == 10
+
+
+@pytest.mark.slow
+def test_hydra_sweep_runs_one_family_per_job(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    sweep = tmp_path / "sweep"
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionlatent", "-m", "experiment=generalisation",
+         "runner.families=parallel_vertical,figure8", "runner.variations=[clean]",
+         "runner.seeds=1", "runner.methods=[blend,nearest]", "plots=false",
+         f"hydra.sweep.dir={sweep}"],
+        cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True,
+        timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    jobs = sorted(sweep.rglob("generalisation.json"))
+    families = [json.loads(p.read_text())["settings"]["families"] for p in jobs]
+    assert families == [["parallel_vertical"], ["figure8"]]
+    merged = load_report(*jobs)
+    assert merged.cells() == [("parallel_vertical", "clean"), ("figure8", "clean")]
+
+
+def test_conditioned_policy_survives_a_latent_axis_the_blend_barely_moves_along(robot):
+    # parallel_radial/off_midway seed 4: the neighbours' latent blend moves (1.74, 0.002)
+    # net while its projected target moves (1.74, -0.012), so the per-axis scaled forcing
+    # multiplied the second axis' excursion by -7.7 (joint nMSE 92e-3). The similarity
+    # turns the path by about half a degree instead; the default reading is the reference.
+    case = make_case("parallel_radial", "off_midway", 4, robot,
+                     {"orientation": robot.default_rotation})
+    records = {r["method"]: r["interpolated"]["joint"]
+               for r in evaluate_case(case, robot, ["default", "conditioned"],
+                                      ik_options={"orientation": robot.default_rotation})}
+    assert records["conditioned"] < 0.1 < records["default"]

@@ -18,10 +18,21 @@ Methods (:data:`METHODS`; all run on the same cases by the same code):
 ``default``               the library's default (``run_pipeline``): as ``paper``, but start
                           and goal from the *task-space endpoints* (IK, then
                           ``GPLVM.project``); periodic families have no endpoints (n/a)
+``similarity``            as ``default``, but the representative's CP is carried to the
+                          task-space endpoints by a similarity (rotation and uniform scale,
+                          :func:`similarity_transfer`) instead of the per-axis scaled forcing
 ``conditioned``           GPLVM; the CP is fitted to the time-normalised blend of the two
                           neighbours' latent paths (the policy is conditioned on the task
-                          parameters instead of one representative) and modulated to the
-                          task-space endpoints (discrete) or rolled out as fitted (periodic)
+                          parameters instead of one representative) and carried to the
+                          task-space endpoints by the same similarity (the per-axis scaled
+                          forcing blows up where the blend barely moves along one latent
+                          axis) (discrete), or rolled out as fitted (periodic)
+``registered``            ``conditioned`` on time-registered demonstrations: each reach's joint
+                          path replayed along the *common phase* (the mean of the training
+                          reaches' task-space progress, :func:`task_progress`,
+                          :func:`common_phase`, :func:`retime`) before the GPLVM and the CP;
+                          the new movement comes out with that common timing (periodic
+                          families: as ``conditioned``)
 ``pca``                   ``conditioned`` with a 2-D PCA instead of the GPLVM
 ``task_dmp_ik``           a DMP in task space fitted to the representative, modulated to the
                           new start/goal (amplitude/centre), then IK
@@ -37,10 +48,13 @@ set of the case, every movement): ``interpolated`` is the held-out movement (joi
 and ``task_plane``: task error over the two in-plane coordinates the task varies in);
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
-``paper``, ``default`` and ``conditioned`` have the same modulated column). Noise cells
+``paper`` and ``default`` share the scaled forcing's, ``similarity`` and ``conditioned``
+the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` in its
+registered GPLVM, each movement replayed along its own progress). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
-the timing a method can know: the representative's, or the neighbours' blended progress)
+the timing a method can know: the representative's, the neighbours' blended progress, or
+the mean progress of the training reaches)
 and a *registered* nMSE (after a monotone time alignment, DTW, to the ground truth).
 
 ``run_generalisation`` runs a grid of cells x seeds and returns a
@@ -77,6 +91,7 @@ from motionlatent.evaluation.baselines import (
     dmp_transfer,
     nearest,
     periodic_transfer,
+    resample,
 )
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
@@ -86,6 +101,7 @@ from motionlatent.threads import set_num_threads
 from motionlatent.training import fit_latent_space
 
 __all__ = [
+    "EXTRA_FAMILIES",
     "FAMILIES",
     "METHODS",
     "METHOD_LABELS",
@@ -94,12 +110,17 @@ __all__ = [
     "Family",
     "GeneralisationReport",
     "Variation",
+    "common_phase",
     "dtw_path",
     "load_report",
     "main",
     "make_case",
     "registered_nmse",
+    "retime",
     "run_generalisation",
+    "similarity_map",
+    "similarity_transfer",
+    "task_progress",
 ]
 
 log = logging.getLogger(__name__)
@@ -118,6 +139,9 @@ class Family:
         off_midway: generator options that move ``held_out`` off the middle of its
             neighbours (weight 0.3 towards the upper neighbour).
         description: one line for reports.
+        straight: whether its reaches are straight: the timing variations (and their
+            floors) replay a reach's straight path with another timing, so they apply to
+            straight families only.
     """
 
     name: str
@@ -127,6 +151,7 @@ class Family:
     held_out: int
     off_midway: dict[str, Any]
     description: str
+    straight: bool = True
 
     @property
     def periodic(self) -> bool:
@@ -156,8 +181,10 @@ class Variation:
     description: str = ""
 
     def applies_to(self, family: Family) -> bool:
-        """Timing variations are defined for reaches only (a figure-8 has no profile)."""
-        return not (family.periodic and (self.profile_powers or self.durations))
+        """Timing variations are defined for straight reaches only (a figure-8 has no
+        profile; a bowed reach's path is not rebuilt from its endpoints)."""
+        timing = bool(self.profile_powers or self.durations)
+        return not (timing and (family.periodic or not family.straight))
 
 
 _DT = 0.02  # 51 samples per 1 s reach: small GPLVM fits (4 x 51 training points)
@@ -196,6 +223,21 @@ FAMILIES: dict[str, Family] = {
                "figure-8s of amplitude 0.06, 0.12, 0.18 m (one 2 s period, 100 samples)"),
     )
 }
+#: Families beyond issue 12's grid, reported on their own (``run_generalisation`` runs
+#: :data:`FAMILIES` unless told otherwise).
+EXTRA_FAMILIES: dict[str, Family] = {
+    family.name: family for family in (
+        Family("parallel_curved", parallel_reaches,
+               dict(num_reaches=5, spacing=0.075, length=0.3, num_steps=51,
+                    centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, bulge=0.02,
+                    bulge_growth=2.0, **_JITTER),
+               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               "parallel_vertical's reaches bowed sideways by 0.02 + 2 v^2 m (v: the "
+               "reach's offset; 0.065 m at the outer reaches, 0.02 m at the middle one): "
+               "not affine images of one reach", straight=False),
+    )
+}
+_ALL_FAMILIES = {**FAMILIES, **EXTRA_FAMILIES}
 
 VARIATIONS: dict[str, Variation] = {
     v.name: v for v in (
@@ -211,13 +253,15 @@ VARIATIONS: dict[str, Variation] = {
     )
 }
 
-METHODS = ("paper", "default", "conditioned", "pca", "task_dmp_ik", "joint_dmp", "blend",
-           "nearest")
+METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca", "task_dmp_ik",
+           "joint_dmp", "blend", "nearest")
 #: Report labels; every table names the interpolation reading of the latent methods.
 METHOD_LABELS = {
     "paper": "GPLVM+CP, latent averaging (paper)",
     "default": "GPLVM+CP, task-space endpoints (library default)",
+    "similarity": "GPLVM+CP, task-space endpoints, similarity modulation",
     "conditioned": "GPLVM, neighbour-conditioned CP, task-space endpoints",
+    "registered": "time-registered GPLVM, neighbour-conditioned CP, task-space endpoints",
     "pca": "PCA, neighbour-conditioned CP, task-space endpoints",
     "task_dmp_ik": "DMP in task space + IK",
     "joint_dmp": "DMP in joint space",
@@ -225,10 +269,15 @@ METHOD_LABELS = {
     "nearest": "nearest demonstration",
 }
 BASELINES = ("pca", "task_dmp_ik", "joint_dmp", "blend", "nearest")
-CANDIDATES = ("default", "conditioned")
+CANDIDATES = ("default", "similarity", "conditioned", "registered")
+#: The timing floor each candidate is held to: the timing its held-out movement comes out
+#: with (``rep_timing`` where not listed).
+TIMINGS = {"default": "rep_timing", "conditioned": "neighbour_timing",
+           "registered": "mean_timing"}
 #: Methods with a modulated column: the representative's CP modulated to the other training
 #: movements (the latent ones share it within one latent space).
-MODULATED_METHODS = ("paper", "default", "conditioned", "pca", "joint_dmp")
+MODULATED_METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca",
+                     "joint_dmp")
 
 
 @dataclass
@@ -304,14 +353,19 @@ def _weight(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 def make_case(family: Family | str, variation: Variation | str, seed: int, robot: Robot,
-              ik_options: dict[str, Any] | None = None) -> Case:
+              ik_options: dict[str, Any] | None = None,
+              ik_cache: dict[bytes, list[torch.Tensor]] | None = None) -> Case:
     """Generate, solve IK for and describe one case (no method has run yet).
+
+    ``ik_cache``: joint paths of task paths solved before, keyed by the paths' bytes (one
+    dict per robot and IK options): the noise cells' clean movements are the clean cell's,
+    solved once. IK is deterministic, so the cache changes no result.
 
     Raises:
         ValueError: if the variation does not apply to the family.
         RuntimeError: if IK fails (``require_ik``).
     """
-    family = FAMILIES[family] if isinstance(family, str) else family
+    family = _ALL_FAMILIES[family] if isinstance(family, str) else family
     variation = VARIATIONS[variation] if isinstance(variation, str) else variation
     if not variation.applies_to(family):
         raise ValueError(f"variation {variation.name!r} does not apply to {family.name!r}")
@@ -338,10 +392,18 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
     else:
         x_clean, x = list(clean.x), list(data.x)
 
-    def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
+    def solve(paths: list[torch.Tensor]) -> list[torch.Tensor]:
         if len({len(p) for p in paths}) == 1:
             return list(require_ik(robot, torch.stack(paths), trajectory=True, **ik_options))
         return [require_ik(robot, p, trajectory=True, **ik_options) for p in paths]
+
+    def ik(paths: list[torch.Tensor]) -> list[torch.Tensor]:
+        if ik_cache is None:
+            return solve(paths)
+        key = b"".join(p.numpy().tobytes() + bytes(str(p.shape), "ascii") for p in paths)
+        if key not in ik_cache:
+            ik_cache[key] = solve(paths)
+        return ik_cache[key]
 
     q = ik(x)
     q_clean = ik(x_clean) if variation.noise_std > 0 else q
@@ -367,7 +429,9 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
         steps = case.num_steps
         s = minimum_jerk(steps)
         known = {"rep_timing": s ** powers[family.representative],
-                 "neighbour_timing": (1 - weight) * s ** powers[a] + weight * s ** powers[b]}
+                 "neighbour_timing": (1 - weight) * s ** powers[a] + weight * s ** powers[b],
+                 "mean_timing": common_phase([task_progress(x[m]) for m in case.train],
+                                             steps)}
         for name, progress in known.items():
             path = target["start"] + progress[:, None] * (target["goal"] - target["start"])
             case.floors[name] = (path, ik([path])[0])
@@ -386,10 +450,14 @@ class _Space:
     decode: Callable[[torch.Tensor], torch.Tensor]
 
 
-def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
+def _fit_space(case: Case, kind: str, max_steps: int,
+               q: dict[int, torch.Tensor] | None = None) -> _Space:
+    """``kind``: ``gplvm`` or ``pca``, fitted to the training movements' joint paths ``q``
+    (default: as seen; the ``registered`` method passes them time-registered)."""
     train = case.train
-    lengths = [len(case.q[m]) for m in train]
-    Y = torch.cat([case.q[m] for m in train])
+    q = {m: case.q[m] for m in train} if q is None else q
+    lengths = [len(q[m]) for m in train]
+    Y = torch.cat([q[m] for m in train])
     if kind == "gplvm":
         model = fit_latent_space(Y, 2, sequence_lengths=lengths, seed=case.seed,
                                  max_steps=max_steps)
@@ -401,18 +469,81 @@ def _fit_space(case: Case, kind: str, max_steps: int) -> _Space:
     return _Space(dict(zip(train, pca.Z.split(lengths))), pca.project, pca.predict)
 
 
+# -- time registration -------------------------------------------------------------------
+
+
+def task_progress(x: torch.Tensor) -> torch.Tensor:
+    """Progress ``(T,)`` of a reach ``x (T, 3)`` along its chord, in [0, 1].
+
+    The projection of ``x - x[0]`` onto ``x[-1] - x[0]``, made monotone (running maximum:
+    noise cannot step it back) and normalised to run from 0 to 1. For a straight reach
+    ``start + s(t) (goal - start)`` it is ``s(t)`` exactly (a clean velocity profile).
+
+    Raises:
+        ValueError: if the reach ends where it starts (no chord to progress along).
+    """
+    chord = x[-1] - x[0]
+    length2 = float(chord @ chord)
+    if length2 <= 1e-24:
+        raise ValueError("task_progress needs a reach whose goal differs from its start")
+    s = torch.cummax((x - x[0]) @ chord / length2, dim=0).values
+    return (s - s[0]) / (s[-1] - s[0])
+
+
+def common_phase(progress: Sequence[torch.Tensor], num_steps: int) -> torch.Tensor:
+    """The mean of progress profiles (each ``(T_m,)``) in normalised time, ``(num_steps,)``:
+    the timing a method knows best for a new movement when its own is unknown (the mean
+    of the demonstrations' timings)."""
+    return torch.stack([resample(p[:, None], num_steps)[:, 0] for p in progress]).mean(0)
+
+
+def retime(Y: torch.Tensor, progress: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
+    """``Y (T, D)``, whose samples have made ``progress (T,)`` (monotone, 0 to 1), replayed
+    along ``phase (S,)``: sample ``k`` is ``Y`` (linearly interpolated) where its progress
+    reaches ``phase[k]``. ``retime(Y, p, p)`` is ``Y``; ``retime(retime(Y, p, r), r, p)``
+    is ``Y`` up to the interpolation."""
+    index = np.arange(len(Y), dtype=np.float64)
+    # Strictly increasing for the inversion (the running maximum leaves flat stretches).
+    known = progress.detach().cpu().numpy().astype(np.float64) + 1e-12 * index
+    position = torch.as_tensor(np.interp(phase.detach().cpu().numpy(), known, index),
+                               dtype=Y.dtype)
+    lower = position.floor().long().clamp(0, len(Y) - 2)
+    return torch.lerp(Y[lower], Y[lower + 1], (position - lower)[:, None])
+
+
+def _registered(case: Case) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
+                                     dict[int, torch.Tensor]]:
+    """Training joint paths registered to their common phase: ``(q, progress, phase)``,
+    each ``{m: ...}`` (``phase[m]``: the common phase at movement ``m``'s length); ``q`` is
+    ``None`` where every reach already follows the common phase (to 1e-12: registering
+    would change nothing but round-off, and the unregistered GPLVM fit is shared)."""
+    progress = {m: task_progress(case.x[m]) for m in case.train}
+    phase = {m: common_phase(list(progress.values()), len(case.q[m])) for m in case.train}
+    if all(float((progress[m] - phase[m]).abs().max()) <= 1e-12 for m in case.train):
+        return None, progress, phase
+    q = {m: retime(case.q[m], progress[m], phase[m]) for m in case.train}
+    return q, progress, phase
+
+
 def _tau(case: Case, length: int, demo_length: int) -> float:
     return (length - 1) / (demo_length - 1)
 
 
-def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
-    """Joint paths of the training movements from the representative's latent CP."""
+def _modulated(case: Case, space: _Space, similarity: bool) -> dict[int, torch.Tensor]:
+    """Joint paths of the training movements from the representative's latent CP, carried
+    to each one's latent start and goal by the scaled forcing or (``similarity``, discrete
+    families) by :func:`similarity_transfer`."""
     rep = case.representative
     policy = (PeriodicDMP().fit(space.Z[rep][None], dt=case.dt, period=case.period)
               if case.periodic else DiscreteDMP().fit(space.Z[rep][None], dt=case.dt))
     out = {}
     for m in case.train:
         if m == rep:
+            continue
+        if similarity and not case.periodic:
+            Z_m = space.Z[m]
+            out[m] = space.decode(similarity_transfer(space.Z[rep], case.dt, Z_m[0], Z_m[-1],
+                                                      len(Z_m)))
             continue
         est = policy.estimate_modulation(space.Z[m][None])
         Z, _ = policy.modulate(**est).rollout(num_steps=len(space.Z[m]))
@@ -422,10 +553,11 @@ def _modulated(case: Case, space: _Space) -> dict[int, torch.Tensor]:
 
 def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | None:
     """Joint path of the held-out movement; ``reading``: ``latent_average``,
-    ``task_ends`` (representative CP) or ``conditioned`` (neighbour-blend CP)."""
+    ``task_ends`` (representative CP, scaled forcing), ``similarity`` (representative CP,
+    :func:`similarity_transfer`) or ``conditioned`` (neighbour-blend CP, similarity)."""
     rep, (a, b), w, steps = case.representative, case.neighbours, case.weight, case.num_steps
     if case.periodic:
-        if reading == "task_ends":
+        if reading in ("task_ends", "similarity"):
             return None  # no endpoints to ask for
         if reading == "conditioned":
             Z_blend = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
@@ -439,15 +571,68 @@ def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | 
         demo = blend([space.Z[a], space.Z[b]], [1 - w, w], steps)
     else:
         demo = space.Z[rep]
-    policy = DiscreteDMP().fit(demo[None], dt=case.dt)
     if reading == "latent_average":
         z0 = (1 - w) * space.Z[a][0] + w * space.Z[b][0]
         g = (1 - w) * space.Z[a][-1] + w * space.Z[b][-1]
     else:
         z0, g = space.project(case.target["q_ends"])
     tau = _tau(case, steps, len(demo))
+    if reading in ("conditioned", "similarity"):
+        return space.decode(similarity_transfer(demo, case.dt, z0, g, steps))
+    policy = DiscreteDMP().fit(demo[None], dt=case.dt)
     Z, _ = policy.modulate(z0=z0[None], g=g[None], tau=tau).rollout(num_steps=steps)
     return space.decode(Z[0].detach())
+
+
+def similarity_map(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """The ``(D, D)`` similarity ``A = (|v| / |u|) R`` with ``A u = v``: ``R`` the rotation
+    in the plane of ``u`` and ``v`` that turns ``u``'s direction into ``v``'s (the identity
+    on the complement; for opposite directions, a half turn in the plane of ``u`` and the
+    coordinate axis least aligned with it).
+
+    Raises:
+        ValueError: if ``u`` or ``v`` is (near) zero: no direction to turn.
+    """
+    nu, nv = torch.linalg.vector_norm(u), torch.linalg.vector_norm(v)
+    scale = float(torch.maximum(u.abs().max(), v.abs().max()))
+    if min(float(nu), float(nv)) <= 1e-12 * max(scale, 1e-300):
+        raise ValueError(f"similarity_map needs non-zero vectors, got |u| = {float(nu):.3g}, "
+                         f"|v| = {float(nv):.3g}")
+    a, b = u / nu, v / nv
+    cos = float(a @ b)
+    if cos < -1 + 1e-12:  # opposite: any plane through u works; pick one deterministically
+        axis = torch.zeros_like(a)
+        axis[int(a.abs().argmin())] = 1.0
+        b_perp = axis - (axis @ a) * a
+        b_perp = b_perp / torch.linalg.vector_norm(b_perp)
+        R = torch.eye(len(a), dtype=a.dtype) - 2 * (torch.outer(a, a) + torch.outer(b_perp, b_perp))
+    else:
+        K = torch.outer(b, a) - torch.outer(a, b)
+        R = torch.eye(len(a), dtype=a.dtype) + K + K @ K / (1 + cos)
+    return (nv / nu) * R
+
+
+def similarity_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
+                        num_steps: int) -> torch.Tensor:
+    """A DMP fitted to ``demo (T, D)``, rolled out for ``num_steps`` and mapped by the
+    similarity (rotation and uniform scale, :func:`similarity_map`) that takes the
+    demonstration's start -> goal displacement to ``goal - start``, placed at ``start``.
+
+    The scaled forcing of a DMP (``s = g - z0`` per dimension) makes its modulated rollout
+    the *per-axis* affine image ``z0' + (g' - z0') / (g - z0) * (z - z0)``: it depends on
+    the axes, and where the demonstration barely moves along one (its displacement is
+    small next to its excursion) the ratio multiplies the excursion many times over and
+    can flip its sign. A GPLVM's latent axes are arbitrary (its likelihood is invariant to
+    rotations of the latent space), so the benchmark's latent policies use the axis-free
+    map instead: it equals the scaled forcing's image when the two displacements are
+    parallel and scaled alike in every axis, and its gain is ``|g' - z0'| / |g - z0|``
+    however the displacement sits among the axes.
+    """
+    policy = DiscreteDMP(scale_forcing=False).fit(demo[None], dt=dt)
+    tau = (num_steps - 1) / (len(demo) - 1)
+    Z, _ = policy.modulate(tau=tau).rollout(num_steps=num_steps)
+    A = similarity_map(demo[-1] - demo[0], goal - start)
+    return start + (Z[0].detach() - demo[0]) @ A.T
 
 
 # -- methods -------------------------------------------------------------------------------
@@ -467,17 +652,31 @@ class _Runner:
     def __init__(self, case: Case, robot: Robot, ik_options: dict[str, Any], max_steps: int):
         self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
         self._spaces: dict[str, _Space] = {}
-        self._modulated: dict[str, dict[int, torch.Tensor]] = {}
+        self._modulated: dict[tuple[str, bool], dict[int, torch.Tensor]] = {}
+        self._registration: tuple[Any, ...] | None = None
 
     def space(self, kind: str) -> _Space:
+        """``gplvm``, ``pca`` or ``registered`` (a GPLVM on the time-registered paths)."""
         if kind not in self._spaces:
-            self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
+            if kind == "registered":
+                q, _, _ = self.registration()
+                self._spaces[kind] = (self.space("gplvm") if q is None else
+                                      _fit_space(self.case, "gplvm", self.max_steps, q))
+            else:
+                self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
         return self._spaces[kind]
 
-    def modulated(self, kind: str) -> dict[int, torch.Tensor]:
-        if kind not in self._modulated:
-            self._modulated[kind] = _modulated(self.case, self.space(kind))
-        return self._modulated[kind]
+    def registration(self) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
+                                    dict[int, torch.Tensor]]:
+        if self._registration is None:
+            self._registration = _registered(self.case)
+        return self._registration
+
+    def modulated(self, kind: str, similarity: bool) -> dict[int, torch.Tensor]:
+        if (kind, similarity) not in self._modulated:
+            self._modulated[kind, similarity] = _modulated(self.case, self.space(kind),
+                                                           similarity)
+        return self._modulated[kind, similarity]
 
     def ik_path(self, x: torch.Tensor) -> torch.Tensor:
         return require_ik(self.robot, x, trajectory=True, **self.ik_options)
@@ -485,13 +684,22 @@ class _Runner:
     def __call__(self, method: str) -> Prediction:
         c = self.case
         rep, (a, b), w, steps = c.representative, c.neighbours, c.weight, c.num_steps
-        if method in ("paper", "default", "conditioned", "pca"):
+        if method == "registered" and not c.periodic:
+            _, progress, phase = self.registration()
+            held = _latent_held_out(c, self.space("registered"), "conditioned")
+            # The training movements' own timings are known: each modulated one is
+            # replayed along its own progress.
+            modulated = {m: retime(q_m, phase[m], progress[m])
+                         for m, q_m in self.modulated("registered", True).items()}
+            return Prediction(held, modulated)
+        if method in ("paper", "default", "similarity", "conditioned", "pca", "registered"):
             kind = "pca" if method == "pca" else "gplvm"
-            reading = {"paper": "latent_average", "default": "task_ends"}.get(
-                method, "conditioned")
+            reading = {"paper": "latent_average", "default": "task_ends",
+                       "similarity": "similarity"}.get(method, "conditioned")
             held = _latent_held_out(c, self.space(kind), reading)
-            return Prediction(held, self.modulated(kind) if method in MODULATED_METHODS
-                              else None)
+            similarity = reading in ("similarity", "conditioned")
+            return Prediction(held, self.modulated(kind, similarity)
+                              if method in MODULATED_METHODS else None)
         if method == "blend":
             return Prediction(blend([c.q[a], c.q[b]], [1 - w, w], steps))
         if method == "nearest":
@@ -683,7 +891,7 @@ class GeneralisationReport:
                          for m, s in cell["methods"].items() if space in s["interpolated"]}
                 cell["winner"][space] = min(means, key=means.get) if means else None
             floors = {}
-            for timing in ("rep_timing", "neighbour_timing"):
+            for timing in TIMINGS.values():
                 for space in ("joint", "task"):
                     vals = self.floor_values(family, variation, timing, space)
                     if vals:
@@ -724,7 +932,7 @@ class GeneralisationReport:
                             "value": f"max {max(vals):.3g}, mean {mean:.3g}",
                             "passed": max(vals) <= 1.0 and max(vals) <= 2 * mean})
             if variation == "velocity_profiles" and "floor" in cell:
-                timing = "neighbour_timing" if candidate in ("conditioned",) else "rep_timing"
+                timing = TIMINGS.get(candidate, "rep_timing")
                 for space in ("joint", "task"):
                     reg = self.values(family, variation, candidate, "interpolated",
                                       f"{space}_registered")
@@ -744,11 +952,12 @@ class GeneralisationReport:
 
     def overview(self) -> str:
         """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
-        reading, the library default, ``conditioned`` and the best baseline, and the winner."""
+        reading, the library default, the other candidates and the best baseline, and the
+        winner."""
         summary = self.summary()
         lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
-                 "conditioned | best baseline | winner joint / task |",
-                 "| --- | --- | --- | --- | --- | --- |"]
+                 "similarity | conditioned | registered | best baseline | winner joint / task |",
+                 "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for key, cell in summary.items():
             def pair(method: str) -> str:
                 cols = cell["methods"].get(method, {}).get("interpolated", {})
@@ -759,7 +968,8 @@ class GeneralisationReport:
                     if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
             best = min(base, key=base.get) if base else None
             lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
-                         f"{pair('conditioned')} | "
+                         f"{pair('similarity')} | {pair('conditioned')} | "
+                         f"{pair('registered')} | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
         return "\n".join(lines)
@@ -777,7 +987,8 @@ class GeneralisationReport:
             "movement, synthesised from the other demonstrations and its own task "
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
-            "CP (one CP per latent space: the three GPLVM rows share it). GPLVM fits: "
+            "CP, carried to each one's latent endpoints by the scaled forcing (paper, default) "
+            "or the similarity (similarity, conditioned, registered, pca). GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
@@ -790,7 +1001,7 @@ class GeneralisationReport:
         for key in summary:
             by_family.setdefault(key.split("/")[0], []).append(key)
         for family, keys in by_family.items():
-            lines += [f"## {family}", "", FAMILIES[family].description, ""]
+            lines += [f"## {family}", "", _ALL_FAMILIES[family].description, ""]
             lines += ["| variation | method | interp. joint | interp. task | interp. task "
                       "(plane) | modulated joint | modulated task |",
                       "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -829,15 +1040,15 @@ class GeneralisationReport:
             lines.append("")
         return "\n".join(lines)
 
-    def plot(self, directory: str | Path) -> list[Path]:
-        """One PNG per family: interpolated joint and task nMSE per variation and method
-        (mean, 95 % interval), log scale."""
+    def plot(self, directory: str | Path, plot_format: str = "png") -> list[Path]:
+        """One figure per family (``generalisation_<family>.<plot_format>``): interpolated
+        joint and task nMSE per variation and method (mean, 95 % interval), log scale."""
         # Built without pyplot (as motionlatent.plotting): the user's backend is left alone.
         from matplotlib.figure import Figure
 
         summary = self.summary()
         paths = []
-        families = sorted({k.split("/")[0] for k in summary}, key=list(FAMILIES).index)
+        families = sorted({k.split("/")[0] for k in summary}, key=list(_ALL_FAMILIES).index)
         methods = self.settings["methods"]
         for family in families:
             keys = [k for k in summary if k.startswith(family + "/")]
@@ -866,21 +1077,27 @@ class GeneralisationReport:
             axes[1].legend(fontsize=7, loc="best")
             fig.suptitle(f"{family}: mean and 95 % interval over seeds")
             fig.tight_layout()
-            paths.append(save_figure(fig, Path(directory) / f"generalisation_{family}.png",
-                                     dpi=110))
+            paths.append(save_figure(
+                fig, Path(directory) / f"generalisation_{family}.{plot_format}", dpi=110))
         return paths
 
-    def save(self, directory: str | Path) -> list[Path]:
-        """Write ``generalisation.json`` (records, summary, targets), ``generalisation.md``
-        and the PNGs into ``directory``."""
+    def metrics(self) -> dict[str, Any]:
+        """What was run, the units, the summary and every candidate's targets (the JSON
+        report without the per-seed records; the Hydra app's ``metrics.json``)."""
+        return {"settings": self.settings, "units": "1e-3 (nMSE)",
+                "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
+                "targets": {c: self.targets(c) for c in CANDIDATES}}
+
+    def save(self, directory: str | Path, plot_format: str = "png", plots: bool = True
+             ) -> list[Path]:
+        """Write ``generalisation.json`` (:meth:`metrics` and the records),
+        ``generalisation.md`` and (``plots``) one figure per family into ``directory``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        data = {"settings": self.settings, "units": "1e-3 (nMSE)",
-                "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
-                "targets": {c: self.targets(c) for c in CANDIDATES}, "records": self.records}
-        paths = [write_json(directory / "generalisation.json", data),
+        paths = [write_json(directory / "generalisation.json",
+                            {**self.metrics(), "records": self.records}),
                  write_text(directory / "generalisation.md", self.markdown() + "\n")]
-        return paths + self.plot(directory)
+        return paths + (self.plot(directory, plot_format) if plots else [])
 
 
 def load_report(*paths: str | Path) -> GeneralisationReport:
@@ -955,48 +1172,58 @@ def run_generalisation(
     methods: Sequence[str] = METHODS,
     *,
     robot: Robot | None = None,
+    ik_options: dict[str, Any] | None = None,
     max_steps: int = 30,
-    threads: int = 1,
+    threads: int | None = 1,
     out_dir: str | Path | None = None,
+    plot_format: str = "png",
 ) -> GeneralisationReport:
     """Run every (family, variation) cell that applies, for every seed and method.
 
     Args:
-        families, variations: keys of :data:`FAMILIES` and :data:`VARIATIONS`.
+        families, variations: keys of :data:`FAMILIES` (or :data:`EXTRA_FAMILIES`) and
+            :data:`VARIATIONS`.
         seeds: data-set seeds (placement jitter, noise, drawn profiles and durations).
         methods: keys of :data:`METHODS`.
-        robot: default ``Robot.load("puma560")`` at its default end-effector rotation.
+        robot: default ``Robot.load("puma560")``.
+        ik_options: keyword arguments of ``Robot.ik``; default the robot's default
+            end-effector rotation held fixed (``{"orientation": robot.default_rotation}``).
         max_steps: L-BFGS trainer steps per GPLVM fit (bounded for the benchmark's budget).
         threads: torch and BLAS threads (``motionlatent.threads``; one avoids the BLAS
-            pool's oversubscription stalls: 4x faster fits on a loaded 2-core machine).
+            pool's oversubscription stalls: 4x faster fits on a loaded 2-core machine);
+            ``None`` leaves the current setting (the Hydra app's ``threads`` key set it).
         out_dir: when given, the report so far is saved there after every cell (a long run
             that is stopped keeps its finished cells) and at the end.
+        plot_format: file format of the figures (png, pdf, svg).
 
     Returns:
         The :class:`GeneralisationReport`.
     """
     families, variations, seeds = list(families), list(variations), list(seeds)
     for name in families:
-        if name not in FAMILIES:
-            raise ValueError(f"unknown family {name!r}; choose from {list(FAMILIES)}")
+        if name not in _ALL_FAMILIES:
+            raise ValueError(f"unknown family {name!r}; choose from {list(_ALL_FAMILIES)}")
     for name in variations:
         if name not in VARIATIONS:
             raise ValueError(f"unknown variation {name!r}; choose from {list(VARIATIONS)}")
     for name in methods:
         if name not in METHODS:
             raise ValueError(f"unknown method {name!r}; choose from {list(METHODS)}")
-    set_num_threads(threads)
+    if threads is not None:
+        set_num_threads(threads)
     robot = Robot.load("puma560") if robot is None else robot
-    ik_options = {"orientation": robot.default_rotation}
+    ik_options = ({"orientation": robot.default_rotation} if ik_options is None
+                  else dict(ik_options))
     report = GeneralisationReport([], {"families": families, "variations": variations,
                                        "seeds": seeds, "methods": list(methods),
                                        "max_steps": max_steps, "robot": robot.name})
     cells = [(f, v) for f in families for v in variations
-             if VARIATIONS[v].applies_to(FAMILIES[f])]
+             if VARIATIONS[v].applies_to(_ALL_FAMILIES[f])]
     started = time.perf_counter()
+    ik_cache: dict[bytes, list[torch.Tensor]] = {}  # a few MB for the full grid
     for k, (family, variation) in enumerate(cells):
         for seed in seeds:
-            case = make_case(family, variation, seed, robot, ik_options)
+            case = make_case(family, variation, seed, robot, ik_options, ik_cache)
             report.records += evaluate_case(case, robot, methods, ik_options=ik_options,
                                             max_steps=max_steps)
         log.info("cell %d/%d %s/%s done (%d seeds, %.0f s so far)", k + 1, len(cells), family,
@@ -1005,7 +1232,7 @@ def run_generalisation(
             write_json(Path(out_dir) / "generalisation.json",
                        {"settings": report.settings, "records": report.records})
     if out_dir is not None:
-        report.save(out_dir)
+        report.save(out_dir, plot_format)
     return report
 
 
@@ -1019,7 +1246,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                              "instead of running")
     parser.add_argument("--quick", action="store_true",
                         help="2 seeds, parallel_vertical and figure8, clean and off_midway")
-    parser.add_argument("--families", nargs="+", choices=list(FAMILIES))
+    parser.add_argument("--families", nargs="+", choices=list(_ALL_FAMILIES))
     parser.add_argument("--variations", nargs="+", choices=list(VARIATIONS))
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
