@@ -10,6 +10,7 @@ from helpers.mocap_reference import synthetic_take
 from motionlatent.data.punches import load_punches
 from motionlatent.evaluation.baselines import blend
 from motionlatent.evaluation.errors import nmse, nmse_normaliser
+from motionlatent.experiments.punch_policy import HEIGHT_SCALES
 from motionlatent.experiments.punch_loo import (
     _Take,
     load_all_punches,
@@ -56,10 +57,14 @@ def test_leave_one_out_blend_scores_are_the_blend_of_the_bracketing_punches(punc
 
 
 def test_leave_one_out_latent_methods_run(punches):
-    result = run_punch_loo(punches, ["paper", "conditioned"], max_steps=2)
+    result = run_punch_loo(punches, ["phase_height", "paper", "conditioned"], max_steps=2)
     for rows in result.scores.values():
         assert all(np.isfinite([r["joint"], r["task"]]).all() for r in rows)
-    assert set(result.checks) == {"paper", "conditioned"}
+    assert set(result.checks) == {"phase_height", "paper", "conditioned"}
+    # One height scale per fold and one for the new heights, each from the grid.
+    assert len(result.height_scales) == len(punches.punches) + 1
+    assert set(result.height_scales) <= set(HEIGHT_SCALES)
+    assert result.metrics()["height_scales"] == result.height_scales
 
 
 def test_loo_needs_three_punches():

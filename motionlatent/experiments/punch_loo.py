@@ -9,7 +9,12 @@ space (the punching hand's path relative to the root's start); normalisers over 
 punches of the take. Methods (:data:`LOO_METHODS`):
 
 ==================  ========================================================================
-``paper``           GPLVM; discrete CP (``s = 1``, as ``run_punch``) fitted on the training
+``phase_height``    the default (:mod:`motionlatent.experiments.punch_policy`): a GPLVM whose
+                    latents are each frame's (registered phase, scaled peak hand height), fitted
+                    to all training punches; the height axis' scale chosen by leave-one-punch-out
+                    among the training punches; the punch decoded along its height's line, the
+                    latent height solved through the decoder for the asked peak hand height
+``paper``           the paper's method (named reference): GPLVM; discrete CP (``s = 1``, as ``run_punch``) fitted on the training
                     punch nearest in height, start and goal averaged in latent space from
                     the two punches bracketing the asked height (weights by height)
 ``conditioned``     GPLVM; the CP fitted to the time-normalised latent blend of the two
@@ -31,7 +36,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,18 +48,23 @@ from motionlatent.data.punches import PunchSet, load_punches
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation.errors import NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.experiments.punch import align_turns
+from motionlatent.experiments.punch_policy import PhaseHeightSpace, cross_validated_scale
 from motionlatent.gplvm import GPLVM
 from motionlatent.gplvm.shape_alignment import resample_sequence
 from motionlatent.pipeline import decode
 from motionlatent.training import fit_latent_space
 
-__all__ = ["LOO_METHODS", "PunchLOOResult", "load_all_punches", "plausibility",
-           "run_punch_loo"]
+__all__ = ["DEFAULT_METHOD", "LOO_METHODS", "PunchLOOResult", "load_all_punches",
+           "plausibility", "run_punch_loo"]
 
 log = logging.getLogger(__name__)
 
-LOO_METHODS = ("paper", "conditioned", "blend")
+LOO_METHODS = ("phase_height", "paper", "conditioned", "blend")
+#: The method the punch experiment recommends (it beats the blend baseline; see the results).
+DEFAULT_METHOD = "phase_height"
 LOO_LABELS = {
+    "phase_height": "GPLVM on (registered phase, height) latents of all punches, height "
+                    "solved through the decoder (default)",
     "paper": "GPLVM+CP on the nearest punch, latent averaging (paper)",
     "conditioned": "GPLVM, neighbour-conditioned CP, height solved through the decoder",
     "blend": "time-normalised blend of the bracketing punches (baseline)",
@@ -115,6 +125,11 @@ class _Take:
         """Hand height (m) at full extension (largest reach) of a movement ``Y``."""
         return float(self.hand_path_at_peak(Y)[1])
 
+    @property
+    def peak_frames(self) -> list[int]:
+        """Per punch the frame of full extension (largest reach)."""
+        return [self.hand_path_at_peak(Y_m)[0] for Y_m in self.Y]
+
     def hand_path_at_peak(self, Y: torch.Tensor) -> tuple[int, float, float]:
         """``(peak frame, hand height, reach)`` of ``Y``; reach over the arm's length."""
         positions = self.punches.joint_positions(Y)
@@ -149,11 +164,34 @@ def _fit(Y: list[torch.Tensor], seed: int, max_steps: int) -> GPLVM:
                             scale_data=True, seed=seed, max_steps=max_steps)
 
 
-def _synthesise(method: str, take: _Take, model: GPLVM | None, train: list[int],
-                height: float, start: torch.Tensor, goal: torch.Tensor, num_steps: int,
-                dt: float) -> torch.Tensor:
-    """A punch ``(num_steps, D)`` at the asked start/goal poses and peak hand height."""
+def _phase_height_space(take: _Take, train: list[int], **options: Any) -> PhaseHeightSpace:
+    """The ``phase_height`` model of the ``train`` punches, its height scale chosen by
+    leave-one-punch-out among them (joint plus task nMSE, normalisers of ``train`` only:
+    a held-out punch never informs the choice)."""
+    Y = [take.Y[m] for m in train]
+    x = [take.x[m] for m in train]
+    norm_joint, norm_task = nmse_normaliser(torch.cat(Y)), nmse_normaliser(torch.cat(x))
+
+    def error(Y_new: torch.Tensor, j: int) -> float:
+        return float(nmse(Y_new, Y[j], norm_joint) + nmse(take.hand(Y_new), x[j], norm_task))
+
+    heights = [float(take.heights[m]) for m in train]
+    peaks = [take.peak_frames[m] for m in train]
+    scale, _ = cross_validated_scale(Y, heights, peaks, error, take.peak_height, **options)
+    return PhaseHeightSpace(Y, heights, peaks, height_scale=scale, **options)
+
+
+def _synthesise(method: str, take: _Take, model: GPLVM | PhaseHeightSpace | None,
+                train: list[int], height: float, start: torch.Tensor, goal: torch.Tensor,
+                num_steps: int, dt: float) -> torch.Tensor:
+    """A punch ``(num_steps, D)`` at the asked start/goal poses and peak hand height.
+
+    ``model``: the :class:`PhaseHeightSpace` of ``train`` for ``phase_height``, their GPLVM
+    for ``paper`` and ``conditioned``, unused by ``blend``.
+    """
     a, b, w = _bracket(take.heights, height, train)
+    if method == "phase_height":
+        return model.synthesise(height, num_steps, take.peak_height)
     if method == "blend":
         return (1 - w) * resample_sequence(take.Y[a], num_steps) + w * resample_sequence(
             take.Y[b], num_steps)
@@ -251,6 +289,8 @@ class PunchLOOResult:
         new_heights: the heights asked for without ground truth.
         checks: ``{method: [plausibility(...) per new height]}``.
         generated: ``{method: [Y per new height]}``.
+        height_scales: the ``phase_height`` height scale chosen per fold, then the one of
+            the model of all punches (the new heights'); empty without that method.
     """
 
     name: str
@@ -259,6 +299,7 @@ class PunchLOOResult:
     new_heights: list[float]
     checks: dict[str, list[dict[str, Any]]]
     generated: dict[str, list[torch.Tensor]]
+    height_scales: list[float] = field(default_factory=list)
 
     def metrics(self) -> dict[str, Any]:
         """JSON-ready: per-punch scores, their means, the winner per space, the checks."""
@@ -274,7 +315,7 @@ class PunchLOOResult:
                 "per_punch": self.scores, "mean": summary, "mean_interior": interior,
                 "winner": {s: min(summary, key=lambda m: summary[m][s]) for s in
                            ("joint", "task")},
-                "new_heights": self.new_heights,
+                "new_heights": self.new_heights, "height_scales": self.height_scales,
                 "checks": {m: [{k: {kk: (vv if not isinstance(vv, (np.floating, np.bool_))
                                          else vv.item()) for kk, vv in v.items()}
                                 for k, v in c.items()} for c in rows]
@@ -300,8 +341,8 @@ class PunchLOOResult:
                 f"{m['mean_interior'][k]['joint']:.4g} / {m['mean_interior'][k]['task']:.4g}"
                 for k in methods) + " |")
         lines.append("")
-        for k in ("paper", "conditioned"):
-            if k in methods and "blend" in methods:
+        for k in [k for k in methods if k != "blend"]:
+            if "blend" in methods:
                 for s in ("joint", "task"):
                     ok = m["mean"][k][s] < m["mean"]["blend"][s]
                     inner = m["mean_interior"]
@@ -323,6 +364,14 @@ class PunchLOOResult:
                     f"{cell('peak_height_error', '.3f')} | {cell('bone_length_error', '.1e')} | "
                     f"{cell('peak_hand_speed', '.2f')} ({c['peak_hand_speed']['limit']}) | "
                     f"{cell('repeated_frames', 'd')} |")
+        lines.append("")
+        for k, rows in self.checks.items():
+            passed = sum(all(c["passed"] for c in row.values()) for row in rows)
+            lines.append(f"- `{k}`: {passed} of {len(rows)} punches at new heights pass every "
+                         "check")
+        if self.height_scales:
+            lines.append(f"- `phase_height` height scale per fold, then for the new heights: "
+                         f"{', '.join(f'{c:g}' for c in self.height_scales)}")
         return "\n".join(lines)
 
 
@@ -362,16 +411,29 @@ def run_punch_loo(
     norm_joint = nmse_normaliser(torch.cat(take.Y))
     norm_task = nmse_normaliser(torch.cat(take.x))
     scores: dict[str, list[dict[str, float]]] = {m: [] for m in methods}
-    needs_model = any(m != "blend" for m in methods)
     num = len(take.Y)
+    height_scales: list[float] = []
+
+    def models(train: list[int]) -> dict[str, Any]:
+        """Per method its model of the ``train`` punches (fitted once, shared)."""
+        out: dict[str, Any] = {"blend": None}
+        if {"paper", "conditioned"} & set(methods):
+            out["paper"] = out["conditioned"] = _fit([take.Y[m] for m in train], seed,
+                                                     max_steps)
+        if "phase_height" in methods:
+            out["phase_height"] = _phase_height_space(take, train)
+            height_scales.append(out["phase_height"].height_scale)
+        return out
+
     with threads.num_threads(num_threads):
         for h in range(num):
             train = [m for m in range(num) if m != h]
-            model = _fit([take.Y[m] for m in train], seed, max_steps) if needs_model else None
+            fitted = models(train)
             target = take.Y[h]
             for method in methods:
-                Y_new = _synthesise(method, take, model, train, float(take.heights[h]),
-                                    target[0], target[-1], len(target), dt)
+                Y_new = _synthesise(method, take, fitted[method], train,
+                                    float(take.heights[h]), target[0], target[-1],
+                                    len(target), dt)
                 x_new = take.hand(Y_new)
                 scores[method].append({
                     "joint": float(nmse(Y_new, target, norm_joint)) / NMSE_UNITS,
@@ -380,7 +442,7 @@ def run_punch_loo(
                 f"{m} {scores[m][-1]['joint']:.4g}/{scores[m][-1]['task']:.4g}"
                 for m in methods))
         everything = list(range(num))
-        model = _fit(take.Y, seed, max_steps) if needs_model else None
+        fitted = models(everything)
         new_heights = [float(0.5 * (take.heights[i] + take.heights[i + 1]))
                        for i in range(num - 1)]
         checks: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
@@ -391,12 +453,13 @@ def run_punch_loo(
             start = (1 - w) * take.Y[a][0] + w * take.Y[b][0]
             goal = (1 - w) * take.Y[a][-1] + w * take.Y[b][-1]
             for method in methods:
-                Y_new = _synthesise(method, take, model, everything, height, start, goal,
-                                    steps, dt)
+                Y_new = _synthesise(method, take, fitted[method], everything, height, start,
+                                    goal, steps, dt)
                 generated[method].append(Y_new)
                 checks[method].append(plausibility(take, Y_new, height))
     return PunchLOOResult(name=name, heights=[float(v) for v in take.heights], scores=scores,
-                          new_heights=new_heights, checks=checks, generated=generated)
+                          new_heights=new_heights, checks=checks, generated=generated,
+                          height_scales=height_scales)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -1,0 +1,212 @@
+"""A punch policy conditioned on the task across all punches: a GPLVM on (phase, height).
+
+A plain 2-D GPLVM of a take's punches tears (neighbouring frames of one punch land many
+length-scales apart), so any latent path between punches decodes to jumps: hand speeds of
+50-95 m/s where the captures peak at 5-9 m/s. Here the latent space is not learnt but
+*given* by the task: every frame of punch ``m`` sits at
+
+    z = (phase, c * (h_m - mean h) / std h)
+
+with ``phase`` the frame's registered phase (:func:`registered_phase`: 0 at the first frame,
+``peak_phase`` at full extension, 1 at the last, piecewise linear between) and ``h_m`` the
+punch's peak hand height. The GPLVM's decoder (RBF kernel, one length-scale, its
+hyperparameters by maximum marginal likelihood with the latents held fixed) then regresses
+the poses of *all* punches on (phase, height). ``c``, the ratio of the length-scales along
+the two axes, is chosen by leave-one-punch-out error among the training punches
+(:func:`cross_validated_scale`); maximum likelihood over ``c`` prefers large ``c`` (each
+punch an island, the space between decoding towards the mean pose), which loses (measured
+in ``docs/results/punch_loo.md``). A new punch is the decoder's mean along the line
+``(phase, height)``, the phase running over the asked number of frames with its peak at the
+frame the training punches' peak frames regressed on height give
+(:meth:`PhaseHeightSpace.peak_at`), its latent height solved through the decoder so that
+the peak hand height is the asked one (:meth:`PhaseHeightSpace.synthesise`). The latent path
+is a straight line in phase, so no DMP is needed; the asked start and goal poses are not
+used (moving the punch onto them with a minimum-jerk ramp made the leave-one-out worse on
+both takes, for this method and for the blend alike).
+
+Time registration (a common phase at full extension) keeps the fast part of every punch
+aligned, so averaging across punches does not smear the hand's speed peak.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from motionlatent.gplvm import GPLVM
+
+__all__ = ["HEIGHT_SCALES", "PhaseHeightSpace", "cross_validated_scale", "registered_phase"]
+
+#: Default grid of the height axis' scale ``c`` (phase runs over [0, 1]).
+HEIGHT_SCALES = (0.01, 0.03, 0.1, 0.3, 1.0)
+
+
+def registered_phase(num_frames: int, peak_frame: float, peak_phase: float = 0.5
+                     ) -> torch.Tensor:
+    """``(num_frames,)`` phase in [0, 1]: 0 at frame 0, ``peak_phase`` at ``peak_frame``,
+    1 at the last frame, linear in the frame index on either side (float64).
+
+    Raises:
+        ValueError: ``num_frames < 3``, ``peak_frame`` not strictly inside the punch, or
+            ``peak_phase`` not in (0, 1).
+    """
+    if num_frames < 3:
+        raise ValueError(f"registered_phase needs >= 3 frames, got {num_frames}")
+    if not 0 < peak_frame < num_frames - 1:
+        raise ValueError(f"peak_frame must lie strictly inside (0, {num_frames - 1}), got "
+                         f"{peak_frame}")
+    if not 0 < peak_phase < 1:
+        raise ValueError(f"peak_phase must lie in (0, 1), got {peak_phase}")
+    t = torch.arange(num_frames, dtype=torch.float64)
+    before = t / peak_frame * peak_phase
+    after = peak_phase + (t - peak_frame) / (num_frames - 1 - peak_frame) * (1 - peak_phase)
+    return torch.where(t <= peak_frame, before, after)
+
+
+class PhaseHeightSpace:
+    """A GPLVM whose latents are each frame's (registered phase, scaled peak hand height).
+
+    Args:
+        Y: per punch ``(T_m, D)`` the joint data (any common representation).
+        heights: per punch its peak hand height (m).
+        peak_frames: per punch the frame of full extension (strictly inside the punch).
+        height_scale: ``c``, the length of the height axis per standard deviation of the
+            heights, in the units of the phase (which runs over [0, 1]); small ``c`` makes
+            the poses depend smoothly (near linearly) on height across all punches, large
+            ``c`` makes each punch an island (:func:`cross_validated_scale` chooses it).
+        peak_phase: the common phase of full extension.
+        max_iter: L-BFGS iterations of the hyperparameter fit.
+
+    Raises:
+        ValueError: fewer than two punches, mismatched lengths, or ``height_scale <= 0``.
+    """
+
+    def __init__(self, Y: Sequence[torch.Tensor], heights: Sequence[float],
+                 peak_frames: Sequence[int], *, height_scale: float = 0.1,
+                 peak_phase: float = 0.5, max_iter: int = 200) -> None:
+        if len(Y) < 2 or not len(Y) == len(heights) == len(peak_frames):
+            raise ValueError(f"PhaseHeightSpace needs >= 2 punches with one height and peak "
+                             f"frame each, got {len(Y)}, {len(heights)}, {len(peak_frames)}")
+        if not height_scale > 0:
+            raise ValueError(f"height_scale must be > 0, got {height_scale}")
+        heights = np.asarray(heights, dtype=float)
+        self.height_scale = float(height_scale)
+        self.peak_phase = float(peak_phase)
+        self.height_mean = float(heights.mean())
+        self.height_std = float(heights.std()) or 1.0
+        self.height_range = (float(heights.min()), float(heights.max()))
+        # Peak frame against height: least squares line (the mean when heights coincide).
+        frames = np.asarray(peak_frames, dtype=float)
+        slope = (0.0 if np.ptp(heights) == 0 else
+                 float(np.polyfit(heights - self.height_mean, frames, 1)[0]))
+        self.peak_frame_line = (float(frames.mean()), slope)
+        phases = [registered_phase(len(y), p, peak_phase) for y, p in zip(Y, peak_frames)]
+        Z = torch.cat([self._latents(ph, h) for ph, h in zip(phases, heights)])
+        data = torch.cat([y.to(torch.float64) for y in Y])
+        self.model = _fit_hyperparameters(GPLVM(data, 2, Z_init=Z, scale_data=True), max_iter)
+
+    def peak_at(self, num_frames: int, height: float) -> float:
+        """The frame of full extension of a new punch of ``num_frames`` frames at ``height``.
+
+        The training punches' peak frame regressed on height (a least squares line), kept
+        inside the punch: the strike takes about as long whatever the punch's length, which
+        varies mostly with the rest after it (a peak at the mean *fraction* of the length
+        compresses the strike of a short punch: hand speeds up to 12 m/s on CMU against a
+        captured 6.6-9.2).
+        """
+        mean, slope = self.peak_frame_line
+        return float(np.clip(mean + slope * (height - self.height_mean), 1.0, num_frames - 2.0))
+
+    def _latents(self, phase: torch.Tensor, height: float) -> torch.Tensor:
+        u = (float(height) - self.height_mean) / self.height_std * self.height_scale
+        return torch.stack([phase, torch.full_like(phase, u)], dim=1)
+
+    def decode(self, phase: torch.Tensor, height: float) -> torch.Tensor:
+        """Poses ``(T, D)`` along the latent line at ``phase (T,)`` and ``height`` (m)."""
+        return self.model.predict(self._latents(phase, height))[0].detach()
+
+    def synthesise(self, height: float, num_frames: int,
+                   peak_height: Callable[[torch.Tensor], float] | None = None,
+                   iterations: int = 30) -> torch.Tensor:
+        """A punch ``(num_frames, D)`` whose peak hand height (``peak_height`` of a
+        movement, m) is ``height``; ``peak_height=None`` decodes at ``height`` as is.
+
+        The latent height is solved through the decoder: the punch's peak height as a
+        function of it, on a grid over the captured heights widened by a length-scale, is
+        bisected on the sign change nearest ``height``; where the grid never crosses
+        ``height`` (out of reach), the closest punch on the grid is returned.
+        """
+        phase = registered_phase(num_frames, self.peak_at(num_frames, height), self.peak_phase)
+        if peak_height is None:
+            return self.decode(phase, height)
+        # Over the captured heights widened by a length-scale in latent units (at least one
+        # standard deviation of the heights): a small height scale still reaches.
+        widen = self.height_std * max(1.0, float(self.model.lengthscale) / self.height_scale)
+        grid = np.linspace(self.height_range[0] - widen, self.height_range[1] + widen, 41)
+        errors = np.array([peak_height(self.decode(phase, u)) - height for u in grid])
+        crossings = np.flatnonzero(np.sign(errors[:-1]) != np.sign(errors[1:]))
+        if len(crossings) == 0:
+            return self.decode(phase, float(grid[np.abs(errors).argmin()]))
+        i = crossings[np.abs(0.5 * (grid[crossings] + grid[crossings + 1]) - height).argmin()]
+        a, b, f_a = grid[i], grid[i + 1], errors[i]
+        for _ in range(iterations):
+            mid = 0.5 * (a + b)
+            f_mid = peak_height(self.decode(phase, mid)) - height
+            if np.sign(f_mid) == np.sign(f_a):
+                a, f_a = mid, f_mid
+            else:
+                b = mid
+        return self.decode(phase, 0.5 * (a + b))
+
+
+def cross_validated_scale(
+    Y: Sequence[torch.Tensor], heights: Sequence[float], peak_frames: Sequence[int],
+    error: Callable[[torch.Tensor, int], float],
+    peak_height: Callable[[torch.Tensor], float] | None = None,
+    height_scales: Sequence[float] = HEIGHT_SCALES,
+    **options: Any,
+) -> tuple[float, dict[float, float]]:
+    """The height scale ``c`` of least leave-one-punch-out error among ``Y``'s punches.
+
+    For every ``c`` each punch ``j`` is synthesised (:meth:`PhaseHeightSpace.synthesise`,
+    at its own height and length) from the others and scored by ``error(Y_new, j)``;
+    returns the best ``c`` and the mean error of each. ``options`` go to every
+    :class:`PhaseHeightSpace`. Only the punches given are used, so
+    a caller that holds a punch out for testing keeps it out of this choice.
+
+    Raises:
+        ValueError: fewer than three punches.
+    """
+    if len(Y) < 3:
+        raise ValueError(f"cross-validating the height scale needs >= 3 punches, got {len(Y)}")
+    mean_error = {}
+    for c in height_scales:
+        errors = []
+        for j in range(len(Y)):
+            rest = [m for m in range(len(Y)) if m != j]
+            space = PhaseHeightSpace([Y[m] for m in rest], [heights[m] for m in rest],
+                                     [peak_frames[m] for m in rest], height_scale=c,
+                                     **options)
+            errors.append(error(space.synthesise(float(heights[j]), len(Y[j]), peak_height), j))
+        mean_error[float(c)] = float(np.mean(errors))
+    return min(mean_error, key=mean_error.get), mean_error
+
+
+def _fit_hyperparameters(model: GPLVM, max_iter: int) -> GPLVM:
+    """Maximum marginal likelihood of the kernel hyperparameters, the latents held fixed."""
+    model.latents.requires_grad_(False)
+    raw = [model.raw_signal_variance, model.raw_lengthscale, model.raw_noise_variance]
+    optimizer = torch.optim.LBFGS(raw, max_iter=max_iter, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad()
+        loss = model.nll()
+        loss.backward()
+        return loss
+
+    with torch.enable_grad():
+        optimizer.step(closure)
+    return model

@@ -1,0 +1,108 @@
+"""The (phase, height) punch policy (motionlatent.experiments.punch_policy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from motionlatent.data import shipped_mocap
+from motionlatent.experiments.punch_policy import (
+    PhaseHeightSpace,
+    cross_validated_scale,
+    registered_phase,
+)
+
+
+def test_registered_phase_puts_the_peak_at_the_common_phase():
+    phase = registered_phase(11, 3, peak_phase=0.4)
+    assert phase[0] == 0 and phase[-1] == pytest.approx(1.0)
+    assert phase[3] == pytest.approx(0.4)
+    assert phase[1] == pytest.approx(0.4 / 3) and phase[7] == pytest.approx(0.4 + 0.6 * 4 / 7)
+    assert bool((phase.diff() > 0).all())
+    with pytest.raises(ValueError, match="peak_frame"):
+        registered_phase(11, 10)
+    with pytest.raises(ValueError, match="peak_phase"):
+        registered_phase(11, 5, peak_phase=1.0)
+
+
+def _linear_punches(heights, lengths, peaks):
+    """Punches whose poses are ``f(phase) + h g(phase)``: a known linear dependence."""
+    out = []
+    for h, n, p in zip(heights, lengths, peaks):
+        s = registered_phase(n, p)
+        bump = torch.exp(-((s - 0.5) / 0.15) ** 2)
+        out.append(torch.stack([torch.sin(np.pi * s), bump * (1 + 2 * h), h * s, bump], dim=1))
+    return out
+
+
+HEIGHTS = [0.0, 0.2, 0.4, 0.6]
+LENGTHS = [40, 48, 44, 52]
+PEAKS = [18, 25, 22, 27]
+
+
+def test_phase_height_space_recovers_a_linear_dependence_on_height():
+    Y = _linear_punches(HEIGHTS, LENGTHS, PEAKS)
+    space = PhaseHeightSpace(Y, HEIGHTS, PEAKS, height_scale=0.1)
+    # A punch between the captured heights, at the training punches' mean peak fraction.
+    num_frames = 45
+    truth = _linear_punches([0.5], [num_frames],
+                            [space.peak_at(num_frames, 0.5)])[0]
+    new = space.synthesise(0.5, num_frames)
+    # Ignoring height (the mean punch, h = 0.3) would be off by 2 * 0.2 at the peak of
+    # channel 1; the regression across the four punches recovers the dependence.
+    assert float((new - truth).abs().max()) < 0.05
+    assert float((space.synthesise(0.3, num_frames) - truth).abs().max()) > 0.3
+
+
+
+def test_peak_frame_follows_the_least_squares_line_of_the_training_peaks():
+    space = PhaseHeightSpace(_linear_punches(HEIGHTS, LENGTHS, PEAKS), HEIGHTS, PEAKS)
+    slope, intercept = np.polyfit(HEIGHTS, PEAKS, 1)
+    for height in (0.1, 0.5, 0.9):
+        assert space.peak_at(60, height) == pytest.approx(intercept + slope * height)
+    assert space.peak_at(12, 0.5) == 10.0  # kept inside a short punch
+
+
+def test_synthesise_solves_the_height_through_the_decoder():
+    Y = _linear_punches(HEIGHTS, LENGTHS, PEAKS)
+    space = PhaseHeightSpace(Y, HEIGHTS, PEAKS, height_scale=0.1)
+
+    def peak_height(movement: torch.Tensor) -> float:  # channel 1 at its peak: ~1 + 2 h
+        return float(movement[:, 1].max())
+
+    asked = 1.0 + 2 * 0.45 - 0.05  # not what decoding at 0.45 gives
+    assert abs(peak_height(space.synthesise(0.45, 45)) - asked) > 0.04
+    assert peak_height(space.synthesise(asked, 45, peak_height)) == pytest.approx(asked,
+                                                                                  abs=1e-4)
+
+
+def test_cross_validated_scale_prefers_smooth_height_dependence_on_linear_data():
+    Y = _linear_punches(HEIGHTS, LENGTHS, PEAKS)
+
+    def error(new: torch.Tensor, j: int) -> float:
+        return float((new - Y[j]).pow(2).mean())
+
+    scale, errors = cross_validated_scale(Y, HEIGHTS, PEAKS, error, height_scales=(0.1, 3.0))
+    assert scale == 0.1 and errors[0.1] < 0.5 * errors[3.0]
+    with pytest.raises(ValueError, match=">= 3 punches"):
+        cross_validated_scale(Y[:2], HEIGHTS[:2], PEAKS[:2], error)
+
+
+@pytest.mark.slow
+def test_phase_height_punches_of_the_cmu_take_move_at_captured_speeds():
+    from motionlatent.experiments.punch_loo import (
+        _phase_height_space,
+        _Take,
+        load_all_punches,
+        plausibility,
+    )
+
+    take = _Take.from_punches(load_all_punches(shipped_mocap("cmu_14_03_excerpt.bvh")))
+    space = _phase_height_space(take, list(range(len(take.Y))))
+    height = 0.5 * (take.heights[1] + take.heights[2])
+    new = space.synthesise(height, round(0.5 * (len(take.Y[1]) + len(take.Y[2]))),
+                           take.peak_height)
+    checks = plausibility(take, new, height)
+    assert checks["peak_hand_speed"]["passed"], checks["peak_hand_speed"]
+    assert checks["peak_height_error"]["value"] <= 0.02
