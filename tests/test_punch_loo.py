@@ -10,13 +10,13 @@ from helpers.mocap_reference import synthetic_take
 from motionlatent.data.punches import load_punches
 from motionlatent.evaluation.baselines import blend
 from motionlatent.evaluation.errors import nmse, nmse_normaliser
-from motionlatent.experiments.punch_policy import HEIGHT_SCALES
 from motionlatent.experiments.punch_loo import (
     _Take,
     load_all_punches,
     plausibility,
     run_punch_loo,
 )
+from motionlatent.experiments.punch_policy import HEIGHT_SCALES
 
 # The fits here are cut short on purpose (machinery, not accuracy).
 pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")

@@ -22,7 +22,7 @@ frame the training punches' peak frames regressed on height give
 the peak hand height is the asked one (:meth:`PhaseHeightSpace.synthesise`). The latent path
 is a straight line in phase, so no DMP is needed; the asked start and goal poses are not
 used (moving the punch onto them with a minimum-jerk ramp made the leave-one-out worse on
-both takes, for this method and for the blend alike).
+the Bandai take, for this method and for the blend: ``docs/results/punch_loo.md``).
 
 Time registration (a common phase at full extension) keeps the fast part of every punch
 aligned, so averaging across punches does not smear the hand's speed peak.
