@@ -17,7 +17,9 @@ Modules: ``runners`` (``grid_runner``, ``trajectory_runner``, ``punch_runner``: 
 ``punch_plots`` (figures), ``generalisation`` (issue 12's benchmark: ``run_generalisation``,
 held-out movements of synthetic families against ground truth, beside the baselines of
 ``motionlatent.evaluation.baselines``), ``punch_loo`` (``run_punch_loo``: every punch of a
-take held out in turn, plausibility checks at new heights). The prior that makes punches
+take held out in turn, plausibility checks at new heights), ``punch_policy``
+(``PhaseHeightSpace``: the leave-one-out's default, a GPLVM on each frame's registered phase
+and peak hand height across all punches). The prior that makes punches
 share one latent shape lives in ``motionlatent.gplvm.shape_alignment``, the topology
 measures (``sequence_topology``, re-exported here) in ``motionlatent.evaluation.topology``.
 """
@@ -41,6 +43,7 @@ from motionlatent.experiments.punch import (
 )
 from motionlatent.experiments.generalisation import GeneralisationReport, run_generalisation
 from motionlatent.experiments.punch_loo import PunchLOOResult, load_all_punches, run_punch_loo
+from motionlatent.experiments.punch_policy import PhaseHeightSpace
 from motionlatent.experiments.punch_plots import plot_hand_paths, plot_latent_topology, plot_punches
 from motionlatent.evaluation.topology import sequence_topology, spearman
 
@@ -51,6 +54,7 @@ __all__ = [
     "FitContext",
     "GeneralisationReport",
     "LatentVariant",
+    "PhaseHeightSpace",
     "PlainVariant",
     "PunchLOOResult",
     "PunchResult",
