@@ -17,6 +17,7 @@ import torch
 from motionlatent import devices
 from motionlatent.data.synthetic import figure8, grid, parallel_reaches
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.experiments.punch import run_punch
 from motionlatent.generation import generate
 from motionlatent.gplvm import GPLVM, likelihood
 from motionlatent.kinematics import Robot
@@ -63,6 +64,9 @@ def test_a_bad_device_fails_before_any_work(puma, bad, message) -> None:
                      held_out=1, device=bad)
     with pytest.raises((ValueError, TypeError), match=message):
         fit_latent_space(torch.randn(10, 3, dtype=torch.float64), device=bad)
+    # run_punch checks its device before it touches the punches (none are given here).
+    with pytest.raises((ValueError, TypeError), match=message):
+        run_punch(None, device=bad)
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a GPU")
@@ -166,3 +170,17 @@ def test_fit_and_generate_follow_the_requested_device(puma, monkeypatch, tmp_pat
         value = getattr(made, name)
         assert value.device.type == "cpu"
         torch.testing.assert_close(value, getattr(reference, name), rtol=1e-9, atol=1e-12)
+
+
+def test_align_turns_makes_its_masks_on_the_data_device() -> None:
+    """The punch experiment's turn alignment (run before the fits, on the data's device)
+    creates no tensor that names no device, and still removes whole turns."""
+    from motionlatent.data.punches import align_turns
+
+    first = torch.tensor([[0.1, 0.5], [0.2, 0.6]], dtype=torch.float64)
+    second = first + torch.tensor([2 * torch.pi * 3, 0.0], dtype=torch.float64)
+    with FactoryCalls() as factories:
+        aligned, turns = align_turns([first, second], [0])
+    assert not factories.sites, dict(factories.sites)
+    assert turns.tolist() == [[0, 0], [3, 0]]
+    torch.testing.assert_close(aligned[1], first)

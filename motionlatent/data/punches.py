@@ -66,8 +66,9 @@ def align_turns(
         The shifted movements and the turns subtracted, ``(M, D)`` integers (0 for
         non-rotation channels).
     """
-    rotation = torch.zeros(Y_list[0].shape[-1], dtype=torch.bool)
-    rotation[torch.as_tensor(rotation_dims, dtype=torch.long)] = True
+    device = Y_list[0].device
+    rotation = torch.zeros(Y_list[0].shape[-1], dtype=torch.bool, device=device)
+    rotation[torch.as_tensor(rotation_dims, dtype=torch.long, device=device)] = True
     reference = Y_list[0][0]
     turns = torch.stack([
         torch.where(rotation, torch.round((Y[0] - reference) / (2 * math.pi)), 0.0)

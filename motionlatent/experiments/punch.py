@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from motionlatent import threads
+from motionlatent import devices, threads
 from motionlatent._io import path_within, unique_filenames
 from motionlatent.data.punches import PunchSet, align_turns, mocap_file
 from motionlatent.dmp import DiscreteDMP
@@ -454,6 +454,7 @@ def run_punch(
     pca_components: Sequence[int] = (2, 10),
     seed: int = 0,
     num_threads: int | str | None = "auto",
+    device: torch.device | str | None = None,
 ) -> PunchResult:
     """Run the punch experiment (see the module docstring).
 
@@ -496,6 +497,9 @@ def run_punch(
         num_threads: torch threads during the run (restored afterwards); ``None`` keeps
             torch's setting; ``"auto"`` (default): ``threads.recommended_threads`` of the
             number of frames, one for the CMU punches (``motionlatent.threads`` says why).
+        device: where the fits, DMPs, IK and decoding run (``motionlatent.devices``; e.g.
+            ``"cuda"``); ``None``: the enclosing ``devices.using`` block's, else the CPU.
+            A bad name or a missing GPU fails before any work.
 
     Returns:
         The :class:`PunchResult`.
@@ -503,77 +507,80 @@ def run_punch(
     Raises:
         ValueError: on unknown labels or variants, or roles that do not fit together.
     """
-    policy = DiscreteDMP(scale_forcing=False) if policy is None else policy
-    if model is None:
-        model = functools.partial(GPLVM, latent_dim=2, scale_data=True,
-                                  prior=ShapeAlignmentPrior())
-    options = _gplvm_options(model)
-    chosen = _chosen_variants(variants, main, dynamics, back_constraint, separation)
-    used = _used_punches(punches, representative, modulate_to, interpolate)
-    labels = [punches.labels[i] for i in used]
-    if held_out_check and len(labels) != 3:
-        raise ValueError(f"held_out_check needs three punches, the roles name {labels}")
-    heights = [punches.punches[i].hand_height for i in used]
-    Y_list = [punches.Y_list[i] for i in used]
-    if whole_turns:
-        rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
-        Y_list, turns = align_turns(Y_list, rotation_dims)
-        log.info("whole turns removed per punch: %s",
-                 {label: int(k.abs().sum()) for label, k in zip(labels, turns)})
-    else:
-        turns = torch.zeros(len(Y_list), punches.dim, dtype=torch.long)
+    # `device`: the fits, the DMPs, IK and decoding run there; results come back to the CPU
+    # (run_latent_pipeline returns at the boundary), so the scores below see CPU tensors.
+    with devices.using(device):
+        policy = DiscreteDMP(scale_forcing=False) if policy is None else policy
+        if model is None:
+            model = functools.partial(GPLVM, latent_dim=2, scale_data=True,
+                                      prior=ShapeAlignmentPrior())
+        options = _gplvm_options(model)
+        chosen = _chosen_variants(variants, main, dynamics, back_constraint, separation)
+        used = _used_punches(punches, representative, modulate_to, interpolate)
+        labels = [punches.labels[i] for i in used]
+        if held_out_check and len(labels) != 3:
+            raise ValueError(f"held_out_check needs three punches, the roles name {labels}")
+        heights = [punches.punches[i].hand_height for i in used]
+        Y_list = [punches.Y_list[i] for i in used]
+        if whole_turns:
+            rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
+            Y_list, turns = align_turns(Y_list, rotation_dims)
+            log.info("whole turns removed per punch: %s",
+                     {label: int(k.abs().sum()) for label, k in zip(labels, turns)})
+        else:
+            turns = torch.zeros(len(Y_list), punches.dim, dtype=torch.long)
 
-    def to_task(Y: torch.Tensor) -> torch.Tensor:
-        return punches.robot.fk(punches.to_q(Y))
+        def to_task(Y: torch.Tensor) -> torch.Tensor:
+            return punches.robot.fk(punches.to_q(Y))
 
-    x_list = [to_task(Y) for Y in Y_list]
-    Y_train = torch.cat(Y_list)
-    lengths = [len(Y) for Y in Y_list]
-    normaliser = nmse_normaliser(Y_train)
-    pca = {}
-    for k in pca_components:
-        reconstructed = PCA(k).fit(Y_train).reconstruct().split(lengths)
-        pca[k] = torch.stack([nmse(r, Y, normaliser) for r, Y in zip(reconstructed, Y_list)])
+        x_list = [to_task(Y) for Y in Y_list]
+        Y_train = torch.cat(Y_list)
+        lengths = [len(Y) for Y in Y_list]
+        normaliser = nmse_normaliser(Y_train)
+        pca = {}
+        for k in pca_components:
+            reconstructed = PCA(k).fit(Y_train).reconstruct().split(lengths)
+            pca[k] = torch.stack([nmse(r, Y, normaliser) for r, Y in zip(reconstructed, Y_list)])
 
-    trainer = {"max_steps": 60, **fit_options(trainer)}
-    trainer["optimizer"] = _keep_contiguous(trainer.get("optimizer") or default_optimizer)
-    context = FitContext(options=options, init=init, trainer=trainer,
-                         arm_dims=list(punches.arm_dims), num_neighbours=num_neighbours,
-                         seed=seed)
-    pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
-                                 to_task=to_task, policy=policy)
-    models: dict[str, GPLVM] = {}
-    runs: dict[str, PipelineResult] = {}
-    topology: dict[str, dict[str, float]] = {}
-    held_out = None
-    if num_threads == "auto":
-        num_threads = threads.recommended_threads(sum(lengths))
-    with threads.num_threads(num_threads):
-        for name, variant in chosen.items():
-            models[name] = variant.fit(context, Y_train, lengths, models)
-            runs[name] = pipeline(
-                model=models[name], held_out=None, name=f"punches ({name})",
-                representative=labels.index(representative),
-                neighbours=(labels.index(interpolate[0]), labels.index(interpolate[1])),
-            )
-            topology[name] = sequence_topology(list(models[name].Z.detach().split(lengths)),
-                                               Y_list, heights, num_neighbours=num_neighbours)
-            log.info("variant %s: topology %s; modulated nMSE (1e-3) joint %.4g, task %.4g",
-                     name, topology[name], _cell(runs[name], "modulated", "joint")["mean"],
-                     _cell(runs[name], "modulated", "task")["mean"])
-        if held_out_check:
-            def fit_main(Y: torch.Tensor, sequence_lengths: Sequence[int]) -> GPLVM:
-                return chosen[main].fit(context, Y, list(sequence_lengths), {})
+        trainer = {"max_steps": 60, **fit_options(trainer)}
+        trainer["optimizer"] = _keep_contiguous(trainer.get("optimizer") or default_optimizer)
+        context = FitContext(options=options, init=init, trainer=trainer,
+                             arm_dims=list(punches.arm_dims), num_neighbours=num_neighbours,
+                             seed=seed)
+        pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
+                                     to_task=to_task, policy=policy)
+        models: dict[str, GPLVM] = {}
+        runs: dict[str, PipelineResult] = {}
+        topology: dict[str, dict[str, float]] = {}
+        held_out = None
+        if num_threads == "auto":
+            num_threads = threads.recommended_threads(sum(lengths))
+        with threads.num_threads(num_threads):
+            for name, variant in chosen.items():
+                models[name] = variant.fit(context, Y_train, lengths, models)
+                runs[name] = pipeline(
+                    model=models[name], held_out=None, name=f"punches ({name})",
+                    representative=labels.index(representative),
+                    neighbours=(labels.index(interpolate[0]), labels.index(interpolate[1])),
+                )
+                topology[name] = sequence_topology(list(models[name].Z.detach().split(lengths)),
+                                                   Y_list, heights, num_neighbours=num_neighbours)
+                log.info("variant %s: topology %s; modulated nMSE (1e-3) joint %.4g, task %.4g",
+                         name, topology[name], _cell(runs[name], "modulated", "joint")["mean"],
+                         _cell(runs[name], "modulated", "task")["mean"])
+            if held_out_check:
+                def fit_main(Y: torch.Tensor, sequence_lengths: Sequence[int]) -> GPLVM:
+                    return chosen[main].fit(context, Y, list(sequence_lengths), {})
 
-            held_out = pipeline(
-                fit_model=fit_main, representative=0, held_out=1, neighbours=(0, 2),
-                name=f"punches ({main}, middle held out)",
-            )
-    return PunchResult(
-        punches=punches, labels=labels, Y=Y_list, x=x_list, turns=turns, main=main, runs=runs,
-        topology=topology, pca=pca, noise_floor=capture_noise_floor(Y_list, normaliser),
-        held_out=held_out, heights=heights,
-    )
+                held_out = pipeline(
+                    fit_model=fit_main, representative=0, held_out=1, neighbours=(0, 2),
+                    name=f"punches ({main}, middle held out)",
+                )
+        return PunchResult(
+            punches=punches, labels=labels, Y=Y_list, x=x_list, turns=turns, main=main, runs=runs,
+            topology=topology, pca=pca, noise_floor=capture_noise_floor(Y_list, normaliser),
+            held_out=held_out, heights=heights,
+        )
 
 
 def _chosen_variants(
