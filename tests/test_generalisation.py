@@ -145,8 +145,10 @@ def test_similarity_map_turns_and_scales_in_the_plane_of_the_two_vectors():
         [[0.0, -3.0], [3.0, 0.0]], dtype=torch.float64), rtol=0, atol=1e-12)
     # Opposite directions: a half turn, still A u = v.
     torch.testing.assert_close(similarity_map(u, -2 * u) @ u, -2 * u, rtol=0, atol=1e-12)
+    # A zero target displacement maps everything to the start (the DMP stays at its goal).
+    assert float(similarity_map(u, torch.zeros(3, dtype=torch.float64)).abs().max()) == 0.0
     with pytest.raises(ValueError, match="non-zero"):
-        similarity_map(u, torch.zeros(3, dtype=torch.float64))
+        similarity_map(torch.zeros(3, dtype=torch.float64), u)
 
 
 def test_similarity_transfer_is_the_scaled_dmp_for_parallel_displacements_and_axis_free():

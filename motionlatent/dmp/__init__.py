@@ -21,7 +21,8 @@ Notation (METHOD.md, after Ijspeert et al. 2003/2013):
 ``a_v, b_v``     damping and spring gains (``b_v = a_v / 4``: critically damped)
 ``f``, ``w``     forcing term and its weights ``(B, D, K)``, ``K = num_basis``
 ``psi_i``        basis functions (Gaussians in ``xi``, von Mises in ``phi``)
-``s``            forcing scale of the discrete DMP: ``g - z0`` or 1 (``scale_forcing``)
+``s``            forcing scale of the discrete DMP: ``g - z0``, 1, or the similarity that
+                 maps the demonstrated displacement to the new one (``scale_forcing``)
 ``e``            error coordinate ``z - g`` or ``z - z_m`` used by the functional cores
 ===============  ============================================================================
 
@@ -45,6 +46,7 @@ from motionlatent.dmp.functional import (
     forcing_regression,
     forcing_targets,
     propagate,
+    similarity_maps,
 )
 from motionlatent.dmp.periodic import PeriodicDMP
 
@@ -59,4 +61,5 @@ __all__ = [
     "forcing_regression",
     "forcing_targets",
     "propagate",
+    "similarity_maps",
 ]

@@ -13,7 +13,11 @@ from motionlatent.dmp.functional import (
     Integrator,
     central_initial_velocity,
     forcing_regression,
+    similarity_maps,
 )
+
+#: ``scale_forcing`` value of the axis-free form (see :class:`DiscreteDMP`).
+SIMILARITY = "similarity"
 
 # A scaled-mode demonstration whose net displacement is below this fraction of its
 # extent (max - min over time) is treated as g == z0 (the forcing scale s would be ~0).
@@ -36,7 +40,16 @@ class DiscreteDMP(DMPBase):
     The forcing scale ``s`` is ``g - z0`` (``scale_forcing=True``, Ijspeert's choice: a new
     start/goal rescales the learnt shape) or ``1`` (the shape keeps its absolute size); see
     METHOD.md's ambiguity note. In scaled mode a modulated rollout is exactly the affine
-    image ``z0' + (g' - z0') / (g - z0) * (z - z0)`` of the fitted one.
+    image ``z0' + (g' - z0') / (g - z0) * (z - z0)`` of the fitted one: a *per-axis* map,
+    which depends on the axes and, where the demonstration barely moves along one (its
+    displacement small next to its excursion), multiplies that excursion many times over
+    and can flip it. ``scale_forcing="similarity"`` is the axis-free form: the forcing (and
+    the initial velocity) are mapped by the similarity ``A`` (rotation and uniform scale,
+    :func:`~motionlatent.dmp.functional.similarity_maps`) that takes the demonstration's
+    displacement ``g - z0`` to the new one, so a modulated rollout is exactly
+    ``z0' + A (z - z0)``. It equals the scaled form where the two displacements are
+    parallel and scaled alike in every axis (and in one dimension), and suits latent
+    spaces, whose axes are arbitrary (a GPLVM's likelihood is invariant to rotations).
 
     ``fit`` computes forcing targets by central differences and the weights by ridge
     regression; the default ``integrator="central"`` is the discrete-time system whose
@@ -49,7 +62,8 @@ class DiscreteDMP(DMPBase):
 
     Degenerate input: in scaled mode a demonstration with ``g == z0`` (net displacement
     below 1e-6 of its extent, max - min) raises ``ValueError`` in ``fit``; use
-    ``scale_forcing=False`` for movements that return to their start. Modulating a scaled
+    ``scale_forcing=False`` for movements that return to their start (in similarity mode:
+    a displacement ``|g - z0|`` below 1e-6 of the extent's norm). Modulating a scaled
     policy to ``g == z0`` is allowed and gives a policy that stays at ``g``.
 
     Args:
@@ -59,7 +73,9 @@ class DiscreteDMP(DMPBase):
         a_xi: canonical decay rate; ``xi`` falls to ``exp(-a_xi)`` (0.01 for 4.6) at the
             end of the demonstration.
         tau: temporal scale relative to the demonstration.
-        scale_forcing: forcing scale ``s = g - z0`` (True) or ``s = 1`` (False).
+        scale_forcing: forcing scale ``s = g - z0`` (True), ``s = 1`` (False), or
+            ``"similarity"`` (the forcing mapped by the similarity between the
+            demonstrated and the new displacement; see above).
         overlap: activation of a basis function at its neighbour's centre.
         ridge: relative ridge regularisation of the weight fit.
         integrator: ``"central"``, ``"euler"`` or ``"rk4"``.
@@ -85,8 +101,11 @@ class DiscreteDMP(DMPBase):
     z0: torch.Tensor | None
     g: torch.Tensor | None
     v0_unit: torch.Tensor | None
+    demo_displacement: torch.Tensor | None
 
-    _modulation = ("z0", "g", "v0_unit")
+    #: ``demo_displacement`` (the demonstration's ``g - z0``, fitted, never replaced by
+    #: ``modulate``) is listed so that it is broadcast with the batch like the others.
+    _modulation = ("z0", "g", "v0_unit", "demo_displacement")
 
     def __init__(
         self,
@@ -95,7 +114,7 @@ class DiscreteDMP(DMPBase):
         b_v: float | None = None,
         a_xi: float = 4.6,
         tau: float = 1.0,
-        scale_forcing: bool = True,
+        scale_forcing: bool | str = True,
         overlap: float = 0.5,
         ridge: float = 1e-8,
         integrator: Integrator = "central",
@@ -116,13 +135,17 @@ class DiscreteDMP(DMPBase):
         basis = GaussianBasis(num_basis, a_xi, overlap)
         super().__init__(basis, hparams, a_v, b_v, tau, integrator, substeps, ridge)
         self.a_xi = float(a_xi)
-        self.scale_forcing = bool(scale_forcing)
+        if isinstance(scale_forcing, str) and scale_forcing != SIMILARITY:
+            raise ValueError(f"scale_forcing must be True, False or {SIMILARITY!r}, got "
+                             f"{scale_forcing!r}")
+        self.scale_forcing = scale_forcing if scale_forcing == SIMILARITY else bool(
+            scale_forcing)
 
     @property
     def v0(self) -> torch.Tensor:
         """``(B, D)`` initial velocity state ``v(0)`` of a rollout (``s * v0_unit``)."""
         self._check_fitted()
-        return self._forcing_scale() * self.v0_unit
+        return self._scaled(self.v0_unit[..., None])[..., 0]
 
     def canonical(self, u: torch.Tensor) -> torch.Tensor:
         """Canonical variable ``xi = exp(-a_xi u)`` at normalised times ``u = t / tau_eff``."""
@@ -158,9 +181,12 @@ class DiscreteDMP(DMPBase):
             Y = Y.detach()
             z0, g = Y[:, 0].to(torch.float64), Y[:, -1].to(torch.float64)
             scale = None
-            if self.scale_forcing:
-                low, high = torch.aminmax(Y, dim=1)
-                scale = self._check_scale(g - z0, (high - low).to(torch.float64))
+            low, high = torch.aminmax(Y, dim=1)
+            extent = (high - low).to(torch.float64)
+            if self.scale_forcing == SIMILARITY:
+                self._check_displacement(g - z0, extent)
+            elif self.scale_forcing:
+                scale = self._check_scale(g - z0, extent)
             # Fit at tau = 1: the demonstration spans normalised time [0, 1].
             h = 1.0 / (num_samples - 1)
             self._check_stable_at(h)
@@ -176,7 +202,8 @@ class DiscreteDMP(DMPBase):
                 e01[:, 0], e01[:, 1], weights @ features[0], h, self.a_v, self.b_v
             )
         scalars = {"dt": dt, "duration": (num_samples - 1) * dt}
-        self._set_fit(weights.to(Y.dtype), scalars, z0=z0, g=g, v0_unit=v0_unit)
+        self._set_fit(weights.to(Y.dtype), scalars, z0=z0, g=g, v0_unit=v0_unit,
+                      demo_displacement=g - z0)
         return self
 
     def modulate(
@@ -268,23 +295,39 @@ class DiscreteDMP(DMPBase):
     def _time_unit(self) -> float:
         return self.duration
 
-    def _forcing_scale(self) -> torch.Tensor:
+    def _scaled(self, values: torch.Tensor) -> torch.Tensor:
+        """``(B, D, C)`` columns of per-dimension forcing inputs, times the forcing scale:
+        ``s * values`` (``s = g - z0`` or 1), or ``A @ values`` in similarity mode."""
+        if self.scale_forcing == SIMILARITY:
+            return similarity_maps(self.demo_displacement, self.g - self.z0) @ values
         if self.scale_forcing:
-            return self.g - self.z0
-        return torch.ones_like(self.g)
+            return (self.g - self.z0)[..., None] * values
+        return values
 
     def _coefficients(self) -> tuple[torch.Tensor, torch.Tensor]:
         self._check_fitted()
-        scale = self._forcing_scale()
-        forcing = scale[..., None] * self.weights
-        initial = torch.stack((self.z0 - self.g, scale * self.v0_unit), dim=-1)
-        return torch.cat((forcing, initial), dim=-1), self.g
+        weights = self.weights.expand(*self.g.shape, self.weights.shape[-1])
+        forcing = self._scaled(torch.cat((weights, self.v0_unit[..., None]), dim=-1))
+        initial = (self.z0 - self.g)[..., None]
+        return torch.cat((forcing[..., :-1], initial, forcing[..., -1:]), dim=-1), self.g
 
     def _homogeneous_columns(self) -> bool:
         return True
 
     def _warmup_steps(self, phi: torch.Tensor) -> int:
         return 0
+
+    @staticmethod
+    def _check_displacement(displacement: torch.Tensor, extent: torch.Tensor) -> None:
+        norm = torch.linalg.vector_norm(displacement, dim=-1)
+        degenerate = norm <= _DEGENERATE_RTOL * torch.linalg.vector_norm(extent, dim=-1)
+        if degenerate.any():
+            raise ValueError(
+                f"scale_forcing={SIMILARITY!r} needs g != z0, but the demonstrations "
+                f"{degenerate.nonzero().flatten().tolist()[:10]} end where they start "
+                "(|g - z0| ~ 0: no displacement to map); use scale_forcing=False for "
+                "movements that return to their start"
+            )
 
     @staticmethod
     def _check_scale(scale: torch.Tensor, extent: torch.Tensor) -> torch.Tensor:

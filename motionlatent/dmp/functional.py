@@ -425,3 +425,44 @@ def _column_space(series: torch.Tensor) -> torch.Tensor:
     eigenvalues, eigenvectors = torch.linalg.eigh(series @ series.T)
     keep = eigenvalues > 1e-14 * eigenvalues[-1]
     return eigenvectors[:, keep] * eigenvalues[keep].sqrt()
+
+
+def similarity_maps(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``(..., D, D)`` similarities ``A = (|v| / |u|) R`` with ``A u = v``, batched over ``...``.
+
+    ``R`` is the rotation in the plane of ``u`` and ``v`` that turns ``u``'s direction into
+    ``v``'s and leaves the complement alone (Rodrigues: ``R = I + K + K^2 / (1 + cos)`` with
+    ``K = b a^T - a b^T`` for the unit vectors ``a``, ``b``). For opposite directions any
+    plane through ``u`` would do: the half turn in the plane of ``u`` and the coordinate
+    axis least aligned with it is taken, so the choice is deterministic; in one dimension
+    the map is the ratio ``v / u``. ``v = 0`` gives ``A = 0``.
+
+    Args:
+        u, v: ``(..., D)``, broadcast against each other; ``|u| > 0``.
+
+    Raises:
+        ValueError: if some ``u`` is zero (no direction to turn).
+    """
+    u, v = torch.broadcast_tensors(u, v)
+    nu = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
+    nv = torch.linalg.vector_norm(v, dim=-1, keepdim=True)
+    if bool((nu == 0).any()):
+        raise ValueError("similarity_maps needs non-zero u (the direction to turn from)")
+    if u.shape[-1] == 1:
+        return (v / u)[..., None]
+    a = u / nu
+    b = torch.where(nv > 0, v / torch.where(nv > 0, nv, 1.0), a)
+    cos = (a * b).sum(-1)[..., None, None]
+    eye = torch.eye(u.shape[-1], dtype=u.dtype, device=u.device)
+    K = b[..., :, None] * a[..., None, :] - a[..., :, None] * b[..., None, :]
+    opposite = cos[..., 0, 0] < -1 + 1e-12
+    R = eye + K + K @ K / torch.where(opposite[..., None, None], 1.0, 1 + cos)
+    if bool(opposite.any()):  # rare: a loop over those only
+        for index in opposite.nonzero().tolist():
+            a_i = a[tuple(index)]
+            axis = torch.zeros_like(a_i)
+            axis[int(a_i.abs().argmin())] = 1.0
+            perp = axis - (axis @ a_i) * a_i
+            perp = perp / torch.linalg.vector_norm(perp)
+            R[tuple(index)] = eye - 2 * (torch.outer(a_i, a_i) + torch.outer(perp, perp))
+    return (nv / nu)[..., None] * R

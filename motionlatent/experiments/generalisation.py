@@ -85,7 +85,8 @@ from motionlatent.data.synthetic import (
     reach_path,
     star,
 )
-from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP, similarity_maps
+from motionlatent.dmp.discrete import SIMILARITY
 from motionlatent.evaluation.baselines import (
     blend,
     dmp_transfer,
@@ -585,54 +586,28 @@ def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | 
 
 
 def similarity_map(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """The ``(D, D)`` similarity ``A = (|v| / |u|) R`` with ``A u = v``: ``R`` the rotation
-    in the plane of ``u`` and ``v`` that turns ``u``'s direction into ``v``'s (the identity
-    on the complement; for opposite directions, a half turn in the plane of ``u`` and the
-    coordinate axis least aligned with it).
-
-    Raises:
-        ValueError: if ``u`` or ``v`` is (near) zero: no direction to turn.
-    """
-    nu, nv = torch.linalg.vector_norm(u), torch.linalg.vector_norm(v)
-    scale = float(torch.maximum(u.abs().max(), v.abs().max()))
-    if min(float(nu), float(nv)) <= 1e-12 * max(scale, 1e-300):
-        raise ValueError(f"similarity_map needs non-zero vectors, got |u| = {float(nu):.3g}, "
-                         f"|v| = {float(nv):.3g}")
-    a, b = u / nu, v / nv
-    cos = float(a @ b)
-    if cos < -1 + 1e-12:  # opposite: any plane through u works; pick one deterministically
-        axis = torch.zeros_like(a)
-        axis[int(a.abs().argmin())] = 1.0
-        b_perp = axis - (axis @ a) * a
-        b_perp = b_perp / torch.linalg.vector_norm(b_perp)
-        R = torch.eye(len(a), dtype=a.dtype) - 2 * (torch.outer(a, a) + torch.outer(b_perp, b_perp))
-    else:
-        K = torch.outer(b, a) - torch.outer(a, b)
-        R = torch.eye(len(a), dtype=a.dtype) + K + K @ K / (1 + cos)
-    return (nv / nu) * R
+    """The ``(D, D)`` similarity ``A`` with ``A u = v`` (rotation in the plane of ``u`` and
+    ``v``, uniform scale ``|v| / |u|``): :func:`motionlatent.dmp.functional.similarity_maps`
+    of one pair."""
+    return similarity_maps(u, v)
 
 
 def similarity_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
                         num_steps: int) -> torch.Tensor:
-    """A DMP fitted to ``demo (T, D)``, rolled out for ``num_steps`` and mapped by the
-    similarity (rotation and uniform scale, :func:`similarity_map`) that takes the
-    demonstration's start -> goal displacement to ``goal - start``, placed at ``start``.
+    """``(num_steps, D)``: a ``DiscreteDMP(scale_forcing="similarity")`` fitted to ``demo
+    (T, D)`` and modulated to ``start``/``goal``: the demonstration's rollout mapped by the
+    similarity (rotation and uniform scale) that takes its start -> goal displacement to
+    ``goal - start``, placed at ``start``.
 
-    The scaled forcing of a DMP (``s = g - z0`` per dimension) makes its modulated rollout
-    the *per-axis* affine image ``z0' + (g' - z0') / (g - z0) * (z - z0)``: it depends on
-    the axes, and where the demonstration barely moves along one (its displacement is
-    small next to its excursion) the ratio multiplies the excursion many times over and
-    can flip its sign. A GPLVM's latent axes are arbitrary (its likelihood is invariant to
-    rotations of the latent space), so the benchmark's latent policies use the axis-free
-    map instead: it equals the scaled forcing's image when the two displacements are
-    parallel and scaled alike in every axis, and its gain is ``|g' - z0'| / |g - z0|``
-    however the displacement sits among the axes.
+    The benchmark's latent policies use it instead of the scaled forcing (``s = g - z0``
+    per dimension), whose per-axis ratio multiplies an excursion many times over (and can
+    flip it) where the demonstration barely moves along one latent axis; a GPLVM's axes are
+    arbitrary (see :class:`~motionlatent.dmp.DiscreteDMP`).
     """
-    policy = DiscreteDMP(scale_forcing=False).fit(demo[None], dt=dt)
+    policy = DiscreteDMP(scale_forcing=SIMILARITY).fit(demo[None], dt=dt)
     tau = (num_steps - 1) / (len(demo) - 1)
-    Z, _ = policy.modulate(tau=tau).rollout(num_steps=num_steps)
-    A = similarity_map(demo[-1] - demo[0], goal - start)
-    return start + (Z[0].detach() - demo[0]) @ A.T
+    Z, _ = policy.modulate(z0=start[None], g=goal[None], tau=tau).rollout(num_steps=num_steps)
+    return Z[0].detach()
 
 
 # -- methods -------------------------------------------------------------------------------

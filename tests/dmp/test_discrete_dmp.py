@@ -368,3 +368,85 @@ def test_rejects_bad_modulation_and_rollout_arguments(reaches):
         dmp.rollout(perturbation=[1.0])
     with pytest.raises(ValueError, match="a_v"):
         DiscreteDMP(a_v=-1.0)
+
+
+# -- scale_forcing="similarity" --------------------------------------------------------------
+
+
+def _plane_rotation(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotation turning u's direction into v's, built from an orthonormal basis of their
+    plane and the angle (independent of the library's Rodrigues form)."""
+    e1 = u / u.norm()
+    w = v - (v @ e1) * e1
+    e2 = w / w.norm()
+    angle = torch.atan2(v @ e2, v @ e1)
+    eye = torch.eye(len(u), dtype=u.dtype)
+    return (eye + (torch.cos(angle) - 1) * (torch.outer(e1, e1) + torch.outer(e2, e2))
+            + torch.sin(angle) * (torch.outer(e2, e1) - torch.outer(e1, e2)))
+
+
+@pytest.fixture
+def bowed():
+    """A 3-D path: a minimum-jerk ramp along x and a bulge across it (0.3 along y)."""
+    s = torch.linspace(0.0, 1.0, 80, dtype=torch.float64)
+    ramp = 10 * s**3 - 15 * s**4 + 6 * s**5
+    return torch.stack((1.5 * ramp, 0.3 * torch.sin(math.pi * s), 0.2 * ramp), dim=-1)[None]
+
+
+def test_similarity_modulation_is_the_rotated_scaled_image(bowed):
+    fitted = DiscreteDMP(scale_forcing="similarity").fit(bowed, dt=0.01)
+    z, _ = fitted.rollout()
+    unscaled, _ = DiscreteDMP(scale_forcing=False).fit(bowed, dt=0.01).rollout()
+    torch.testing.assert_close(z, unscaled, rtol=0, atol=1e-12)  # A = I at the fit
+    z0, g = torch.tensor([0.2, -0.4, 1.0], dtype=torch.float64), torch.tensor(
+        [-0.5, 1.2, 0.3], dtype=torch.float64)
+    moved, v = fitted.modulate(z0=z0, g=g).rollout()
+    u_demo = bowed[0, -1] - bowed[0, 0]
+    A = (g - z0).norm() / u_demo.norm() * _plane_rotation(u_demo, g - z0)
+    expected = z0 + (z[0] - z[0, 0]) @ A.T
+    torch.testing.assert_close(moved[0], expected, rtol=0, atol=1e-10)
+    torch.testing.assert_close(moved[0, 0], z0, rtol=0, atol=1e-12)
+    assert float((moved[0, -1] - g).detach().norm()) < 1e-3  # ends at the new goal (the fit's error)
+
+
+def test_similarity_equals_the_scaled_form_for_a_uniformly_scaled_displacement(curvy):
+    # Both axes move net: the scaled form is well defined; a parallel, 2x displacement
+    # is scaled alike in every axis, so the per-axis and the axis-free maps agree.
+    demo, dt = curvy
+    z0 = torch.tensor([0.3, -0.2], dtype=torch.float64)
+    g = z0 + 2.0 * (demo[0, -1] - demo[0, 0])
+    ours = DiscreteDMP(scale_forcing="similarity").fit(demo, dt=dt).rollout(z0=z0, g=g)
+    scaled = DiscreteDMP().fit(demo, dt=dt).rollout(z0=z0, g=g)
+    for a, b in zip(ours, scaled):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-10)
+
+
+def test_similarity_keeps_a_bulge_that_the_scaled_form_multiplies(bowed):
+    """The generalisation benchmark's seed blow-ups: a demonstration that barely moves net
+    along one axis (y: 0) but bulges there; a new goal a little off that axis makes the
+    scaled form's ratio (g' - z0') / (g - z0) huge along y."""
+    demo = bowed.clone()
+    demo[..., 1] += torch.linspace(0.0, 0.002, 80, dtype=torch.float64)  # y moves 2 mm net
+    z0 = demo[0, 0]
+    g = demo[0, -1] + torch.tensor([0.0, -0.014, 0.0], dtype=torch.float64)  # y: -12 mm net
+    similar, _ = DiscreteDMP(scale_forcing="similarity").fit(demo, dt=0.01).rollout(
+        z0=z0, g=g)
+    scaled, _ = DiscreteDMP().fit(demo, dt=0.01).rollout(z0=z0, g=g)
+    bulge = lambda z: float((z[0, :, 1] - z0[1]).abs().max())  # noqa: E731
+    assert bulge(similar) == pytest.approx(0.3, abs=0.02)
+    assert bulge(scaled) > 1.5  # the bulge x -6, flipped
+
+
+def test_similarity_broadcasts_rejects_degenerate_and_unknown_modes(bowed, reaches):
+    fitted = DiscreteDMP(scale_forcing="similarity").fit(bowed, dt=0.01)
+    goals = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.5, -0.0, -0.2]],
+                         dtype=torch.float64)  # the last: opposite to the demonstration's
+    z, _ = fitted.modulate(g=goals).rollout()
+    assert z.shape == (3, 80, 3)
+    torch.testing.assert_close(z[:, -1], goals, rtol=0, atol=1e-3)
+    back = torch.zeros((1, 80, 3), dtype=torch.float64)
+    back[0, :, 0] = torch.sin(torch.linspace(0.0, math.pi, 80, dtype=torch.float64))
+    with pytest.raises(ValueError, match="end where they start"):
+        DiscreteDMP(scale_forcing="similarity").fit(back, dt=0.01)
+    with pytest.raises(ValueError, match="scale_forcing must be True, False or 'similarity'"):
+        DiscreteDMP(scale_forcing="per-axis")

@@ -192,3 +192,27 @@ def test_estimate_frequency_rejects_constant_and_too_short_data():
     half_period = _sines(50, 0.01, math.pi, [[(1, 1.0)]])  # a quarter of a period
     with pytest.raises(ValueError, match="period"):
         estimate_frequency(half_period, 0.01)
+
+
+def test_similarity_maps_batch_like_a_loop_and_handle_one_dimension() -> None:
+    from motionlatent.dmp import similarity_maps
+
+    generator = torch.Generator().manual_seed(3)
+    u = torch.randn(4, 3, 3, generator=generator, dtype=torch.float64)
+    v = torch.randn(4, 3, 3, generator=generator, dtype=torch.float64)
+    v[1, 2] = -0.5 * u[1, 2]  # one opposite pair inside the batch
+    v[2, 0] = 0.0  # and one zero target
+    A = similarity_maps(u, v)
+    assert A.shape == (4, 3, 3, 3)
+    torch.testing.assert_close((A @ u[..., None])[..., 0], v, rtol=0, atol=1e-12)
+    for i in range(4):
+        for j in range(3):
+            torch.testing.assert_close(A[i, j], similarity_maps(u[i, j], v[i, j]), rtol=0,
+                                       atol=1e-15)
+    scale = torch.linalg.vector_norm(v, dim=-1) / torch.linalg.vector_norm(u, dim=-1)
+    gram = A.transpose(-1, -2) @ A
+    torch.testing.assert_close(gram, scale[..., None, None] ** 2 * torch.eye(
+        3, dtype=torch.float64).expand_as(gram), rtol=0, atol=1e-12)
+    # One dimension: the ratio, sign included (the scaled DMP's map).
+    torch.testing.assert_close(similarity_maps(torch.tensor([[2.0]]), torch.tensor([[-3.0]])),
+                               torch.tensor([[[-1.5]]]))
