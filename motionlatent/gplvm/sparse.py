@@ -45,6 +45,7 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import torch
+from scipy.linalg import blas
 from torch import nn
 
 from motionlatent._checks import as_matrix
@@ -109,6 +110,31 @@ def inducing_kmeans(Z: torch.Tensor, num_inducing: int, iterations: int = 25) ->
     return centres
 
 
+_TRSM = {torch.float64: blas.dtrsm, torch.float32: blas.strsm}
+
+
+def _solve_lower_(L: torch.Tensor, B: torch.Tensor, transpose: bool = False) -> torch.Tensor:
+    """``L^-1 B`` (or ``L^-T B``) written into ``B``, for lower ``L (M, M)`` and ``B (M, n)``.
+
+    ``B`` must be a contiguous (row-major) block; it is returned. On the CPU this is BLAS
+    ``trsm`` on the column-major view ``B^T`` (a right-hand solve, ``B^T L^-T``): the same
+    triangular solve as ``torch.linalg.solve_triangular``, without the column-major copy of
+    ``B`` in and out that torch makes (at ``N = 10^4``, ``M = 100`` those copies were about
+    a sixth of an evaluation). Elsewhere it is torch's solve, copied back.
+    """
+    trsm = _TRSM.get(B.dtype) if B.device.type == "cpu" and B.is_contiguous() else None
+    if trsm is None:
+        B.copy_(torch.linalg.solve_triangular(L.mT if transpose else L, B, upper=transpose))
+        return B
+    # B^T (column-major view of B) times op(L^T)^-1: L^-T for L^-1 B, L^-1 for L^-T B.
+    # L^T is the column-major view of L: upper triangular.
+    out = trsm(1.0, L.detach().numpy().T, B.numpy().T, side=1, lower=0,
+               trans_a=int(transpose), overwrite_b=1)
+    if not out.flags.f_contiguous or out.ctypes.data != B.data_ptr():
+        B.copy_(torch.from_numpy(out.T))  # scipy had to copy: write the result back
+    return B
+
+
 def _cross_kernel_gradient(
     E: torch.Tensor, Z_u: torch.Tensor, Z: torch.Tensor, b2: float
 ) -> tuple[torch.Tensor, torch.Tensor, float]:
@@ -157,6 +183,10 @@ def sparse_rbf_nll_and_gradient(
     -L_uu^-T (G_V V^T) L_uu^-1 / 2``, where ``G_V V^T = 2 G_T T + G_y V_y^T`` is ``M x M``.
     Per evaluation: two triangular solves with ``N`` right-hand sides and two ``M x (M + D)
     x N`` products, a few elementwise passes over ``(M, N)``, ``O(M^3)``; no autograd graph.
+    The solves are BLAS ``trsm`` in place (:func:`_solve_lower_`): at ``N = 10^4``, ``D = 74``,
+    ``M = 100`` an evaluation took 0.052 s of CPU against 0.062 s through
+    ``torch.linalg.solve_triangular`` (0.64 against 0.78 s at ``N = 10^5``), about 1.3x the
+    time of its two triangular solves and two products alone.
     Large problems are taken in chunks of points, in two passes (the statistics ``T``,
     ``V_y``, then the gradient, recomputing the chunk's ``K_uf`` and ``V``), so the ``(M,
     chunk)`` temporaries stay in cache: at ``N = 10^5``, ``M = 100`` whole ``(M, N)``
@@ -198,7 +228,7 @@ def sparse_rbf_nll_and_gradient(
         """``K_uf`` of the chunk and ``[V; Y^T]`` of the chunk (one buffer)."""
         K_uf = rbf_kernel(inducing, Z[rows], b1, b2)
         VY = torch.empty(M + D, K_uf.shape[1], dtype=Z.dtype, device=Z.device)
-        torch.linalg.solve_triangular(L_uu, K_uf, upper=False, out=VY[:M])
+        _solve_lower_(L_uu, VY[:M].copy_(K_uf))
         VY[M:] = Y[rows].T
         return K_uf, VY
 
@@ -245,7 +275,7 @@ def sparse_rbf_nll_and_gradient(
     grad_b2 = 0.0
     for rows in chunks:
         K_uf, VY = saved if saved is not None else v_and_y(rows)
-        E = torch.linalg.solve_triangular(L_uu.mT, G_TY @ VY, upper=True).mul_(K_uf)
+        E = _solve_lower_(L_uu, G_TY @ VY, transpose=True).mul_(K_uf)
         grad_Z[rows], grad_chunk, grad_b2_chunk = _cross_kernel_gradient(
             E, inducing, Z[rows], b2
         )
