@@ -185,8 +185,9 @@ def sparse_rbf_nll_and_gradient(
     x N`` products, a few elementwise passes over ``(M, N)``, ``O(M^3)``; no autograd graph.
     The solves are BLAS ``trsm`` in place (:func:`_solve_lower_`): at ``N = 10^4``, ``D = 74``,
     ``M = 100`` an evaluation took 0.052 s of CPU against 0.062 s through
-    ``torch.linalg.solve_triangular`` (0.64 against 0.78 s at ``N = 10^5``), about 1.3x the
-    time of its two triangular solves and two products alone.
+    ``torch.linalg.solve_triangular`` (0.64 against 0.78 s at ``N = 10^5``); its two
+    triangular solves and two products alone take 0.6 of that (the rest: the kernel's
+    ``exp``, the elementwise passes, the thin products with ``[Z | 1]``).
     Large problems are taken in chunks of points, in two passes (the statistics ``T``,
     ``V_y``, then the gradient, recomputing the chunk's ``K_uf`` and ``V``), so the ``(M,
     chunk)`` temporaries stay in cache: at ``N = 10^5``, ``M = 100`` whole ``(M, N)``
