@@ -24,7 +24,7 @@ from motionlatent.gplvm import (
     inducing_kmeans,
     inducing_subset,
 )
-from motionlatent.gplvm.sparse import sparse_rbf_nll_and_gradient
+from motionlatent.gplvm.sparse import _solve_lower_, sparse_rbf_nll_and_gradient
 from motionlatent.training import fit_gplvm
 from motionlatent.training.fit import LatentSpaceFitter
 
@@ -158,6 +158,28 @@ def test_closed_form_gradient_matches_autograd(approximation):
     model.nll().backward()
     for parameter, gradient in gradients.items():
         torch.testing.assert_close(parameter.grad, gradient, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+@pytest.mark.parametrize("transpose", [False, True])
+def test_in_place_triangular_solve_is_torchs(transpose, dtype):
+    """BLAS trsm on the row-major block: ``L^-1 B`` / ``L^-T B`` as torch solves it, in B."""
+    g = torch.Generator().manual_seed(1)
+    A = torch.randn(6, 6, generator=g, dtype=torch.float64)
+    L = torch.linalg.cholesky(A @ A.T + 6 * torch.eye(6, dtype=torch.float64)).to(dtype)
+    B = torch.randn(6, 11, generator=g, dtype=torch.float64).to(dtype)
+    want = torch.linalg.solve_triangular(L.mT if transpose else L, B, upper=transpose)
+    block = B.clone()
+    got = _solve_lower_(L, block, transpose=transpose)
+    assert got.data_ptr() == block.data_ptr()
+    tolerance = 1e-12 if dtype == torch.float64 else 1e-5
+    torch.testing.assert_close(got, want, rtol=tolerance, atol=tolerance)
+    # A non-contiguous block (a column slice) takes torch's solve, written back the same.
+    wide = torch.zeros(6, 13, dtype=dtype)
+    wide[:, 1:12] = B
+    torch.testing.assert_close(_solve_lower_(L, wide[:, 1:12], transpose), want,
+                               rtol=tolerance, atol=tolerance)
+    assert bool((wide[:, 0] == 0).all()) and bool((wide[:, 12] == 0).all())
 
 
 def test_chunked_evaluation_is_the_same_sum():
