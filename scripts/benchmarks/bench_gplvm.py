@@ -6,7 +6,10 @@ Prints one JSON object:
   ``(N, D) = (256, 6), (1024, 6), (2000, 63)``: the library's closed-form gradient as the
   trainer calls it (``GPLVM.nll_and_gradient``, no autograd), the same through autograd
   (``nll().backward()``, as with priors) and, as the reference, plain autograd through
-  ``cholesky`` + ``cholesky_solve``;
+  ``cholesky`` + ``cholesky_solve``; beside them, measured interleaved in the same run, the
+  linear-algebra floor (``floor_s``: a Cholesky factor and the inverse from it of the same
+  ``K``, as torch's ``cholesky`` + ``cholesky_inverse`` and as LAPACK ``potrf`` + ``potri``,
+  which the closed form calls) and ``over_floor``, the evaluation's multiple of the lower;
 - ``fit``: full fits on those sizes (wall time, L-BFGS iterations and evaluations, time per
   iteration, final NLL, reconstruction nMSE, whether the relative NLL change per trainer
   step fell below 1e-9 three times in a row);
@@ -27,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -35,6 +39,7 @@ import time
 import torch
 
 from _timing import median_seconds
+from scipy.linalg import lapack
 
 from motionlatent.gplvm import GPLVM, nmse
 from motionlatent.training import EarlyStopping, GPLVMLitModule, Trainer
@@ -92,6 +97,38 @@ def seconds_per_closed_form_evaluation(model: GPLVM, repeats: int) -> float:
             parameter.grad = gradient
 
     return median_closure_seconds(closure, repeats)
+
+
+def floor_seconds(model: GPLVM, repeats: int) -> dict:
+    """Median seconds of the factor + inverse of ``model``'s ``K``, torch's and LAPACK's.
+
+    Interleaved with the trainer's closure (same ``repeats``), so that the ratio sees the
+    same load; the ``K`` is formed once, outside the timing.
+    """
+    K = model.covariance().detach().clone()
+
+    def torch_floor() -> None:
+        torch.cholesky_inverse(torch.linalg.cholesky(K))
+
+    def lapack_floor() -> None:
+        factor, _ = lapack.dpotrf(K.numpy().T, lower=0, clean=0, overwrite_a=0)
+        lapack.dpotri(factor, lower=0, overwrite_c=1)
+
+    def closure() -> None:
+        model.nll_and_gradient()
+
+    timed = {"closed_form": closure, "torch_cholesky_inverse": torch_floor,
+             "lapack_potrf_potri": lapack_floor}
+    times: dict = {name: [] for name in timed}
+    for fn in timed.values():
+        fn()
+    for _ in range(repeats):
+        for name, fn in timed.items():
+            times[name].append(median_seconds(fn, 1)[0])
+    medians = {name: statistics.median(values) for name, values in times.items()}
+    floor = min(medians["torch_cholesky_inverse"], medians["lapack_potrf_potri"])
+    return {**{f"{name}_s": value for name, value in medians.items()},
+            "over_floor": medians["closed_form"] / floor}
 
 
 def median_closure_seconds(closure, repeats: int) -> float:
@@ -196,6 +233,8 @@ def main() -> None:
             "closed_form_through_autograd_s": fused,
             "autograd_s": plain,
             "speedup": plain / closed_form,
+            "floor": floor_seconds(model, evaluations),
+            "load_average": os.getloadavg(),
         }
         progress(
             "evaluation", f"{num_data}x{data_dim}", result["evaluation"][f"{num_data}x{data_dim}"]

@@ -21,9 +21,12 @@ For each data set and N (PCA init, float64, one thread):
   form) at ``M = 50, 100, 200``, and the log-log slope of time vs N at each M;
 - ``fit`` (N <= 10^4): ``fit_gplvm`` (L-BFGS, strong Wolfe) of ``SparseGPLVM`` with
   ``M = --num-inducing`` from k-means inducing inputs until the relative bound change per
-  trainer step (20 iterations) stays below ``--min-rel-delta`` three times, or ``--fit-budget``
-  seconds: wall time, evaluations, final ``nll``, reconstruction nMSE (``motionlatent.
-  evaluation.nmse``, data units);
+  trainer step (20 iterations) stays below ``--min-rel-delta`` three times ("converged"), or
+  ``--fit-budget`` seconds: wall time, the process's CPU time (what the shared machine's
+  load inflates least), evaluations, final ``nll``, reconstruction nMSE (``motionlatent.
+  evaluation.nmse``, data units), the load average; ``--history`` sets the L-BFGS pairs
+  (default the library's 600; at N = 10^4 a direction from 600 pairs of 20,200 numbers
+  costs about 0.8 of an evaluation, from 50 about 0.08);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps: wall time, final full bound, the
   collapsed bound at the learnt latents and hyperparameters (the gap is how far ``q(u)`` is
@@ -42,6 +45,7 @@ Timings drift 2x with the machine's load: compare ratios within one run.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -64,7 +68,7 @@ from motionlatent.data import read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.threads import set_num_threads
-from motionlatent.training import fit_gplvm
+from motionlatent.training import default_optimizer, fit_gplvm
 
 HERE = Path(__file__).resolve().parent
 PUMA_PLACEMENT = {"centre": (0.62, 0.0, -0.05), "plane_axes": ((0, 1, 0), (0, 0, 1))}
@@ -136,10 +140,18 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
     return median_seconds(model.nll_and_gradient, repeats)[0]
 
 
-def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float) -> dict:
-    """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget."""
+def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
+               history: int | None = None) -> dict:
+    """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
+
+    ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
+    """
     trace: list[tuple[float, float]] = []
     evaluate = model.nll_and_gradient
+    optimizer = (default_optimizer if history is None
+                 else functools.partial(default_optimizer, history_size=history))
+    load_start = os.getloadavg()
+    cpu_start = time.process_time()
     start = time.perf_counter()
 
     def recorded():
@@ -151,14 +163,22 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float) -> dict:
 
     model.nll_and_gradient = recorded
     try:
-        fit_gplvm(model, max_steps=100_000, min_rel_delta=min_rel_delta, patience=3)
+        # One thread as everywhere in this benchmark: fit_gplvm's "auto" would give a model of
+        # N >= 4096 points every core, and with two threads on the shared 2-core machine an
+        # N = 10^4 evaluation took 0.26 s of CPU instead of 0.05 s.
+        fit_gplvm(model, optimizer=optimizer, max_steps=100_000, min_rel_delta=min_rel_delta,
+                  patience=3, num_threads=1)
     finally:
         del model.nll_and_gradient
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     with torch.no_grad():
         recon = nmse(model.reconstruct(), model.Y * model.data_scale + model.data_mean)
     return {
         "wall_s": wall,
+        "cpu_s": cpu,
+        "load_average": [load_start, os.getloadavg()],
+        "history": history,
         "evaluations": len(trace),
         "s_per_evaluation": wall / len(trace),
         "final_nll": trace[-1][1],
@@ -178,7 +198,7 @@ def stochastic_fit(Y: torch.Tensor, scale_data: bool, num_inducing: int, batch_s
                                   scale_data=scale_data)
     setup = time.perf_counter() - start
     fit_gplvm(model, optimizer=lambda p: torch.optim.Adam(p, lr=0.01), max_steps=steps,
-              min_rel_delta=0.0, patience=steps + 1, seed=0)
+              min_rel_delta=0.0, patience=steps + 1, seed=0, num_threads=1)
     wall = time.perf_counter() - start
     with torch.no_grad():
         full = float(model.nll())
@@ -238,6 +258,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="evaluations per timing")
     parser.add_argument("--fit-budget", type=float, default=300.0, help="seconds per fit")
     parser.add_argument("--min-rel-delta", type=float, default=1e-7)
+    parser.add_argument("--history", type=int, default=None,
+                        help="L-BFGS pairs of the fits (default: the library's)")
     parser.add_argument("--batch-size", type=int, default=1000)
     parser.add_argument("--stochastic-steps", type=int, default=3000)
     parser.add_argument("--bvh", default=None, help="BVH capture for the skeleton data set")
@@ -297,14 +319,16 @@ def main() -> None:
             if N <= args.exact_max:
                 exact = GPLVM(Y, 2, scale_data=scale_data)
                 figures["exact"] = {"evaluation_s": evaluation_seconds(exact, args.repeats)}
-                figures["exact"]["fit"] = traced_fit(exact, args.fit_budget, args.min_rel_delta)
+                figures["exact"]["fit"] = traced_fit(exact, args.fit_budget, args.min_rel_delta,
+                                                  args.history)
                 progress(data=name, N=N, exact={k: v for k, v in figures["exact"]["fit"].items()
                                                 if k != "trace"})
             if N <= 10_000 or args.quick:
                 model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing, scale_data=scale_data)
                 start_model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing,
                                           scale_data=scale_data)
-                figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta)
+                figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
+                                            args.history)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
                                               if k != "trace"})
                 if args.peers and N in peer_sizes:
