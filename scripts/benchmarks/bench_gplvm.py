@@ -41,6 +41,7 @@ import torch
 from _timing import median_seconds
 from scipy.linalg import lapack
 
+from motionlatent._io import write_json
 from motionlatent.gplvm import GPLVM, nmse
 from motionlatent.training import EarlyStopping, GPLVMLitModule, Trainer
 from motionlatent.threads import set_num_threads
@@ -187,6 +188,7 @@ def main() -> None:
         help="torch and BLAS threads (1, as the app: 2 made the 256 fit 35 %% slower)",
     )
     parser.add_argument("--quick", action="store_true", help="only N = 256")
+    parser.add_argument("--output", default=None, help="also write the JSON to this file")
     parser.add_argument(
         "--max-steps",
         type=int,
@@ -251,6 +253,8 @@ def main() -> None:
         result["scaling"][key] = median_fit(manifold(num_data, 6), args.repeats, steps)
         progress("scaling", key, result["scaling"][key])
     print(json.dumps(result, indent=1))
+    if args.output:
+        write_json(args.output, result, indent=1)
 
 
 if __name__ == "__main__":

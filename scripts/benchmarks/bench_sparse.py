@@ -63,7 +63,7 @@ import torch
 from _timing import median_seconds
 
 import motionlatent as ml
-from motionlatent._io import save_torch
+from motionlatent._io import save_torch, write_json
 from motionlatent.data import read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
@@ -274,6 +274,7 @@ def main() -> None:
     parser.add_argument("--evaluation-only", action="store_true",
                         help="only the evaluation timings and their slopes (no fits)")
     parser.add_argument("--quick", action="store_true", help="N = 1000, 2000 only, short fits")
+    parser.add_argument("--output", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
     set_num_threads(1)
     torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
@@ -361,6 +362,8 @@ def main() -> None:
         result["datasets"][name] = entry
     result["load_average_end"] = os.getloadavg()
     print(json.dumps(result, indent=1))
+    if args.output:
+        write_json(args.output, result, indent=1)
 
 
 if __name__ == "__main__":
