@@ -631,12 +631,16 @@ class StochasticSparseGPLVM(SparseGPLVM):
     Args:
         Y, latent_dim: as :class:`SparseGPLVM`.
         batch_size: ``B``, points per step (capped at ``N``).
+        q_update_every: every this many :meth:`training_nll` calls, set ``q(u)`` to its
+            optimum at the current latents and hyperparameters first (:meth:`optimal_q_`,
+            one ``O(N M^2)`` pass); ``0`` (default): never, ``q(u)`` follows its gradient.
         **options: the keyword arguments of :class:`SparseGPLVM` (``approximation`` must
             stay ``"vfe"``: the uncollapsed bound is the variational one).
     """
 
     def __init__(
-        self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000, **options: Any
+        self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000, q_update_every: int = 0,
+        **options: Any,
     ) -> None:
         if options.get("approximation", "vfe") != "vfe":
             raise ValueError(
@@ -647,11 +651,26 @@ class StochasticSparseGPLVM(SparseGPLVM):
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
         self.batch_size = min(batch_size, self.num_data)
-        with torch.no_grad():
-            posterior = super()._posterior()
-            root = torch.linalg.cholesky(posterior.covariance)
-        self.q_mean = nn.Parameter(posterior.mean.clone())
-        self.q_sqrt = nn.Parameter(root.clone())
+        if (isinstance(q_update_every, bool) or not isinstance(q_update_every, int)
+                or q_update_every < 0):
+            raise ValueError(f"q_update_every must be an int >= 0, got {q_update_every!r}")
+        self.q_update_every = q_update_every
+        self._training_calls = 0
+        M, D = self.num_inducing, self.data_dim
+        self.q_mean = nn.Parameter(self.Y.new_zeros(M, D))
+        self.q_sqrt = nn.Parameter(self.Y.new_zeros(M, M))
+        self.optimal_q_()
+
+    @torch.no_grad()
+    def optimal_q_(self) -> None:
+        """Set ``q(u)`` (in place) to the collapsed bound's optimum at the current state.
+
+        Then ``nll()`` equals :class:`SparseGPLVM`'s ``nll()`` at the same latents, inducing
+        inputs and hyperparameters. One pass over all ``N`` points (``O(N M^2)``).
+        """
+        posterior = SparseGPLVM._posterior(self)
+        self.q_mean.copy_(posterior.mean)
+        self.q_sqrt.copy_(torch.linalg.cholesky(posterior.covariance))
 
     @property
     def sparse_options(self) -> dict[str, Any]:
@@ -659,7 +678,7 @@ class StochasticSparseGPLVM(SparseGPLVM):
         ``batch_size``."""
         options = super().sparse_options
         del options["approximation"]
-        return {**options, "batch_size": self.batch_size}
+        return {**options, "batch_size": self.batch_size, "q_update_every": self.q_update_every}
 
     def _covariance_root(self) -> torch.Tensor:
         return torch.tril(self.q_sqrt)
@@ -708,7 +727,11 @@ class StochasticSparseGPLVM(SparseGPLVM):
         return value
 
     def training_nll(self) -> torch.Tensor:
-        """:meth:`minibatch_nll` on ``batch_size`` points drawn without replacement."""
+        """:meth:`minibatch_nll` on ``batch_size`` points drawn without replacement
+        (after :meth:`optimal_q_` on every ``q_update_every``-th call, if set)."""
+        self._training_calls += 1
+        if self.q_update_every and self._training_calls % self.q_update_every == 0:
+            self.optimal_q_()
         if self.batch_size == self.num_data:
             return self.nll()
         index = torch.randperm(self.num_data, device=self.Y.device)[: self.batch_size]

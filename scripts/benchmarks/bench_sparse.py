@@ -28,7 +28,8 @@ For each data set and N (PCA init, float64, one thread):
   (default the library's 600; at N = 10^4 a direction from 600 pairs of 20,200 numbers
   costs about 0.8 of an evaluation, from 50 about 0.08);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
-  ``--batch-size``) for ``--stochastic-steps`` steps: wall time, final full bound, the
+  ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
+  ``--q-update-every`` steps if set: wall time, final full bound, the
   collapsed bound at the learnt latents and hyperparameters (the gap is how far ``q(u)`` is
   from its optimum), reconstruction nMSE;
 - ``exact`` (N <= 2000): the exact ``GPLVM``'s evaluation time and fit on the same data.
@@ -190,12 +191,12 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
 
 
 def stochastic_fit(Y: torch.Tensor, scale_data: bool, num_inducing: int, batch_size: int,
-                   steps: int) -> dict:
+                   steps: int, q_update_every: int = 0) -> dict:
     """Adam on mini-batches of the uncollapsed bound; the full and collapsed bounds after."""
     torch.manual_seed(0)
     start = time.perf_counter()
     model = StochasticSparseGPLVM(Y, 2, num_inducing=num_inducing, batch_size=batch_size,
-                                  scale_data=scale_data)
+                                  scale_data=scale_data, q_update_every=q_update_every)
     setup = time.perf_counter() - start
     fit_gplvm(model, optimizer=lambda p: torch.optim.Adam(p, lr=0.01), max_steps=steps,
               min_rel_delta=0.0, patience=steps + 1, seed=0, num_threads=1)
@@ -214,6 +215,7 @@ def stochastic_fit(Y: torch.Tensor, scale_data: bool, num_inducing: int, batch_s
             "setup_s": setup,
             "steps": steps,
             "batch_size": batch_size,
+            "q_update_every": q_update_every,
             "epochs": steps * batch_size / Y.shape[0],
             "final_nll": full,
             "collapsed_nll_at_result": float(collapsed.nll()),
@@ -262,6 +264,8 @@ def main() -> None:
                         help="L-BFGS pairs of the fits (default: the library's)")
     parser.add_argument("--batch-size", type=int, default=1000)
     parser.add_argument("--stochastic-steps", type=int, default=3000)
+    parser.add_argument("--q-update-every", type=int, default=0,
+                        help="StochasticSparseGPLVM's q_update_every (0: q(u) by Adam only)")
     parser.add_argument("--bvh", default=None, help="BVH capture for the skeleton data set")
     parser.add_argument("--datasets", default="puma,skeleton")
     parser.add_argument("--peers", default=None, help="python of a venv with GPy and gpytorch")
@@ -351,7 +355,8 @@ def main() -> None:
                                                     for k, v in peers.items()})
             if N >= 100_000 and not args.quick:
                 figures["stochastic"] = stochastic_fit(Y, scale_data, args.num_inducing,
-                                                       args.batch_size, args.stochastic_steps)
+                                                       args.batch_size, args.stochastic_steps,
+                                                       args.q_update_every)
                 progress(data=name, N=N, stochastic=figures["stochastic"])
             entry["sizes"][str(N)] = figures
         entry["evaluation_slope"] = {

@@ -122,6 +122,31 @@ def test_stochastic_bound_at_its_initial_q_is_the_collapsed_bound():
     torch.testing.assert_close(var_s, var_c)
 
 
+def test_optimal_q_update_returns_to_the_collapsed_bound():
+    """After q(u) and the rest have moved, optimal_q_ lowers the full bound to the collapsed
+    bound at the same state; q_update_every=3 does so on every third training_nll call."""
+    Y = cylinder(8)
+    stochastic = StochasticSparseGPLVM(Y, 2, num_inducing=12, batch_size=16, q_update_every=3)
+    with torch.no_grad():
+        stochastic.raw_lengthscale.add_(0.2)
+        stochastic.latents.mul_(1.1)
+        stochastic.q_mean.mul_(0.9)
+    collapsed = SparseGPLVM(Y, 2, num_inducing=12, Z_init=stochastic.Z.detach(),
+                            inducing_init=stochastic.inducing.detach())
+    collapsed.load_state_dict({k: v for k, v in stochastic.state_dict().items()
+                               if not k.startswith("q_")})
+    moved = _nll(stochastic)
+    assert moved > _nll(collapsed) + 1.0  # the stale q(u) is strictly worse
+    stochastic.training_nll()
+    stochastic.training_nll()
+    assert _nll(stochastic) == pytest.approx(moved, rel=1e-12)  # two calls: q(u) untouched
+    stochastic.training_nll()
+    assert _nll(stochastic) == pytest.approx(_nll(collapsed), rel=1e-10)
+    assert stochastic.sparse_options["q_update_every"] == 3
+    with pytest.raises(ValueError, match="q_update_every"):
+        StochasticSparseGPLVM(Y, 2, num_inducing=4, q_update_every=-1)
+
+
 def test_stochastic_minibatches_are_unbiased_and_exact_at_m_equals_n():
     exact, stochastic = _pair("vfe", StochasticSparseGPLVM, batch_size=10)
     assert _nll(stochastic) == pytest.approx(_nll(exact), rel=1e-10)
