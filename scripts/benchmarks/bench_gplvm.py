@@ -6,7 +6,10 @@ Prints one JSON object:
   ``(N, D) = (256, 6), (1024, 6), (2000, 63)``: the library's closed-form gradient as the
   trainer calls it (``GPLVM.nll_and_gradient``, no autograd), the same through autograd
   (``nll().backward()``, as with priors) and, as the reference, plain autograd through
-  ``cholesky`` + ``cholesky_solve``;
+  ``cholesky`` + ``cholesky_solve``; beside them, measured interleaved in the same run, the
+  linear-algebra floor (``floor_s``: a Cholesky factor and the inverse from it of the same
+  ``K``, as torch's ``cholesky`` + ``cholesky_inverse`` and as LAPACK ``potrf`` + ``potri``,
+  which the closed form calls) and ``over_floor``, the evaluation's multiple of the lower;
 - ``fit``: full fits on those sizes (wall time, L-BFGS iterations and evaluations, time per
   iteration, final NLL, reconstruction nMSE, whether the relative NLL change per trainer
   step fell below 1e-9 three times in a row);
@@ -27,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -35,7 +39,9 @@ import time
 import torch
 
 from _timing import median_seconds
+from scipy.linalg import lapack
 
+from motionlatent._io import write_json
 from motionlatent.gplvm import GPLVM, nmse
 from motionlatent.training import EarlyStopping, GPLVMLitModule, Trainer
 from motionlatent.threads import set_num_threads
@@ -94,6 +100,38 @@ def seconds_per_closed_form_evaluation(model: GPLVM, repeats: int) -> float:
     return median_closure_seconds(closure, repeats)
 
 
+def floor_seconds(model: GPLVM, repeats: int) -> dict:
+    """Median seconds of the factor + inverse of ``model``'s ``K``, torch's and LAPACK's.
+
+    Interleaved with the trainer's closure (same ``repeats``), so that the ratio sees the
+    same load; the ``K`` is formed once, outside the timing.
+    """
+    K = model.covariance().detach().clone()
+
+    def torch_floor() -> None:
+        torch.cholesky_inverse(torch.linalg.cholesky(K))
+
+    def lapack_floor() -> None:
+        factor, _ = lapack.dpotrf(K.numpy().T, lower=0, clean=0, overwrite_a=0)
+        lapack.dpotri(factor, lower=0, overwrite_c=1)
+
+    def closure() -> None:
+        model.nll_and_gradient()
+
+    timed = {"closed_form": closure, "torch_cholesky_inverse": torch_floor,
+             "lapack_potrf_potri": lapack_floor}
+    times: dict = {name: [] for name in timed}
+    for fn in timed.values():
+        fn()
+    for _ in range(repeats):
+        for name, fn in timed.items():
+            times[name].append(median_seconds(fn, 1)[0])
+    medians = {name: statistics.median(values) for name, values in times.items()}
+    floor = min(medians["torch_cholesky_inverse"], medians["lapack_potrf_potri"])
+    return {**{f"{name}_s": value for name, value in medians.items()},
+            "over_floor": medians["closed_form"] / floor}
+
+
 def median_closure_seconds(closure, repeats: int) -> float:
     """Median wall time of ``closure()`` over ``repeats`` calls, after one warm-up call."""
     closure()
@@ -150,6 +188,7 @@ def main() -> None:
         help="torch and BLAS threads (1, as the app: 2 made the 256 fit 35 %% slower)",
     )
     parser.add_argument("--quick", action="store_true", help="only N = 256")
+    parser.add_argument("--output", default=None, help="also write the JSON to this file")
     parser.add_argument(
         "--max-steps",
         type=int,
@@ -196,6 +235,8 @@ def main() -> None:
             "closed_form_through_autograd_s": fused,
             "autograd_s": plain,
             "speedup": plain / closed_form,
+            "floor": floor_seconds(model, evaluations),
+            "load_average": os.getloadavg(),
         }
         progress(
             "evaluation", f"{num_data}x{data_dim}", result["evaluation"][f"{num_data}x{data_dim}"]
@@ -212,6 +253,8 @@ def main() -> None:
         result["scaling"][key] = median_fit(manifold(num_data, 6), args.repeats, steps)
         progress("scaling", key, result["scaling"][key])
     print(json.dumps(result, indent=1))
+    if args.output:
+        write_json(args.output, result, indent=1)
 
 
 if __name__ == "__main__":
