@@ -88,8 +88,8 @@ def fit_gplvm(
         hyperparameter_scale: preconditioning of the hyperparameters
             (``GPLVMLitModule``; 1: none).
         num_threads: intra-op threads during the fit (restored afterwards): an int,
-            ``"auto"`` (:func:`motionlatent.threads.recommended_threads` for this model's
-            size) or ``None`` (leave torch's and the BLAS's settings alone).
+            ``"auto"`` (:func:`motionlatent.threads.recommended_threads` for the size of this
+            model's factorisations: ``N``, or ``M`` for a sparse model) or ``None`` (leave torch's and the BLAS's settings alone).
         default_root_dir: where ``ModelCheckpoint(dirpath=None)`` writes.
         name: what progress lines call this fit.
         device: fit on this device (e.g. ``"cuda"``; ``None``: the :func:`devices.using`
@@ -120,7 +120,11 @@ def fit_gplvm(
     )
     module = GPLVMLitModule(model, optimizer=optimizer, hyperparameter_scale=hyperparameter_scale)
     if num_threads == "auto":
-        num_threads = threads.recommended_threads(model.num_data)
+        # Sized by the model's factorisations: N x N for the exact GPLVM, M x M for a sparse
+        # one, whose (M, N) products are thin (two threads cost 5x the CPU per evaluation at
+        # N = 10^4, M = 100 on a loaded 2-core machine: scripts/benchmarks/NOTES.md).
+        num_threads = threads.recommended_threads(getattr(model, "num_inducing",
+                                                          model.num_data))
     home = model.Y.device
     if target is not None:
         model.to(target)
