@@ -277,8 +277,9 @@ def order_sequences(
     latent_dim = Z.shape[1]
     if not 0 <= axis < latent_dim:
         raise ValueError(f"axis must be in [0, {latent_dim}), got {axis}")
-    target_rank = torch.empty(len(order), dtype=Z.dtype)
-    target_rank[order] = torch.arange(len(order), dtype=Z.dtype)
+    # Rank bookkeeping of a few sequences: on the CPU, where the means are brought.
+    target_rank = torch.empty(len(order), dtype=Z.dtype, device="cpu")
+    target_rank[order] = torch.arange(len(order), dtype=Z.dtype, device="cpu")
 
     def agreement(candidate: torch.Tensor) -> float:
         means = torch.stack([candidate[s, axis].mean() for s in slices]).cpu()
