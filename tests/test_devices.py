@@ -23,7 +23,7 @@ from motionlatent.gplvm import GPLVM, likelihood
 from motionlatent.kinematics import Robot
 from motionlatent.pipeline import run_grid, run_pipeline
 from motionlatent.training import LatentSpaceFitter, fit_latent_space
-from tests.helpers.device_checks import FactoryCalls
+from helpers.device_checks import FactoryCalls
 
 needs_cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
 FIT = LatentSpaceFitter(model=GPLVM, trainer={"max_steps": 4, "enable_progress_bar": False})

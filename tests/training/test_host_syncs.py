@@ -19,7 +19,7 @@ from motionlatent import devices
 from motionlatent.gplvm import likelihood
 from motionlatent.training import GPLVMLitModule, Trainer, trainer as trainer_module
 from motionlatent.training.lbfgs import CompactLBFGS
-from tests.helpers.device_checks import HostSyncs
+from helpers.device_checks import HostSyncs
 
 needs_cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
 
