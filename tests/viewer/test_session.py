@@ -99,13 +99,11 @@ def test_a_grid_space_has_nothing_to_synthesise(planar_space):
 
 @pytest.mark.mocap
 def test_skeleton_from_an_export_poses_like_the_punch_set(tmp_path):
-    from motionlatent.data import load_punches, mocap_dir
+    from motionlatent.data import load_punches, mocap_file
     from motionlatent.viewer import SkeletonBody, skeleton_metadata
 
-    path = mocap_dir() / "cmu_14_03_excerpt.bvh"
-    if not path.is_file():
-        pytest.skip(f"real capture {path} not found (set MOTIONLATENT_MOCAP_DIR)")
-    punches = load_punches(path)
+    # The CMU excerpt ships (compressed): this runs on every install.
+    punches = load_punches(mocap_file("cmu_14_03_excerpt.bvh"))
     model = GPLVM(torch.cat(punches.Y_list), 2, Z_init=init_pca,
                   sequence_lengths=[len(y) for y in punches.Y_list])
     export_latent_space(model, tmp_path / "p.pt",
