@@ -5,6 +5,9 @@ _partial_: true
 latent_dim: 2
 num_inducing: 100
 batch_size: 1000
+# q(u) reset to its optimum once per pass over the data: at N = 10^5 (3000 Adam steps) the
+# reconstruction nMSE went 0.186 -> 0.098 for 30 % more time (scripts/benchmarks/NOTES.md).
+q_update_every: epoch
 inducing_init:
   _target_: motionlatent.gplvm.inducing_kmeans
   _partial_: true

@@ -633,14 +633,17 @@ class StochasticSparseGPLVM(SparseGPLVM):
         batch_size: ``B``, points per step (capped at ``N``).
         q_update_every: every this many :meth:`training_nll` calls, set ``q(u)`` to its
             optimum at the current latents and hyperparameters first (:meth:`optimal_q_`,
-            one ``O(N M^2)`` pass); ``0`` (default): never, ``q(u)`` follows its gradient.
+            one ``O(N M^2)`` pass); ``"epoch"``: once per pass over the data (every
+            ``ceil(N / batch_size)`` calls; at N = 10^5 this halved the reconstruction
+            nMSE of a 3000-step fit for 30 % more time, ``scripts/benchmarks/NOTES.md``);
+            ``0`` (default): never, ``q(u)`` follows its gradient.
         **options: the keyword arguments of :class:`SparseGPLVM` (``approximation`` must
             stay ``"vfe"``: the uncollapsed bound is the variational one).
     """
 
     def __init__(
-        self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000, q_update_every: int = 0,
-        **options: Any,
+        self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000,
+        q_update_every: int | str = 0, **options: Any,
     ) -> None:
         if options.get("approximation", "vfe") != "vfe":
             raise ValueError(
@@ -651,9 +654,12 @@ class StochasticSparseGPLVM(SparseGPLVM):
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
         self.batch_size = min(batch_size, self.num_data)
+        if q_update_every == "epoch":
+            q_update_every = -(-self.num_data // self.batch_size)
         if (isinstance(q_update_every, bool) or not isinstance(q_update_every, int)
                 or q_update_every < 0):
-            raise ValueError(f"q_update_every must be an int >= 0, got {q_update_every!r}")
+            raise ValueError(f"q_update_every must be an int >= 0 or 'epoch', got "
+                             f"{q_update_every!r}")
         self.q_update_every = q_update_every
         self._training_calls = 0
         M, D = self.num_inducing, self.data_dim

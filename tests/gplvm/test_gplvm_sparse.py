@@ -145,6 +145,12 @@ def test_optimal_q_update_returns_to_the_collapsed_bound():
     assert stochastic.sparse_options["q_update_every"] == 3
     with pytest.raises(ValueError, match="q_update_every"):
         StochasticSparseGPLVM(Y, 2, num_inducing=4, q_update_every=-1)
+    # "epoch": once per pass over the data, ceil(N / batch_size) calls.
+    per_epoch = StochasticSparseGPLVM(Y, 2, num_inducing=4, batch_size=16,
+                                      q_update_every="epoch")
+    assert per_epoch.q_update_every == -(-Y.shape[0] // 16) and per_epoch.q_update_every > 1
+    with pytest.raises(ValueError, match="or 'epoch'"):
+        StochasticSparseGPLVM(Y, 2, num_inducing=4, q_update_every="every")
 
 
 def test_stochastic_minibatches_are_unbiased_and_exact_at_m_equals_n():
