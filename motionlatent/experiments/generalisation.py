@@ -191,25 +191,28 @@ class Variation:
 _DT = 0.02  # 51 samples per 1 s reach: small GPLVM fits (4 x 51 training points)
 _JITTER = dict(placement_jitter=0.02, rotation_jitter=0.1)
 _VERTICAL = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+#: The parallel families' off_midway reach offsets (the held-out reach 0.3 of the way from
+#: its neighbour at -0.075 to the one at 0.075); read only (copied into the options).
+_PARALLEL_OFF_MIDWAY = dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15))
 
 FAMILIES: dict[str, Family] = {
     family.name: family for family in (
         Family("parallel_vertical", parallel_reaches,
                dict(num_reaches=5, spacing=0.075, length=0.3, num_steps=51,
                     centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, **_JITTER),
-               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               0, 2, _PARALLEL_OFF_MIDWAY,
                "today's preset: 0.3 m lateral reaches stacked vertically in the plane x = 0.62"),
         Family("parallel_radial", parallel_reaches,
                dict(num_reaches=5, spacing=0.075, length=0.25, num_steps=51,
                     centre=(0.625, 0.0, 0.0), plane_axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
                     **_JITTER),
-               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               0, 2, _PARALLEL_OFF_MIDWAY,
                "horizontal plane z = 0: 0.25 m reaches radially away from the base (along "
                "x), 0.075 m apart along y"),
         Family("parallel_long", parallel_reaches,
                dict(num_reaches=5, spacing=0.075, length=0.5, num_steps=51,
                     centre=(0.62, 0.0, -0.1), plane_axes=_VERTICAL, **_JITTER),
-               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               0, 2, _PARALLEL_OFF_MIDWAY,
                "long 0.5 m lateral reaches in the plane x = 0.62"),
         Family("star", star,
                dict(num_reaches=5, num_steps=51, centre=(0.62, -0.15, -0.15),
@@ -232,7 +235,7 @@ EXTRA_FAMILIES: dict[str, Family] = {
                dict(num_reaches=5, spacing=0.075, length=0.3, num_steps=51,
                     centre=(0.62, 0.0, -0.05), plane_axes=_VERTICAL, bulge=0.02,
                     bulge_growth=2.0, **_JITTER),
-               0, 2, dict(offsets=(-0.15, -0.075, -0.03, 0.075, 0.15)),
+               0, 2, _PARALLEL_OFF_MIDWAY,
                "parallel_vertical's reaches bowed sideways by 0.02 + 2 v^2 m (v: the "
                "reach's offset; 0.065 m at the outer reaches, 0.02 m at the middle one): "
                "not affine images of one reach", straight=False),

@@ -46,11 +46,11 @@ import torch
 from motionlatent import threads
 from motionlatent.data.punches import PunchSet, load_punches
 from motionlatent.dmp import DiscreteDMP
+from motionlatent.evaluation.baselines import blend
 from motionlatent.evaluation.errors import NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.experiments.punch import align_turns
 from motionlatent.experiments.punch_policy import PhaseHeightSpace, cross_validated_scale
 from motionlatent.gplvm import GPLVM
-from motionlatent.gplvm.shape_alignment import resample_sequence
 from motionlatent.pipeline import decode
 from motionlatent.training import fit_latent_space
 
@@ -193,8 +193,7 @@ def _synthesise(method: str, take: _Take, model: GPLVM | PhaseHeightSpace | None
     if method == "phase_height":
         return model.synthesise(height, num_steps, take.peak_height)
     if method == "blend":
-        return (1 - w) * resample_sequence(take.Y[a], num_steps) + w * resample_sequence(
-            take.Y[b], num_steps)
+        return blend([take.Y[a], take.Y[b]], [1 - w, w], num_steps)
     Z = dict(zip(train, model.Z.detach().split([len(take.Y[m]) for m in train])))
     if method == "paper":
         rep = min(train, key=lambda m: abs(take.heights[m] - height))
@@ -209,8 +208,7 @@ def _synthesise(method: str, take: _Take, model: GPLVM | PhaseHeightSpace | None
     z_ends = model.project(torch.stack([start, goal])).detach()
 
     def generate(weight: float) -> torch.Tensor:
-        demo = (1 - weight) * resample_sequence(Z[a], num_steps) + weight * resample_sequence(
-            Z[b], num_steps)
+        demo = blend([Z[a], Z[b]], [1 - weight, weight], num_steps)
         policy = DiscreteDMP(scale_forcing=False).fit(demo[None], dt=dt)
         out = policy.modulate(z0=z_ends[:1], g=z_ends[1:]).rollout(num_steps=num_steps)
         return decode(model, out[0][0].detach()).detach()
