@@ -13,6 +13,25 @@
 ``run_pipeline`` chains them, evaluates nMSE (``motionlatent.evaluation``) in latent, joint
 and task space and returns a ``PipelineResult`` holding every intermediate tensor.
 
+How the new movement is made (``interpolation``; issue 12's generalisation benchmark,
+``docs/results/generalisation.md``, chose the default):
+
+- ``"conditioned"`` (default): a fresh copy of the policy is fitted to the time-normalised
+  weighted blend of the two neighbours' latent paths (``evaluation.baselines.blend``) and
+  carried to the new start and goal (discrete; with ``DiscreteDMP(scale_forcing=
+  "similarity")`` by the rotation and uniform scale of the displacement) or rolled out as
+  fitted (periodic: the blend's amplitude and baseline);
+- ``"representative"`` (the paper's method): the representative's policy, modulated with
+  the neighbours' CP parameters averaged.
+
+``register_time`` (``motionlatent.registration``) first replays every training reach along
+the common phase, the mean of the reaches' task-space progress; the latent space and the
+policies are fitted to the registered joint paths, the reproduced training movements are
+replayed back along their own progress, and the new movement comes out along the common
+phase. The paper's method (Table 2) is ``interpolation="representative",
+register_time=False`` with ``DiscreteDMP()`` (the scaled forcing), the app's
+``pipeline=paper``.
+
 Devices: given a ``device`` (or inside a ``devices.using`` block), the runners move their
 inputs there, run IK, the fit, the DMPs, decoding, FK and the evaluation on it, and return
 their result on the CPU, ready for plots and files (``motionlatent.devices`` says what runs
@@ -41,13 +60,17 @@ from motionlatent.evaluation import (
     summarise,
     summarise_cells,
 )
+from motionlatent.evaluation.baselines import blend
 from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
+from motionlatent.registration import TimeRegistration, register_time as time_registration
 
 __all__ = [
+    "INTERPOLATIONS",
     "GridResult",
     "PipelineResult",
     "decode",
+    "default_policy",
     "grid_topology",
     "run_grid",
     "run_latent_pipeline",
@@ -57,6 +80,19 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: How the new movement between two neighbours is made (module docstring); the first is
+#: the default.
+INTERPOLATIONS = ("conditioned", "representative")
+
+def default_policy(periodic: bool) -> DiscreteDMP | PeriodicDMP:
+    """The unfitted policy ``run_pipeline`` uses when given none: ``PeriodicDMP()`` for
+    rhythmic movements, else ``DiscreteDMP(scale_forcing="similarity")`` (the app's default
+    ``policy`` group, ``discrete_similarity``): with the conditioned interpolation the
+    per-axis scaled forcing can multiply a latent excursion many times over where the
+    neighbours' blend barely moves along one latent axis; the similarity is axis-free."""
+    return PeriodicDMP() if periodic else DiscreteDMP(scale_forcing="similarity")
+
 
 def require_ik(
     robot: Robot, x: torch.Tensor, *, trajectory: bool, **ik_options: Any
@@ -91,6 +127,9 @@ def _moved(value: Any, device: torch.device) -> Any:
     (new containers), modules (moved in place)."""
     if isinstance(value, (torch.Tensor, nn.Module)):
         return value.to(device)
+    if isinstance(value, TimeRegistration):
+        return TimeRegistration(_moved(value.progress, device), _moved(value.phase, device),
+                                value.identity)
     if isinstance(value, (list, tuple)):
         return type(value)(_moved(item, device) for item in value)
     if isinstance(value, dict):
@@ -112,7 +151,11 @@ class PipelineResult:
     Movement indices refer to the data set's movements ``0..M-1``; lists hold one tensor per
     movement, ``(T_m, .)``, so movements may differ in length (e.g. motion-capture punches).
     ``*_modulated`` lists follow the order of ``modulated``; ``*_reconstructed`` that of
-    ``train``.
+    ``train``. With a ``registration`` the training latents ``Z`` and the generated
+    ``Z_fitted``/``Z_modulated`` follow the common phase (the GPLVM saw the registered
+    joint paths), while every joint and task path is in its movement's own timing (the
+    generated ones replayed back along it); the interpolated movement follows the common
+    phase.
     """
 
     name: str
@@ -126,6 +169,7 @@ class PipelineResult:
     model: GPLVM
     Z: list[torch.Tensor]  # (T_m, q) training latents; a held-out movement's are projected
     policy: DiscreteDMP | PeriodicDMP  # fitted to Z[representative]
+    interpolation: str  # an INTERPOLATIONS entry: how Z_interpolated was made
     Z_fitted: torch.Tensor
     Z_modulated: list[torch.Tensor]
     Z_interpolated: torch.Tensor
@@ -138,6 +182,8 @@ class PipelineResult:
     x_modulated: list[torch.Tensor]
     x_interpolated: torch.Tensor
     errors: dict[str, dict[str, torch.Tensor | None]] = field(default_factory=dict)
+    #: The training movements' timings (order of ``train``), or ``None`` unregistered.
+    registration: TimeRegistration | None = None
 
     def to(self, device: torch.device | str) -> PipelineResult:
         """Every tensor, the model and the policy on ``device`` (the model and the policy
@@ -159,6 +205,8 @@ class PipelineResult:
             if isinstance(self.policy, DiscreteDMP)
             else ""
         )
+        out["interpolation"] = self.interpolation
+        out["register_time"] = self.registration is not None
         out["noise_variance"] = float(self.model.noise_variance.detach())
         return out
 
@@ -168,9 +216,11 @@ def run_pipeline(
     dataset: TrajectoryDataset,
     *,
     fit_model: Callable[..., GPLVM],
-    policy: DiscreteDMP | PeriodicDMP,
+    policy: DiscreteDMP | PeriodicDMP | None = None,
     representative: int,
     held_out: int,
+    interpolation: str = "conditioned",
+    register_time: bool | str = "auto",
     interpolate_in_task_space: bool = True,
     ik_options: dict[str, Any] | None = None,
     num_threads: int | str | None = "auto",
@@ -178,14 +228,24 @@ def run_pipeline(
 ) -> PipelineResult:
     """IK of task-space demonstrations, then ``run_latent_pipeline`` with FK as task map.
 
+    The defaults are the method issue 12's generalisation benchmark found best (module
+    docstring, with :func:`default_policy`); ``interpolation="representative",
+    register_time=False`` with ``policy=DiscreteDMP()`` is the paper's method.
+
     Args:
         robot: the robot whose IK/FK connect task and joint space.
         dataset: ``M`` movements ``(M, T, 3)``; discrete reaches or periodic figure-8s.
         fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM`` (``run_latent_pipeline``).
-        policy: see ``run_latent_pipeline``; its form must match ``dataset.periodic``.
+        policy: see ``run_latent_pipeline``; its form must match ``dataset.periodic``;
+            ``None``: :func:`default_policy`.
         representative: see ``run_latent_pipeline``.
         held_out: the movement left out of training; it is interpolated between its
             neighbours ``held_out - 1`` and ``held_out + 1``.
+        interpolation: ``"conditioned"`` or ``"representative"`` (``run_latent_pipeline``).
+        register_time: ``True``: register the training reaches' timing to their common phase
+            (task-space progress along each reach's chord; discrete movements only),
+            ``False``: fit them as recorded, ``"auto"``: register discrete reaches, not
+            periodic movements (a cycle has no chord to progress along).
         interpolate_in_task_space: discrete CPs only. True: the new movement's start and goal
             are the neighbours' task-space starts and goals averaged, mapped to latent space by
             IK and ``GPLVM.project`` (a user asks for a reach between two task points). False:
@@ -199,15 +259,24 @@ def run_pipeline(
             block's, else where ``dataset.x`` is.
 
     Raises:
-        ValueError: a bad ``device`` or one this machine lacks, a policy of the wrong form
-            or bad movement roles (all before IK runs).
+        ValueError: a bad ``device`` or one this machine lacks, a policy of the wrong form,
+            an unknown ``interpolation``, a ``register_time`` other than True, False and
+            ``"auto"`` (or True for periodic movements), or bad movement roles (all before
+            IK runs).
     """
+    if policy is None:
+        policy = default_policy(dataset.periodic)
+    if register_time == "auto":
+        register_time = not dataset.periodic
+    elif not isinstance(register_time, bool):
+        raise ValueError(f"register_time must be True, False or 'auto', got {register_time!r}")
     target = devices.requested(device)
     if num_threads == "auto":
         num_threads = threads.recommended_threads(dataset.x.shape[0] * dataset.x.shape[1])
     with threads.num_threads(num_threads), devices.using(target):
         result = _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
                                representative=representative, held_out=held_out,
+                               interpolation=interpolation, register_time=register_time,
                                interpolate_in_task_space=interpolate_in_task_space,
                                ik_options=ik_options, device=target)
     return result
@@ -221,6 +290,8 @@ def _run_pipeline(
     policy: DiscreteDMP | PeriodicDMP,
     representative: int,
     held_out: int,
+    interpolation: str,
+    register_time: bool,
     interpolate_in_task_space: bool,
     ik_options: dict[str, Any] | None,
     device: torch.device | None,
@@ -230,6 +301,7 @@ def _run_pipeline(
             f"policy {type(policy).__name__} does not match the data set {dataset.name!r} "
             f"({'periodic' if dataset.periodic else 'discrete'} movements)"
         )
+    _check_options(interpolation, register_time, policy)
     if not 0 < held_out < dataset.x.shape[0] - 1:
         raise ValueError(
             "held_out must be an interior movement (it is interpolated between its two "
@@ -249,9 +321,21 @@ def _run_pipeline(
     return run_latent_pipeline(
         list(q), list(x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
         policy=policy, representative=representative, held_out=held_out,
-        neighbours=neighbours, interpolation_ends=interpolation_ends, name=dataset.name,
-        device=device,
+        neighbours=neighbours, interpolation=interpolation, register_time=register_time,
+        interpolation_ends=interpolation_ends, name=dataset.name, device=device,
     )
+
+
+def _check_options(interpolation: Any, register_time: Any, policy: Any) -> None:
+    """The checks of the interpolation options, with the bad value named."""
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got "
+                         f"{interpolation!r}")
+    if not isinstance(register_time, bool):
+        raise ValueError(f"register_time must be True or False, got {register_time!r}")
+    if register_time and isinstance(policy, PeriodicDMP):
+        raise ValueError("register_time=True needs discrete reaches (progress along a "
+                         "chord); the policy is a PeriodicDMP")
 
 
 def run_latent_pipeline(
@@ -266,6 +350,9 @@ def run_latent_pipeline(
     representative: int,
     held_out: int | None,
     neighbours: tuple[int, int],
+    interpolation: str = "conditioned",
+    weight: float = 0.5,
+    register_time: bool = False,
     interpolation_ends: torch.Tensor | None = None,
     name: str = "movements",
     device: torch.device | str | None = None,
@@ -278,15 +365,30 @@ def run_latent_pipeline(
         dt: sample spacing (s).
         to_task: joint -> task map ``(..., J) -> (..., 3)`` (the robot's FK).
         fit_model: ``fit_model(Y, sequence_lengths=[...]) -> GPLVM``, called on the
-            training movements' joint data stacked ``(sum T_m, J)``.
+            training movements' joint data stacked ``(sum T_m, J)`` (registered, with
+            ``register_time``).
         model: instead of ``fit_model``, a GPLVM already fitted to exactly those data (the
             training movements stacked in order, with their ``sequence_lengths``).
         policy: an unfitted DMP (discrete: start/goal modulation; periodic:
-            amplitude/baseline), fitted to the representative movement's latents.
+            amplitude/baseline), fitted to the representative movement's latents; its
+            configuration (``type(policy)(**policy.hparams)``) is also the conditioned
+            interpolation's.
         representative: index of the movement the CP is fitted to.
         held_out: index of the movement left out of GPLVM training and compared with the
             interpolated movement, or ``None`` to train on all and not evaluate it.
-        neighbours: the two movements whose CP parameters are averaged for the new movement.
+        neighbours: the two movements the new one is made from.
+        interpolation: ``"conditioned"``: a fresh policy fitted to the weighted
+            time-normalised blend ``(1 - weight) Z_a + weight Z_b`` of the neighbours'
+            latent paths, resampled to the new movement's length, then (discrete, with
+            ``interpolation_ends``) modulated to the projected start and goal, else rolled
+            out as fitted; ``"representative"``: the representative's policy modulated with
+            the neighbours' CP parameters weighted the same way (the paper's method).
+        weight: where the new movement lies between its neighbours, in [0, 1] (0: the
+            first, 1: the second; 0.5: midway, the paper's average).
+        register_time: discrete policies only: replay the training movements along their
+            common phase before the fit (``motionlatent.registration``; progress along
+            each ``x`` reach's chord) and the generated ones back along their own progress
+            (``PipelineResult``); the new movement follows the common phase.
         interpolation_ends: discrete CPs only: optional ``(2, J)`` joint configurations of the
             new movement's start and goal, projected into the latent space (instead of
             averaging the neighbours' latent starts and goals).
@@ -296,19 +398,27 @@ def run_latent_pipeline(
             result, the model and the policy on the CPU
             (``to_task`` must follow its input's device, as ``Robot.fk`` does); ``None``:
             the ``devices.using`` block's, else where the inputs are.
+
+    Raises:
+        ValueError: an unknown ``interpolation``, a ``weight`` outside [0, 1], a
+            non-bool ``register_time`` (or True with a periodic policy), bad movement
+            roles, or a ``model`` fitted to other data.
     """
+    _check_options(interpolation, register_time, policy)
+    if not (isinstance(weight, (int, float)) and 0.0 <= weight <= 1.0):
+        raise ValueError(f"weight must be a number in [0, 1], got {weight!r}")
+    options = dict(dt=dt, to_task=to_task, fit_model=fit_model, policy=policy,
+                   representative=representative, held_out=held_out, neighbours=neighbours,
+                   interpolation=interpolation, weight=float(weight),
+                   register_time=register_time, name=name)
     target = devices.requested(device)
     if target is None:
-        return _run_latent_pipeline(
-            q, x, dt=dt, to_task=to_task, fit_model=fit_model, model=model, policy=policy,
-            representative=representative, held_out=held_out, neighbours=neighbours,
-            interpolation_ends=interpolation_ends, name=name)
+        return _run_latent_pipeline(q, x, model=model, interpolation_ends=interpolation_ends,
+                                    **options)
     with devices.using(target):
         result = _run_latent_pipeline(
-            _moved(list(q), target), _moved(list(x), target), dt=dt, to_task=to_task,
-            fit_model=fit_model, model=_moved(model, target), policy=policy,
-            representative=representative, held_out=held_out, neighbours=neighbours,
-            interpolation_ends=_moved(interpolation_ends, target), name=name)
+            _moved(list(q), target), _moved(list(x), target), model=_moved(model, target),
+            interpolation_ends=_moved(interpolation_ends, target), **options)
     return result.to("cpu")
 
 
@@ -324,6 +434,9 @@ def _run_latent_pipeline(
     representative: int,
     held_out: int | None,
     neighbours: tuple[int, int],
+    interpolation: str,
+    weight: float,
+    register_time: bool,
     interpolation_ends: torch.Tensor | None,
     name: str,
 ) -> PipelineResult:
@@ -341,10 +454,20 @@ def _run_latent_pipeline(
         raise ValueError("give exactly one of fit_model (a GPLVM factory) and model (a fitted "
                          "GPLVM)")
 
-    # 2. GPLVM on the training movements (a held-out one is never seen).
+    # 2. GPLVM on the training movements (a held-out one is never seen), registered to
+    # their common phase if asked.
     train = [m for m in range(num_movements) if m != held_out]
+    registration = time_registration([x[m] for m in train]) if register_time else None
+    slot = {m: k for k, m in enumerate(train)}
+
+    def registered(m: int, Y: torch.Tensor) -> torch.Tensor:
+        return Y if registration is None else registration.register(slot[m], Y)
+
+    def own_timing(m: int, Y: torch.Tensor) -> torch.Tensor:
+        return Y if registration is None else registration.unregister(slot[m], Y)
+
     lengths = [len(q[m]) for m in train]
-    Y_train = torch.cat([q[m] for m in train])
+    Y_train = torch.cat([registered(m, q[m]) for m in train])
     if model is None:
         model = fit_model(Y_train, sequence_lengths=lengths)
     elif model.sequence_lengths != lengths or model.Y.shape != Y_train.shape:
@@ -360,41 +483,52 @@ def _run_latent_pipeline(
         Z[held_out] = model.project(q[held_out]).detach()
 
     # 3. CP fitted to the representative latent trajectory.
+    fresh_policy = type(policy)(**policy.hparams)  # unfitted, for the conditioned reading
     policy = policy.fit(Z[representative][None], dt=dt)
     Z_fitted = policy.rollout()[0][0].detach()
 
-    # 4.-5. Modulate to every other training movement; interpolate a new one from the
-    # averaged CP parameters of two neighbours.
-    def imitate(parameters: dict[str, Any], num_steps: int) -> torch.Tensor:
-        return policy.modulate(**parameters).rollout(num_steps=num_steps)[0][0].detach()
+    # 4.-5. Modulate to every other training movement; interpolate a new one between two
+    # neighbours (module docstring).
+    def imitate(parameters: dict[str, Any], num_steps: int,
+                source: DiscreteDMP | PeriodicDMP = policy) -> torch.Tensor:
+        return source.modulate(**parameters).rollout(num_steps=num_steps)[0][0].detach()
 
     modulated = [m for m in train if m != representative]
     Z_modulated = [imitate(policy.estimate_modulation(Z[m][None]), len(Z[m]))
                    for m in modulated]
-    first, second = (policy.estimate_modulation(Z[m][None]) for m in neighbours)
-    averaged = {key: (first[key] + second[key]) / 2 for key in first}
-    if interpolation_ends is not None:
-        z_ends = model.project(interpolation_ends).detach()
-        averaged.update(z0=z_ends[:1], g=z_ends[1:])
     num_new = len(q[held_out]) if held_out is not None else round(
         (len(q[neighbours[0]]) + len(q[neighbours[1]])) / 2)
-    Z_interpolated = imitate(averaged, num_new)
+    if interpolation == "representative":
+        first, second = (policy.estimate_modulation(Z[m][None]) for m in neighbours)
+        parameters = {key: (1 - weight) * first[key] + weight * second[key] for key in first}
+        source = policy
+    else:
+        demo = blend([Z[m] for m in neighbours], [1 - weight, weight], num_new)
+        source = fresh_policy.fit(demo[None], dt=dt)
+        parameters = {}
+    if interpolation_ends is not None:
+        z_ends = model.project(interpolation_ends).detach()
+        parameters.update(z0=z_ends[:1], g=z_ends[1:])
+    Z_interpolated = imitate(parameters, num_new, source)
 
-    # 6.-7. Back to joint space (GPLVM mean) and task space (FK).
+    # 6.-7. Back to joint space (GPLVM mean), each movement's own timing, and task space
+    # (FK).
     with torch.no_grad():
-        q_reconstructed = [decode(model, Z[m]) for m in train]
-        q_fitted = decode(model, Z_fitted)
-        q_modulated = [decode(model, Z_m) for Z_m in Z_modulated]
+        q_reconstructed = [own_timing(m, decode(model, Z[m])) for m in train]
+        q_fitted = own_timing(representative, decode(model, Z_fitted))
+        q_modulated = [own_timing(m, decode(model, Z_m)) for m, Z_m in zip(modulated,
+                                                                              Z_modulated)]
         q_interpolated = decode(model, Z_interpolated)
         result = PipelineResult(
             name=name, q=q, x=x, train=train, representative=representative,
             held_out=held_out, neighbours=tuple(neighbours), modulated=modulated, model=model,
-            Z=Z, policy=policy, Z_fitted=Z_fitted, Z_modulated=Z_modulated,
-            Z_interpolated=Z_interpolated, q_reconstructed=q_reconstructed, q_fitted=q_fitted,
+            Z=Z, policy=policy, interpolation=interpolation, Z_fitted=Z_fitted,
+            Z_modulated=Z_modulated, Z_interpolated=Z_interpolated,
+            q_reconstructed=q_reconstructed, q_fitted=q_fitted,
             q_modulated=q_modulated, q_interpolated=q_interpolated,
             x_reconstructed=[to_task(v) for v in q_reconstructed], x_fitted=to_task(q_fitted),
             x_modulated=[to_task(v) for v in q_modulated],
-            x_interpolated=to_task(q_interpolated),
+            x_interpolated=to_task(q_interpolated), registration=registration,
         )
     result.errors = _evaluate(result)
     return result

@@ -364,10 +364,28 @@ def test_conditioned_policy_survives_a_latent_axis_the_blend_barely_moves_along(
     # parallel_radial/off_midway seed 4: the neighbours' latent blend moves (1.74, 0.002)
     # net while its projected target moves (1.74, -0.012), so the per-axis scaled forcing
     # multiplied the second axis' excursion by -7.7 (joint nMSE 92e-3). The similarity
-    # turns the path by about half a degree instead; the default reading is the reference.
+    # turns the path by about half a degree instead; the representative's scaled CP at the
+    # task-space ends (task_ends, the library default before issue 12) is the reference.
+    # The library default (the pipeline's conditioned interpolation with the similarity
+    # policy) survives it as well.
     case = make_case("parallel_radial", "off_midway", 4, robot,
                      {"orientation": robot.default_rotation})
     records = {r["method"]: r["interpolated"]["joint"]
-               for r in evaluate_case(case, robot, ["default", "conditioned"],
+               for r in evaluate_case(case, robot, ["task_ends", "conditioned", "default"],
                                       ik_options={"orientation": robot.default_rotation})}
-    assert records["conditioned"] < 0.1 < records["default"]
+    assert records["conditioned"] < 0.1 < records["task_ends"]
+    assert records["default"] < 0.1
+
+
+def test_benchmark_default_is_the_pipeline_and_agrees_with_the_registered_reading(robot):
+    # Two implementations of one method: ``default`` runs run_latent_pipeline (its own fit,
+    # registration, conditioned interpolation, similarity policy); ``registered`` composes
+    # the benchmark's own pieces. Same data, same fit seed: the same movements.
+    ik = {"orientation": robot.default_rotation}
+    case = make_case("parallel_vertical", "velocity_profiles", 1, robot, ik)
+    records = {r["method"]: r for r in evaluate_case(case, robot, ["default", "registered"],
+                                                     ik_options=ik, max_steps=10)}
+    for column in ("interpolated", "modulated"):
+        for space in ("joint", "task"):
+            assert records["default"][column][space] == pytest.approx(
+                records["registered"][column][space], rel=1e-6)

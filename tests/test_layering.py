@@ -21,7 +21,7 @@ PACKAGE = Path(motionlatent.__file__).parent
 #: Layer of each top-level module or package of motionlatent (0 is the ground floor).
 LAYERS = {
     "_io": 0, "_checks": 0, "_version": 0, "_paths": 0, "threads": 0, "devices": 0,
-    "gplvm": 1, "dmp": 1, "kinematics": 1, "data": 1,
+    "gplvm": 1, "dmp": 1, "kinematics": 1, "data": 1, "registration": 1,
     "training": 2, "export": 2,
     "evaluation": 3, "pipeline": 3, "plotting": 3, "paper": 3, "experiments": 3, "cli": 3,
     "generation": 3, "animation": 3, "viewer": 3,

@@ -7,11 +7,12 @@ import math
 import pytest
 import torch
 
-from motionlatent.data.synthetic import figure8, grid, parallel_reaches
+from motionlatent.data.synthetic import figure8, grid, minimum_jerk, parallel_reaches
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
-from motionlatent.pipeline import grid_topology, run_grid, run_pipeline
+from motionlatent.pipeline import grid_topology, run_grid, run_latent_pipeline, run_pipeline
+from motionlatent.registration import task_progress
 from motionlatent.training import LatentSpaceFitter
 
 FAST_FIT = LatentSpaceFitter(model=GPLVM, trainer={"max_steps": 40})
@@ -101,3 +102,112 @@ def test_grid_topology_detects_folds_and_tears():
     with pytest.raises(ValueError, match="shape"):
         grid_topology(ij[:-1], (rows, cols))
     assert math.isfinite(topo["distance_rank_correlation"])
+
+
+def _stub_space(offsets, num_steps=30):
+    """Four movements whose latents (an unfitted GPLVM's, set by ``Z_init``) are one curved
+    path translated by ``offsets``; the data ``(Z, z1 z2)``, the task map the identity."""
+    s = torch.linspace(0.0, 1.0, num_steps, dtype=torch.float64)
+    base = torch.stack([s, 0.3 * torch.sin(math.pi * s) + 0.2 * s], dim=-1)
+    Z = [base + torch.tensor(o, dtype=torch.float64) for o in offsets]
+    q = [torch.cat([z, z[:, :1] * z[:, 1:]], dim=-1) for z in Z]
+    model = GPLVM(torch.cat(q), 2, Z_init=torch.cat(Z), sequence_lengths=[num_steps] * 4,
+                  noise_variance=1e-4)
+    return q, base, model
+
+
+def test_conditioned_interpolation_of_identical_shape_neighbours_is_their_similarity_image():
+    q, base, model = _stub_space([(0.0, 0.0), (0.0, 0.4), (0.1, 0.9), (0.2, 1.6)])
+    ends = torch.stack([q[1][0] * 0.5 + q[3][0] * 0.5, q[1][-1] * 0.7 + q[3][-1] * 0.3])
+    w = 0.25
+    result = run_latent_pipeline(q, q, dt=0.02, to_task=lambda v: v, model=model,
+                                 policy=DiscreteDMP(scale_forcing="similarity"),
+                                 representative=0, held_out=None, neighbours=(1, 3), weight=w,
+                                 interpolation_ends=ends)
+    assert result.interpolation == "conditioned" and result.registration is None
+    # The neighbours' blend is the shared shape, translated: its displacement is base's.
+    blend = (1 - w) * model.Z.detach()[30:60] + w * model.Z.detach()[90:120]
+    torch.testing.assert_close(blend - blend[0], base - base[0], rtol=0, atol=1e-12)
+    z0, g = model.project(ends).detach()
+    # The similarity taking u to v, by complex division (an independent 2-D formula).
+    u, v = blend[-1] - blend[0], g - z0
+    c = complex(float(v[0]), float(v[1])) / complex(float(u[0]), float(u[1]))
+    A = torch.tensor([[c.real, -c.imag], [c.imag, c.real]], dtype=torch.float64)
+    # Exactly: the blend's own DMP reproduction mapped by A, placed at z0 (the DMP is
+    # linear in its demonstration) ...
+    own = DiscreteDMP(scale_forcing="similarity").fit(blend[None], dt=0.02).rollout()[0][0]
+    torch.testing.assert_close(result.Z_interpolated, z0 + (own - own[0]) @ A.T, rtol=0,
+                               atol=1e-9)
+    # ... and the analytic similarity image of the shape, to the DMP's reproduction error.
+    extent = float((g - z0).norm())
+    error = float((result.Z_interpolated - (z0 + (base - base[0]) @ A.T)).norm(dim=-1).max())
+    assert error < 0.01 * extent
+
+
+def test_representative_interpolation_is_the_papers_average_of_cp_parameters():
+    q, _, model = _stub_space([(0.0, 0.0), (0.0, 0.4), (0.1, 0.9), (0.2, 1.6)])
+    result = run_latent_pipeline(q, q, dt=0.02, to_task=lambda v: v, model=model,
+                                 policy=DiscreteDMP(), representative=0, held_out=None,
+                                 neighbours=(1, 3), interpolation="representative")
+    Z = model.Z.detach().split(30)
+    reference = DiscreteDMP().fit(Z[0][None], dt=0.02)
+    expected = reference.modulate(z0=(Z[1][:1] + Z[3][:1]) / 2, g=(Z[1][-1:] + Z[3][-1:]) / 2,
+                                  tau=1.0).rollout(num_steps=30)[0][0]
+    torch.testing.assert_close(result.Z_interpolated, expected, rtol=0, atol=1e-12)
+    assert result.metrics()["interpolation"] == "representative"
+
+
+def test_registered_pipeline_learns_the_common_phase_and_replays_own_timings(puma):
+    powers = (0.8, 1.25, 1.0, 0.9, 1.2)
+    data = parallel_reaches(num_reaches=5, spacing=0.075, length=0.3, num_steps=40,
+                            centre=(0.62, 0.0, -0.05), plane_axes=((0, 1, 0), (0, 0, 1)),
+                            profile_powers=powers)
+    result = run_pipeline(puma, data, fit_model=FAST_FIT, representative=0, held_out=2,
+                          ik_options={"orientation": puma.default_rotation})
+    assert isinstance(result.policy, DiscreteDMP) and result.policy.scale_forcing == "similarity"
+    reg = result.registration
+    assert reg is not None and not reg.identity and result.metrics()["register_time"]
+    # The common phase of the training reaches (not the held-out one): their mean progress.
+    s = minimum_jerk(40)
+    mean = torch.stack([s ** powers[m] for m in result.train]).mean(0)
+    torch.testing.assert_close(reg.phase_at(40), mean, rtol=0, atol=1e-12)
+    # The new reach follows that phase; the reproduced training reaches their own timing.
+    assert float((task_progress(result.x_interpolated) - mean).abs().max()) < 0.02
+    for m, x_m in zip(result.modulated, result.x_modulated):
+        assert float((task_progress(x_m) - s ** powers[m]).abs().max()) < 0.02
+    # Registered, the interpolated reach is closer to the truth than unregistered.
+    plain = run_pipeline(puma, data, fit_model=FAST_FIT, representative=0, held_out=2,
+                         register_time=False, ik_options={"orientation": puma.default_rotation})
+    assert plain.registration is None
+    assert (result.metrics()["interpolated"]["task"]["mean"]
+            < plain.metrics()["interpolated"]["task"]["mean"])
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"interpolation": "blend"}, "'blend'"),
+    ({"register_time": "yes"}, "'yes'"),
+    ({"register_time": 1}, "1"),
+])
+def test_bad_interpolation_options_raise_naming_the_value(puma, options, message):
+    data = parallel_reaches(num_reaches=3, num_steps=20)
+    with pytest.raises(ValueError, match=message):
+        run_pipeline(puma, data, fit_model=FAST_FIT, representative=0, held_out=1, **options)
+
+
+def test_bad_latent_pipeline_options_raise_naming_the_value():
+    q, _, model = _stub_space([(0.0, 0.0), (0.0, 0.4), (0.1, 0.9), (0.2, 1.6)])
+    common = dict(dt=0.02, to_task=lambda v: v, model=model, representative=0, held_out=None,
+                  neighbours=(1, 3))
+    with pytest.raises(ValueError, match="1.5"):
+        run_latent_pipeline(q, q, policy=DiscreteDMP(), weight=1.5, **common)
+    with pytest.raises(ValueError, match="PeriodicDMP"):
+        run_latent_pipeline(q, q, policy=PeriodicDMP(), register_time=True, **common)
+    with pytest.raises(ValueError, match="'nearest'"):
+        run_latent_pipeline(q, q, policy=DiscreteDMP(), interpolation="nearest", **common)
+
+
+def test_periodic_data_refuse_time_registration(puma):
+    data = figure8(amplitudes=(0.1, 0.2, 0.3), scale=0.5, num_steps=40)
+    with pytest.raises(ValueError, match="register_time=True"):
+        run_pipeline(puma, data, fit_model=FAST_FIT, representative=2, held_out=1,
+                     register_time=True)

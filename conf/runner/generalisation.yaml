@@ -12,7 +12,7 @@ families: [parallel_vertical, parallel_radial, parallel_long, star, figure8]
 variations: [clean, noise_1mm, noise_3mm, velocity_profiles, durations, off_midway]
 # A count (seeds 0 .. N-1) or a list of seeds.
 seeds: 10
-methods: [paper, default, similarity, conditioned, registered, pca, task_dmp_ik, joint_dmp,
+methods: [paper, default, task_ends, similarity, conditioned, registered, pca, task_dmp_ik, joint_dmp,
           blend, nearest]
 # L-BFGS steps per GPLVM fit (one fit per case and latent space).
 max_steps: 30

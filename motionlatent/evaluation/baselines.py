@@ -12,6 +12,9 @@ movement with ``num_steps`` samples, in the space its inputs live in (joint or t
 - :func:`dmp_transfer`: a discrete DMP fitted to one demonstration and modulated to a new
   start, goal and duration (the DMP-in-task-space and DMP-in-joint-space baselines; the
   scaled forcing wherever it is defined).
+- :func:`similarity_transfer`: as :func:`dmp_transfer`, but the demonstration's rollout
+  carried to the new start and goal by a similarity (rotation and uniform scale,
+  :func:`similarity_map`; the latent methods' transfer).
 - :func:`periodic_transfer`: a periodic DMP fitted to one oscillation, modulated to a new
   amplitude and baseline.
 
@@ -25,10 +28,12 @@ from collections.abc import Sequence
 
 import torch
 
-from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP, similarity_maps
+from motionlatent.dmp.discrete import SIMILARITY
 from motionlatent.gplvm.shape_alignment import resample_sequence
 
-__all__ = ["blend", "dmp_transfer", "nearest", "periodic_transfer", "resample"]
+__all__ = ["blend", "dmp_transfer", "nearest", "periodic_transfer", "resample",
+           "similarity_map", "similarity_transfer"]
 
 
 def resample(Y: torch.Tensor, num_steps: int) -> torch.Tensor:
@@ -101,6 +106,31 @@ def dmp_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch
             num_steps=num_steps)
         out[:, dims] = z[0].detach().to(out.dtype)
     return out
+
+
+def similarity_map(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """The ``(D, D)`` similarity ``A`` with ``A u = v`` (rotation in the plane of ``u`` and
+    ``v``, uniform scale ``|v| / |u|``): :func:`motionlatent.dmp.functional.similarity_maps`
+    of one pair."""
+    return similarity_maps(u, v)
+
+
+def similarity_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
+                        num_steps: int) -> torch.Tensor:
+    """``(num_steps, D)``: a ``DiscreteDMP(scale_forcing="similarity")`` fitted to ``demo
+    (T, D)`` and modulated to ``start``/``goal``: the demonstration's rollout mapped by the
+    similarity (rotation and uniform scale) that takes its start -> goal displacement to
+    ``goal - start``, placed at ``start``; the duration scales with ``num_steps``.
+
+    The benchmark's latent policies use it instead of the scaled forcing (``s = g - z0``
+    per dimension), whose per-axis ratio multiplies an excursion many times over (and can
+    flip it) where the demonstration barely moves along one latent axis; a GPLVM's axes are
+    arbitrary (see :class:`~motionlatent.dmp.DiscreteDMP`).
+    """
+    policy = DiscreteDMP(scale_forcing=SIMILARITY).fit(demo[None], dt=dt)
+    tau = (num_steps - 1) / (len(demo) - 1)
+    Z, _ = policy.modulate(z0=start[None], g=goal[None], tau=tau).rollout(num_steps=num_steps)
+    return Z[0].detach()
 
 
 def periodic_transfer(demo: torch.Tensor, dt: float, amplitude: float | torch.Tensor,

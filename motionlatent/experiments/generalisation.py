@@ -15,10 +15,15 @@ Methods (:data:`METHODS`; all run on the same cases by the same code):
                           in latent space* from its two neighbours, weighted by where its
                           task parameters lie between theirs (the paper's reading; the
                           plain average when it is midway)
-``default``               the library's default (``run_pipeline``): as ``paper``, but start
-                          and goal from the *task-space endpoints* (IK, then
+``default``               what the library's default gives a user: computed by
+                          ``motionlatent.pipeline.run_latent_pipeline`` itself (its own GPLVM
+                          fit, :func:`~motionlatent.pipeline.default_policy`, time
+                          registration of reaches, the conditioned interpolation; the same
+                          reading as ``registered``, by the library's code path)
+``task_ends``             the library default before issue 12: as ``paper``, but start and
+                          goal from the *task-space endpoints* (IK, then
                           ``GPLVM.project``); periodic families have no endpoints (n/a)
-``similarity``            as ``default``, but the representative's CP is carried to the
+``similarity``            as ``task_ends``, but the representative's CP is carried to the
                           task-space endpoints by a similarity (rotation and uniform scale,
                           :func:`similarity_transfer`) instead of the per-axis scaled forcing
 ``conditioned``           GPLVM; the CP is fitted to the time-normalised blend of the two
@@ -29,8 +34,8 @@ Methods (:data:`METHODS`; all run on the same cases by the same code):
                           axis) (discrete), or rolled out as fitted (periodic)
 ``registered``            ``conditioned`` on time-registered demonstrations: each reach's joint
                           path replayed along the *common phase* (the mean of the training
-                          reaches' task-space progress, :func:`task_progress`,
-                          :func:`common_phase`, :func:`retime`) before the GPLVM and the CP;
+                          reaches' task-space progress, ``motionlatent.registration``)
+                          before the GPLVM and the CP;
                           the new movement comes out with that common timing (periodic
                           families: as ``conditioned``)
 ``pca``                   ``conditioned`` with a 2-D PCA instead of the GPLVM
@@ -48,9 +53,9 @@ set of the case, every movement): ``interpolated`` is the held-out movement (joi
 and ``task_plane``: task error over the two in-plane coordinates the task varies in);
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
-``paper`` and ``default`` share the scaled forcing's, ``similarity`` and ``conditioned``
-the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` in its
-registered GPLVM, each movement replayed along its own progress). Noise cells
+``paper`` and ``task_ends`` share the scaled forcing's, ``similarity`` and ``conditioned``
+the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` and
+``default`` in their registered GPLVM, each movement replayed along its own progress). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, the neighbours' blended progress, or
@@ -65,6 +70,7 @@ targets of issue 12 with pass/miss, Markdown tables, one PNG per family).
 from __future__ import annotations
 
 import argparse
+import functools
 import logging
 import math
 import time
@@ -85,19 +91,26 @@ from motionlatent.data.synthetic import (
     reach_path,
     star,
 )
-from motionlatent.dmp import DiscreteDMP, PeriodicDMP, similarity_maps
-from motionlatent.dmp.discrete import SIMILARITY
+from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.evaluation.baselines import (
     blend,
     dmp_transfer,
     nearest,
     periodic_transfer,
-    resample,
+    similarity_map,
+    similarity_transfer,
 )
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
 from motionlatent.kinematics import Robot
-from motionlatent.pipeline import decode, require_ik
+from motionlatent.pipeline import decode, default_policy, require_ik, run_latent_pipeline
+from motionlatent.registration import (
+    TimeRegistration,
+    common_phase,
+    register_time,
+    retime,
+    task_progress,
+)
 from motionlatent.threads import set_num_threads
 from motionlatent.training import fit_latent_space
 
@@ -257,12 +270,13 @@ VARIATIONS: dict[str, Variation] = {
     )
 }
 
-METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca", "task_dmp_ik",
-           "joint_dmp", "blend", "nearest")
+METHODS = ("paper", "default", "task_ends", "similarity", "conditioned", "registered", "pca",
+           "task_dmp_ik", "joint_dmp", "blend", "nearest")
 #: Report labels; every table names the interpolation reading of the latent methods.
 METHOD_LABELS = {
     "paper": "GPLVM+CP, latent averaging (paper)",
-    "default": "GPLVM+CP, task-space endpoints (library default)",
+    "default": "library default (run_pipeline: registered, conditioned, similarity)",
+    "task_ends": "GPLVM+CP, task-space endpoints (library default before issue 12)",
     "similarity": "GPLVM+CP, task-space endpoints, similarity modulation",
     "conditioned": "GPLVM, neighbour-conditioned CP, task-space endpoints",
     "registered": "time-registered GPLVM, neighbour-conditioned CP, task-space endpoints",
@@ -273,15 +287,15 @@ METHOD_LABELS = {
     "nearest": "nearest demonstration",
 }
 BASELINES = ("pca", "task_dmp_ik", "joint_dmp", "blend", "nearest")
-CANDIDATES = ("default", "similarity", "conditioned", "registered")
+CANDIDATES = ("default", "task_ends", "similarity", "conditioned", "registered")
 #: The timing floor each candidate is held to: the timing its held-out movement comes out
 #: with (``rep_timing`` where not listed).
-TIMINGS = {"default": "rep_timing", "conditioned": "neighbour_timing",
+TIMINGS = {"default": "mean_timing", "conditioned": "neighbour_timing",
            "registered": "mean_timing"}
 #: Methods with a modulated column: the representative's CP modulated to the other training
 #: movements (the latent ones share it within one latent space).
-MODULATED_METHODS = ("paper", "default", "similarity", "conditioned", "registered", "pca",
-                     "joint_dmp")
+MODULATED_METHODS = ("paper", "default", "task_ends", "similarity", "conditioned", "registered",
+                     "pca", "joint_dmp")
 
 
 @dataclass
@@ -476,57 +490,11 @@ def _fit_space(case: Case, kind: str, max_steps: int,
 # -- time registration -------------------------------------------------------------------
 
 
-def task_progress(x: torch.Tensor) -> torch.Tensor:
-    """Progress ``(T,)`` of a reach ``x (T, 3)`` along its chord, in [0, 1].
-
-    The projection of ``x - x[0]`` onto ``x[-1] - x[0]``, made monotone (running maximum:
-    noise cannot step it back) and normalised to run from 0 to 1. For a straight reach
-    ``start + s(t) (goal - start)`` it is ``s(t)`` exactly (a clean velocity profile).
-
-    Raises:
-        ValueError: if the reach ends where it starts (no chord to progress along).
-    """
-    chord = x[-1] - x[0]
-    length2 = float(chord @ chord)
-    if length2 <= 1e-24:
-        raise ValueError("task_progress needs a reach whose goal differs from its start")
-    s = torch.cummax((x - x[0]) @ chord / length2, dim=0).values
-    return (s - s[0]) / (s[-1] - s[0])
-
-
-def common_phase(progress: Sequence[torch.Tensor], num_steps: int) -> torch.Tensor:
-    """The mean of progress profiles (each ``(T_m,)``) in normalised time, ``(num_steps,)``:
-    the timing a method knows best for a new movement when its own is unknown (the mean
-    of the demonstrations' timings)."""
-    return torch.stack([resample(p[:, None], num_steps)[:, 0] for p in progress]).mean(0)
-
-
-def retime(Y: torch.Tensor, progress: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
-    """``Y (T, D)``, whose samples have made ``progress (T,)`` (monotone, 0 to 1), replayed
-    along ``phase (S,)``: sample ``k`` is ``Y`` (linearly interpolated) where its progress
-    reaches ``phase[k]``. ``retime(Y, p, p)`` is ``Y``; ``retime(retime(Y, p, r), r, p)``
-    is ``Y`` up to the interpolation."""
-    index = np.arange(len(Y), dtype=np.float64)
-    # Strictly increasing for the inversion (the running maximum leaves flat stretches).
-    known = progress.detach().cpu().numpy().astype(np.float64) + 1e-12 * index
-    position = torch.as_tensor(np.interp(phase.detach().cpu().numpy(), known, index),
-                               dtype=Y.dtype)
-    lower = position.floor().long().clamp(0, len(Y) - 2)
-    return torch.lerp(Y[lower], Y[lower + 1], (position - lower)[:, None])
-
-
-def _registered(case: Case) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
-                                     dict[int, torch.Tensor]]:
-    """Training joint paths registered to their common phase: ``(q, progress, phase)``,
-    each ``{m: ...}`` (``phase[m]``: the common phase at movement ``m``'s length); ``q`` is
-    ``None`` where every reach already follows the common phase (to 1e-12: registering
-    would change nothing but round-off, and the unregistered GPLVM fit is shared)."""
-    progress = {m: task_progress(case.x[m]) for m in case.train}
-    phase = {m: common_phase(list(progress.values()), len(case.q[m])) for m in case.train}
-    if all(float((progress[m] - phase[m]).abs().max()) <= 1e-12 for m in case.train):
-        return None, progress, phase
-    q = {m: retime(case.q[m], progress[m], phase[m]) for m in case.train}
-    return q, progress, phase
+def _registered(case: Case) -> TimeRegistration:
+    """The training reaches' :class:`~motionlatent.registration.TimeRegistration`, indexed
+    by position in ``case.train`` (``identity`` where every reach already follows the common
+    phase: the unregistered GPLVM fit is then shared)."""
+    return register_time([case.x[m] for m in case.train])
 
 
 def _tau(case: Case, length: int, demo_length: int) -> float:
@@ -588,31 +556,6 @@ def _latent_held_out(case: Case, space: _Space, reading: str) -> torch.Tensor | 
     return space.decode(Z[0].detach())
 
 
-def similarity_map(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """The ``(D, D)`` similarity ``A`` with ``A u = v`` (rotation in the plane of ``u`` and
-    ``v``, uniform scale ``|v| / |u|``): :func:`motionlatent.dmp.functional.similarity_maps`
-    of one pair."""
-    return similarity_maps(u, v)
-
-
-def similarity_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
-                        num_steps: int) -> torch.Tensor:
-    """``(num_steps, D)``: a ``DiscreteDMP(scale_forcing="similarity")`` fitted to ``demo
-    (T, D)`` and modulated to ``start``/``goal``: the demonstration's rollout mapped by the
-    similarity (rotation and uniform scale) that takes its start -> goal displacement to
-    ``goal - start``, placed at ``start``.
-
-    The benchmark's latent policies use it instead of the scaled forcing (``s = g - z0``
-    per dimension), whose per-axis ratio multiplies an excursion many times over (and can
-    flip it) where the demonstration barely moves along one latent axis; a GPLVM's axes are
-    arbitrary (see :class:`~motionlatent.dmp.DiscreteDMP`).
-    """
-    policy = DiscreteDMP(scale_forcing=SIMILARITY).fit(demo[None], dt=dt)
-    tau = (num_steps - 1) / (len(demo) - 1)
-    Z, _ = policy.modulate(z0=start[None], g=goal[None], tau=tau).rollout(num_steps=num_steps)
-    return Z[0].detach()
-
-
 # -- methods -------------------------------------------------------------------------------
 
 
@@ -631,21 +574,21 @@ class _Runner:
         self.case, self.robot, self.ik_options, self.max_steps = case, robot, ik_options, max_steps
         self._spaces: dict[str, _Space] = {}
         self._modulated: dict[tuple[str, bool], dict[int, torch.Tensor]] = {}
-        self._registration: tuple[Any, ...] | None = None
+        self._registration: TimeRegistration | None = None
 
     def space(self, kind: str) -> _Space:
         """``gplvm``, ``pca`` or ``registered`` (a GPLVM on the time-registered paths)."""
         if kind not in self._spaces:
             if kind == "registered":
-                q, _, _ = self.registration()
-                self._spaces[kind] = (self.space("gplvm") if q is None else
+                reg = self.registration()
+                q = {m: reg.register(k, self.case.q[m]) for k, m in enumerate(self.case.train)}
+                self._spaces[kind] = (self.space("gplvm") if reg.identity else
                                       _fit_space(self.case, "gplvm", self.max_steps, q))
             else:
                 self._spaces[kind] = _fit_space(self.case, kind, self.max_steps)
         return self._spaces[kind]
 
-    def registration(self) -> tuple[dict[int, torch.Tensor] | None, dict[int, torch.Tensor],
-                                    dict[int, torch.Tensor]]:
+    def registration(self) -> TimeRegistration:
         if self._registration is None:
             self._registration = _registered(self.case)
         return self._registration
@@ -656,23 +599,44 @@ class _Runner:
                                                            similarity)
         return self._modulated[kind, similarity]
 
+    def library_default(self) -> Prediction:
+        """What a user of the library gets: ``run_latent_pipeline`` with its defaults (and
+        ``run_pipeline``'s: :func:`~motionlatent.pipeline.default_policy`, time registration
+        of discrete reaches) on the case's joint paths, its own GPLVM fit (the benchmark's
+        fit settings), the case's weight and, for reaches, the IK of the task-space start
+        and goal (``interpolate_in_task_space``)."""
+        c = self.case
+        fit = functools.partial(fit_latent_space, latent_dim=2, seed=c.seed,
+                                max_steps=self.max_steps)
+        result = run_latent_pipeline(
+            list(c.q), list(c.x), dt=c.dt, to_task=self.robot.fk, fit_model=fit,
+            policy=default_policy(c.periodic), representative=c.representative,
+            held_out=c.held_out, neighbours=c.neighbours, weight=c.weight,
+            register_time=not c.periodic,
+            interpolation_ends=None if c.periodic else c.target["q_ends"],
+            name=f"{c.family.name}/{c.variation.name}")
+        return Prediction(result.q_interpolated,
+                          dict(zip(result.modulated, result.q_modulated)))
+
     def ik_path(self, x: torch.Tensor) -> torch.Tensor:
         return require_ik(self.robot, x, trajectory=True, **self.ik_options)
 
     def __call__(self, method: str) -> Prediction:
         c = self.case
         rep, (a, b), w, steps = c.representative, c.neighbours, c.weight, c.num_steps
+        if method == "default":
+            return self.library_default()
         if method == "registered" and not c.periodic:
-            _, progress, phase = self.registration()
+            reg = self.registration()
             held = _latent_held_out(c, self.space("registered"), "conditioned")
             # The training movements' own timings are known: each modulated one is
             # replayed along its own progress.
-            modulated = {m: retime(q_m, phase[m], progress[m])
+            modulated = {m: reg.unregister(c.train.index(m), q_m)
                          for m, q_m in self.modulated("registered", True).items()}
             return Prediction(held, modulated)
-        if method in ("paper", "default", "similarity", "conditioned", "pca", "registered"):
+        if method in ("paper", "task_ends", "similarity", "conditioned", "pca", "registered"):
             kind = "pca" if method == "pca" else "gplvm"
-            reading = {"paper": "latent_average", "default": "task_ends",
+            reading = {"paper": "latent_average", "task_ends": "task_ends",
                        "similarity": "similarity"}.get(method, "conditioned")
             held = _latent_held_out(c, self.space(kind), reading)
             similarity = reading in ("similarity", "conditioned")
@@ -933,9 +897,10 @@ class GeneralisationReport:
         reading, the library default, the other candidates and the best baseline, and the
         winner."""
         summary = self.summary()
-        lines = ["| cell | paper (latent averaging) | default (task-space endpoints) | "
-                 "similarity | conditioned | registered | best baseline | winner joint / task |",
-                 "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        lines = ["| cell | paper (latent averaging) | default (library, run_pipeline) | "
+                 "task_ends (default before issue 12) | similarity | conditioned | registered "
+                 "| best baseline | winner joint / task |",
+                 "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for key, cell in summary.items():
             def pair(method: str) -> str:
                 cols = cell["methods"].get(method, {}).get("interpolated", {})
@@ -946,7 +911,7 @@ class GeneralisationReport:
                     if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
             best = min(base, key=base.get) if base else None
             lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
-                         f"{pair('similarity')} | {pair('conditioned')} | "
+                         f"{pair('task_ends')} | {pair('similarity')} | {pair('conditioned')} | "
                          f"{pair('registered')} | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
@@ -965,8 +930,9 @@ class GeneralisationReport:
             "movement, synthesised from the other demonstrations and its own task "
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
-            "CP, carried to each one's latent endpoints by the scaled forcing (paper, default) "
-            "or the similarity (similarity, conditioned, registered, pca). GPLVM fits: "
+            "CP, carried to each one's latent endpoints by the scaled forcing (paper, "
+            "task_ends) or the similarity (default, similarity, conditioned, registered, "
+            "pca). GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
