@@ -7,7 +7,8 @@ defaults:
   - dataset: parallel
   - init: pca
   - model: gplvm
-  - policy: discrete
+  - policy: discrete_similarity
+  - pipeline: default   # pipeline=paper: the paper's method (Table 2)
   - trainer: default
   - runner: trajectories
   - logger: csv
@@ -25,10 +26,6 @@ threads: 1
 device: cpu
 # Extra keyword arguments of Robot.ik (e.g. weights: [4, 1, 1] for the weighted planar IK).
 ik: {}
-pipeline:
-  representative: 0
-  held_out: 2
-  interpolate_in_task_space: true
 plots: true
 # File format of the run's figures: png (raster), pdf or svg (vector, for papers).
 plot_format: png

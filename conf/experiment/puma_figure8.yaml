@@ -4,6 +4,7 @@
 defaults:
   - override /runner: trajectories
   - override /robot: puma560
+  - override /pipeline: paper   # Table 2 reproduces the paper's method
   - override /dataset: figure8
   - override /policy: periodic
 pipeline:

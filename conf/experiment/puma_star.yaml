@@ -3,6 +3,7 @@
 defaults:
   - override /runner: trajectories
   - override /robot: puma560
+  - override /pipeline: paper   # Table 2 reproduces the paper's method
   - override /dataset: star
   - override /policy: discrete
 pipeline:

@@ -17,10 +17,14 @@ __all__ = ["AppSchema", "PipelineSchema", "run_name"]
 
 @dataclass
 class PipelineSchema:
-    """Which movements play which role (indices into the data set's movements)."""
+    """Which movements play which role (indices into the data set's movements) and how the
+    new one is made (``run_pipeline``'s keywords; ``conf/pipeline/``)."""
 
     representative: int = 0
     held_out: int = 2
+    interpolation: str = "conditioned"
+    # True, False or "auto" (a union OmegaConf cannot type): run_pipeline checks it.
+    register_time: Any = "auto"
     interpolate_in_task_space: bool = True
 
 

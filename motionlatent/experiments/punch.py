@@ -547,8 +547,12 @@ def run_punch(
         context = FitContext(options=options, init=init, trainer=trainer,
                              arm_dims=list(punches.arm_dims), num_neighbours=num_neighbours,
                              seed=seed)
+        # The paper's interpolation (the representative's policy, the neighbours' CP
+        # parameters averaged): the punch results predate the conditioned default and were
+        # not remeasured with it.
         pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
-                                     to_task=to_task, policy=policy)
+                                     to_task=to_task, policy=policy,
+                                     interpolation="representative")
         models: dict[str, GPLVM] = {}
         runs: dict[str, PipelineResult] = {}
         topology: dict[str, dict[str, float]] = {}
