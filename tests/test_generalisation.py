@@ -318,8 +318,12 @@ def test_hydra_preset_runs_the_benchmark_as_the_api_does(tmp_path, robot):
     assert written["records"] == json.loads(json.dumps(report.records))
     assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(
         json.dumps(metrics))
-    assert "## Targets (issue 12) for `conditioned`" in (
-        tmp_path / "generalisation.md").read_text()
+    text = (tmp_path / "generalisation.md").read_text()
+    assert "## Targets (issue 12) for `conditioned`" in text
+    # Only the candidates that ran get targets and overview columns.
+    assert "for `similarity`" not in text and set(metrics["targets"]) == {"default",
+                                                                           "conditioned"}
+    assert "| cell | default (library, run_pipeline) | conditioned | best baseline |" in text
     assert (tmp_path / "generalisation_parallel_vertical.svg").stat().st_size > 10_000
     assert not (tmp_path / "latent_space.pt").exists()  # one latent space per case: none
     # The same cell through the API (its default IK options are the preset's robot's).

@@ -892,15 +892,22 @@ class GeneralisationReport:
                             "passed": raw <= 1.2 * floor})
         return checks
 
+    def _candidates(self) -> list[str]:
+        """The :data:`CANDIDATES` this run has records of."""
+        return [c for c in CANDIDATES if c in self.settings["methods"]]
+
     def overview(self) -> str:
-        """One line per cell: interpolated joint / task nMSE (mean over seeds) of the paper's
-        reading, the library default, the other candidates and the best baseline, and the
-        winner."""
+        """One line per cell: interpolated joint / task nMSE (mean over seeds) of each latent
+        method that was run (the paper's reading, the library default, the other
+        candidates) and the best baseline, and the winner."""
         summary = self.summary()
-        lines = ["| cell | paper (latent averaging) | default (library, run_pipeline) | "
-                 "task_ends (default before issue 12) | similarity | conditioned | registered "
-                 "| best baseline | winner joint / task |",
-                 "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        heads = {"paper": "paper (latent averaging)",
+                 "default": "default (library, run_pipeline)",
+                 "task_ends": "task_ends (default before issue 12)"}
+        shown = [m for m in ("paper", *CANDIDATES) if m in self.settings["methods"]]
+        lines = ["| cell | " + " | ".join(heads.get(m, m) for m in shown)
+                 + " | best baseline | winner joint / task |",
+                 "| --- |" + " --- |" * (len(shown) + 2)]
         for key, cell in summary.items():
             def pair(method: str) -> str:
                 cols = cell["methods"].get(method, {}).get("interpolated", {})
@@ -910,9 +917,7 @@ class GeneralisationReport:
             base = {b: cell["methods"][b]["interpolated"]["joint"]["mean"] for b in BASELINES
                     if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
             best = min(base, key=base.get) if base else None
-            lines.append(f"| {key} | {pair('paper')} | {pair('default')} | "
-                         f"{pair('task_ends')} | {pair('similarity')} | {pair('conditioned')} | "
-                         f"{pair('registered')} | "
+            lines.append(f"| {key} | " + " | ".join(pair(m) for m in shown) + " | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
         return "\n".join(lines)
@@ -974,7 +979,7 @@ class GeneralisationReport:
         for key, cell in summary.items():
             lines.append(f"| {key} | {cell['winner']['joint']} | {cell['winner']['task']} |")
         lines.append("")
-        for candidate in CANDIDATES:
+        for candidate in self._candidates():
             checks = self.targets(candidate)
             passed = sum(c["passed"] for c in checks)
             lines += [f"## Targets (issue 12) for `{candidate}`: {passed} of {len(checks)} "
@@ -1030,7 +1035,7 @@ class GeneralisationReport:
         report without the per-seed records; the Hydra app's ``metrics.json``)."""
         return {"settings": self.settings, "units": "1e-3 (nMSE)",
                 "nmse_normaliser": NMSE_NORMALISER, "summary": self.summary(),
-                "targets": {c: self.targets(c) for c in CANDIDATES}}
+                "targets": {c: self.targets(c) for c in self._candidates()}}
 
     def save(self, directory: str | Path, plot_format: str = "png", plots: bool = True
              ) -> list[Path]:
