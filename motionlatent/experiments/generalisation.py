@@ -941,6 +941,15 @@ class GeneralisationReport:
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",
+            "Read with care: the candidates beyond the paper, and the library default among "
+            "them, were chosen on these same cells (in-sample, no held-out split of "
+            "families or seeds). The issue-12 families are affine images of one task-space "
+            "movement solved by the same IK, so `task_dmp_ik` (a scaled DMP in task space, "
+            "then that IK) reproduces their clean and off-midway cells exactly (~1e-13) by "
+            "construction, and their duration cells up to the retimed integration's error "
+            "(~2e-3): no latent method can win the former. "
+            "`parallel_curved` (not affine) is the family where it is no oracle.",
+            "",
             "## Overview (interpolated joint / task, mean over seeds)",
             "",
             self.overview(),
