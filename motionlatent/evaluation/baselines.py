@@ -24,6 +24,7 @@ Weights, starts and goals come from the task parameters of the movement asked fo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -48,13 +49,14 @@ def resample(Y: torch.Tensor, num_steps: int) -> torch.Tensor:
     return resample_sequence(Y, int(num_steps))
 
 
-def _check_weights(movements: Sequence[torch.Tensor], weights: Sequence[float]) -> torch.Tensor:
-    w = torch.as_tensor(list(weights), dtype=torch.float64)
-    if len(movements) == 0 or w.shape != (len(movements),):
+def _check_weights(movements: Sequence[torch.Tensor], weights: Sequence[float]) -> list[float]:
+    """The weights as Python floats (no tensor: the pipeline blends on any device)."""
+    w = [float(v) for v in weights]
+    if len(movements) == 0 or len(w) != len(movements):
         raise ValueError(f"need one weight per movement, got {len(movements)} movements and "
                          f"weights {list(weights)}")
-    if not torch.isfinite(w).all() or abs(float(w.sum()) - 1.0) > 1e-9:
-        raise ValueError(f"weights must be finite and sum to 1, got {w.tolist()}")
+    if not all(math.isfinite(v) for v in w) or abs(math.fsum(w) - 1.0) > 1e-9:
+        raise ValueError(f"weights must be finite and sum to 1, got {w}")
     return w
 
 
@@ -66,14 +68,14 @@ def blend(movements: Sequence[torch.Tensor], weights: Sequence[float], num_steps
         ValueError: if the weights do not match the movements or do not sum to 1.
     """
     w = _check_weights(movements, weights)
-    return sum(float(wk) * resample(Y, num_steps) for wk, Y in zip(w, movements))
+    return sum(wk * resample(Y, num_steps) for wk, Y in zip(w, movements))
 
 
 def nearest(movements: Sequence[torch.Tensor], weights: Sequence[float], num_steps: int
             ) -> torch.Tensor:
     """The movement with the largest weight (the first on ties), resampled to ``num_steps``."""
     w = _check_weights(movements, weights)
-    return resample(movements[int(w.argmax())], num_steps)
+    return resample(movements[w.index(max(w))], num_steps)
 
 
 def dmp_transfer(demo: torch.Tensor, dt: float, start: torch.Tensor, goal: torch.Tensor,
