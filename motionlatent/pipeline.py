@@ -221,6 +221,7 @@ def run_pipeline(
     held_out: int,
     interpolation: str = "conditioned",
     register_time: bool | str = "auto",
+    period: float | None = None,
     interpolate_in_task_space: bool = True,
     ik_options: dict[str, Any] | None = None,
     num_threads: int | str | None = "auto",
@@ -246,6 +247,7 @@ def run_pipeline(
             (task-space progress along each reach's chord; discrete movements only),
             ``False``: fit them as recorded, ``"auto"``: register discrete reaches, not
             periodic movements (a cycle has no chord to progress along).
+        period: see ``run_latent_pipeline``.
         interpolate_in_task_space: discrete CPs only. True: the new movement's start and goal
             are the neighbours' task-space starts and goals averaged, mapped to latent space by
             IK and ``GPLVM.project`` (a user asks for a reach between two task points). False:
@@ -277,7 +279,7 @@ def run_pipeline(
         result = _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
                                representative=representative, held_out=held_out,
                                interpolation=interpolation, register_time=register_time,
-                               interpolate_in_task_space=interpolate_in_task_space,
+                               period=period, interpolate_in_task_space=interpolate_in_task_space,
                                ik_options=ik_options, device=target)
     return result
 
@@ -292,6 +294,7 @@ def _run_pipeline(
     held_out: int,
     interpolation: str,
     register_time: bool,
+    period: float | None,
     interpolate_in_task_space: bool,
     ik_options: dict[str, Any] | None,
     device: torch.device | None,
@@ -322,7 +325,8 @@ def _run_pipeline(
         list(q), list(x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
         policy=policy, representative=representative, held_out=held_out,
         neighbours=neighbours, interpolation=interpolation, register_time=register_time,
-        interpolation_ends=interpolation_ends, name=dataset.name, device=device,
+        period=period, interpolation_ends=interpolation_ends, name=dataset.name,
+        device=device,
     )
 
 
@@ -353,6 +357,7 @@ def run_latent_pipeline(
     interpolation: str = "conditioned",
     weight: float = 0.5,
     register_time: bool = False,
+    period: float | None = None,
     interpolation_ends: torch.Tensor | None = None,
     name: str = "movements",
     device: torch.device | str | None = None,
@@ -389,6 +394,10 @@ def run_latent_pipeline(
             common phase before the fit (``motionlatent.registration``; progress along
             each ``x`` reach's chord) and the generated ones back along their own progress
             (``PipelineResult``); the new movement follows the common phase.
+        period: periodic policies only: the movements' period (time units of ``dt``) when it
+            is known (each demonstration one cycle), passed to every ``PeriodicDMP.fit``;
+            ``None``: estimated from each fitted latent path (noisy paths can estimate a
+            period longer than their cycle, which the fit refuses).
         interpolation_ends: discrete CPs only: optional ``(2, J)`` joint configurations of the
             new movement's start and goal, projected into the latent space (instead of
             averaging the neighbours' latent starts and goals).
@@ -401,16 +410,19 @@ def run_latent_pipeline(
 
     Raises:
         ValueError: an unknown ``interpolation``, a ``weight`` outside [0, 1], a
-            non-bool ``register_time`` (or True with a periodic policy), bad movement
-            roles, or a ``model`` fitted to other data.
+            non-bool ``register_time`` (or True with a periodic policy), a ``period`` with
+            a discrete policy, bad movement roles, or a ``model`` fitted to other data.
     """
     _check_options(interpolation, register_time, policy)
+    if period is not None and not isinstance(policy, PeriodicDMP):
+        raise ValueError(f"period={period!r} needs a PeriodicDMP policy, got "
+                         f"{type(policy).__name__}")
     if not (isinstance(weight, (int, float)) and 0.0 <= weight <= 1.0):
         raise ValueError(f"weight must be a number in [0, 1], got {weight!r}")
     options = dict(dt=dt, to_task=to_task, fit_model=fit_model, policy=policy,
                    representative=representative, held_out=held_out, neighbours=neighbours,
                    interpolation=interpolation, weight=float(weight),
-                   register_time=register_time, name=name)
+                   register_time=register_time, period=period, name=name)
     target = devices.requested(device)
     if target is None:
         return _run_latent_pipeline(q, x, model=model, interpolation_ends=interpolation_ends,
@@ -437,6 +449,7 @@ def _run_latent_pipeline(
     interpolation: str,
     weight: float,
     register_time: bool,
+    period: float | None,
     interpolation_ends: torch.Tensor | None,
     name: str,
 ) -> PipelineResult:
@@ -484,7 +497,8 @@ def _run_latent_pipeline(
 
     # 3. CP fitted to the representative latent trajectory.
     fresh_policy = type(policy)(**policy.hparams)  # unfitted, for the conditioned reading
-    policy = policy.fit(Z[representative][None], dt=dt)
+    known = {} if period is None else {"period": period}
+    policy = policy.fit(Z[representative][None], dt=dt, **known)
     Z_fitted = policy.rollout()[0][0].detach()
 
     # 4.-5. Modulate to every other training movement; interpolate a new one between two
@@ -504,7 +518,7 @@ def _run_latent_pipeline(
         source = policy
     else:
         demo = blend([Z[m] for m in neighbours], [1 - weight, weight], num_new)
-        source = fresh_policy.fit(demo[None], dt=dt)
+        source = fresh_policy.fit(demo[None], dt=dt, **known)
         parameters = {}
     if interpolation_ends is not None:
         z_ends = model.project(interpolation_ends).detach()

@@ -204,6 +204,25 @@ def test_bad_latent_pipeline_options_raise_naming_the_value():
         run_latent_pipeline(q, q, policy=PeriodicDMP(), register_time=True, **common)
     with pytest.raises(ValueError, match="'nearest'"):
         run_latent_pipeline(q, q, policy=DiscreteDMP(), interpolation="nearest", **common)
+    with pytest.raises(ValueError, match="period=2.0"):
+        run_latent_pipeline(q, q, policy=DiscreteDMP(), period=2.0, **common)
+
+
+def test_a_known_period_reaches_every_periodic_fit():
+    # Three one-cycle figure-8 latent paths of 2 s; with period=2.0 the policies use it
+    # rather than estimating it from the data.
+    t = torch.arange(100, dtype=torch.float64) * 0.02
+    Z = [a * torch.stack([torch.sin(math.pi * t), torch.sin(2 * math.pi * t)], -1)
+         for a in (0.1, 0.2, 0.3)]
+    q = [torch.cat([z, z[:, :1] ** 2], dim=-1) for z in Z]
+    model = GPLVM(torch.cat(q), 2, Z_init=torch.cat(Z), sequence_lengths=[100] * 3,
+                  noise_variance=1e-4)
+    result = run_latent_pipeline(q, q, dt=0.02, to_task=lambda v: v, model=model,
+                                 policy=PeriodicDMP(), representative=2, held_out=None,
+                                 neighbours=(0, 2), period=2.0)
+    assert result.policy.period == pytest.approx(2.0, rel=1e-12)
+    # The conditioned figure-8 is the blend of its neighbours (amplitude 0.2), reproduced.
+    torch.testing.assert_close(result.Z_interpolated, 0.5 * (Z[0] + Z[2]), rtol=0, atol=2e-3)
 
 
 def test_periodic_data_refuse_time_registration(puma):

@@ -603,8 +603,9 @@ class _Runner:
         """What a user of the library gets: ``run_latent_pipeline`` with its defaults (and
         ``run_pipeline``'s: :func:`~motionlatent.pipeline.default_policy`, time registration
         of discrete reaches) on the case's joint paths, its own GPLVM fit (the benchmark's
-        fit settings), the case's weight and, for reaches, the IK of the task-space start
-        and goal (``interpolate_in_task_space``)."""
+        fit settings), the case's weight, for figure-8s the known period (a task
+        parameter, as every periodic method here gets) and, for reaches, the IK of the
+        task-space start and goal (``interpolate_in_task_space``)."""
         c = self.case
         fit = functools.partial(fit_latent_space, latent_dim=2, seed=c.seed,
                                 max_steps=self.max_steps)
@@ -612,7 +613,7 @@ class _Runner:
             list(c.q), list(c.x), dt=c.dt, to_task=self.robot.fk, fit_model=fit,
             policy=default_policy(c.periodic), representative=c.representative,
             held_out=c.held_out, neighbours=c.neighbours, weight=c.weight,
-            register_time=not c.periodic,
+            register_time=not c.periodic, period=c.period,
             interpolation_ends=None if c.periodic else c.target["q_ends"],
             name=f"{c.family.name}/{c.variation.name}")
         return Prediction(result.q_interpolated,
