@@ -834,7 +834,7 @@ class GeneralisationReport:
                          for m, s in cell["methods"].items() if space in s["interpolated"]}
                 cell["winner"][space] = min(means, key=means.get) if means else None
             floors = {}
-            for timing in TIMINGS.values():
+            for timing in dict.fromkeys(("rep_timing", *TIMINGS.values())):
                 for space in ("joint", "task"):
                     vals = self.floor_values(family, variation, timing, space)
                     if vals:
