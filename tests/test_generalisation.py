@@ -393,3 +393,27 @@ def test_benchmark_default_is_the_pipeline_and_agrees_with_the_registered_readin
         for space in ("joint", "task"):
             assert records["default"][column][space] == pytest.approx(
                 records["registered"][column][space], rel=1e-6)
+
+
+def test_each_candidate_is_held_to_the_timing_floor_its_movement_comes_out_with():
+    from motionlatent.experiments.generalisation import GeneralisationReport
+
+    floors = {"rep_timing": {"joint": 5.0, "task": 3.0},
+              "neighbour_timing": {"joint": 4.0, "task": 2.5},
+              "mean_timing": {"joint": 3.0, "task": 2.0}}
+    records = [{"family": "star", "variation": "velocity_profiles", "seed": seed,
+                "method": method, "weight": 0.5, "modulated": None, "floor": floors,
+                "interpolated": {"joint": value, "task": value, "joint_registered": 0.2,
+                                 "task_registered": 0.2}}
+               for seed in (0, 1) for method, value in (("task_ends", 5.5), ("default", 3.3),
+                                                        ("blend", 9.0))]
+    report = GeneralisationReport(records, {"methods": ["task_ends", "default", "blend"],
+                                            "seeds": [0, 1], "max_steps": 1})
+    floor_checks = {c: [t for t in report.targets(c) if "timing floor" in t["target"]]
+                    for c in ("task_ends", "default")}
+    # task_ends replays the representative's timing, default the training reaches' mean.
+    assert {t["target"].split("(")[1] for t in floor_checks["task_ends"]} == {"rep_timing)"}
+    assert {t["target"].split("(")[1] for t in floor_checks["default"]} == {"mean_timing)"}
+    # 5.5 <= 1.2 x 5.0 (joint) passes, 5.5 > 1.2 x 3.0 (task) does not; 3.3 <= 3.6, 3.3 > 2.4.
+    assert [t["passed"] for t in floor_checks["task_ends"]] == [True, False]
+    assert [t["passed"] for t in floor_checks["default"]] == [True, False]
