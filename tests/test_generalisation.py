@@ -318,8 +318,12 @@ def test_hydra_preset_runs_the_benchmark_as_the_api_does(tmp_path, robot):
     assert written["records"] == json.loads(json.dumps(report.records))
     assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(
         json.dumps(metrics))
-    assert "## Targets (issue 12) for `conditioned`" in (
-        tmp_path / "generalisation.md").read_text()
+    text = (tmp_path / "generalisation.md").read_text()
+    assert "## Targets (issue 12) for `conditioned`" in text
+    # Only the candidates that ran get targets and overview columns.
+    assert "for `similarity`" not in text and set(metrics["targets"]) == {"default",
+                                                                           "conditioned"}
+    assert "| cell | default (library, run_pipeline) | conditioned | best baseline |" in text
     assert (tmp_path / "generalisation_parallel_vertical.svg").stat().st_size > 10_000
     assert not (tmp_path / "latent_space.pt").exists()  # one latent space per case: none
     # The same cell through the API (its default IK options are the preset's robot's).
@@ -364,10 +368,52 @@ def test_conditioned_policy_survives_a_latent_axis_the_blend_barely_moves_along(
     # parallel_radial/off_midway seed 4: the neighbours' latent blend moves (1.74, 0.002)
     # net while its projected target moves (1.74, -0.012), so the per-axis scaled forcing
     # multiplied the second axis' excursion by -7.7 (joint nMSE 92e-3). The similarity
-    # turns the path by about half a degree instead; the default reading is the reference.
+    # turns the path by about half a degree instead; the representative's scaled CP at the
+    # task-space ends (task_ends, the library default before issue 12) is the reference.
+    # The library default (the pipeline's conditioned interpolation with the similarity
+    # policy) survives it as well.
     case = make_case("parallel_radial", "off_midway", 4, robot,
                      {"orientation": robot.default_rotation})
     records = {r["method"]: r["interpolated"]["joint"]
-               for r in evaluate_case(case, robot, ["default", "conditioned"],
+               for r in evaluate_case(case, robot, ["task_ends", "conditioned", "default"],
                                       ik_options={"orientation": robot.default_rotation})}
-    assert records["conditioned"] < 0.1 < records["default"]
+    assert records["conditioned"] < 0.1 < records["task_ends"]
+    assert records["default"] < 0.1
+
+
+def test_benchmark_default_is_the_pipeline_and_agrees_with_the_registered_reading(robot):
+    # Two implementations of one method: ``default`` runs run_latent_pipeline (its own fit,
+    # registration, conditioned interpolation, similarity policy); ``registered`` composes
+    # the benchmark's own pieces. Same data, same fit seed: the same movements.
+    ik = {"orientation": robot.default_rotation}
+    case = make_case("parallel_vertical", "velocity_profiles", 1, robot, ik)
+    records = {r["method"]: r for r in evaluate_case(case, robot, ["default", "registered"],
+                                                     ik_options=ik, max_steps=10)}
+    for column in ("interpolated", "modulated"):
+        for space in ("joint", "task"):
+            assert records["default"][column][space] == pytest.approx(
+                records["registered"][column][space], rel=1e-6)
+
+
+def test_each_candidate_is_held_to_the_timing_floor_its_movement_comes_out_with():
+    from motionlatent.experiments.generalisation import GeneralisationReport
+
+    floors = {"rep_timing": {"joint": 5.0, "task": 3.0},
+              "neighbour_timing": {"joint": 4.0, "task": 2.5},
+              "mean_timing": {"joint": 3.0, "task": 2.0}}
+    records = [{"family": "star", "variation": "velocity_profiles", "seed": seed,
+                "method": method, "weight": 0.5, "modulated": None, "floor": floors,
+                "interpolated": {"joint": value, "task": value, "joint_registered": 0.2,
+                                 "task_registered": 0.2}}
+               for seed in (0, 1) for method, value in (("task_ends", 5.5), ("default", 3.3),
+                                                        ("blend", 9.0))]
+    report = GeneralisationReport(records, {"methods": ["task_ends", "default", "blend"],
+                                            "seeds": [0, 1], "max_steps": 1})
+    floor_checks = {c: [t for t in report.targets(c) if "timing floor" in t["target"]]
+                    for c in ("task_ends", "default")}
+    # task_ends replays the representative's timing, default the training reaches' mean.
+    assert {t["target"].split("(")[1] for t in floor_checks["task_ends"]} == {"rep_timing)"}
+    assert {t["target"].split("(")[1] for t in floor_checks["default"]} == {"mean_timing)"}
+    # 5.5 <= 1.2 x 5.0 (joint) passes, 5.5 > 1.2 x 3.0 (task) does not; 3.3 <= 3.6, 3.3 > 2.4.
+    assert [t["passed"] for t in floor_checks["task_ends"]] == [True, False]
+    assert [t["passed"] for t in floor_checks["default"]] == [True, False]
