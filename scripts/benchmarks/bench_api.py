@@ -35,7 +35,7 @@ robot = ml.Robot.load("puma560")
 reaches = ml.parallel_reaches(centre=(0.62, 0.0, -0.05), plane_axes=((0, 1, 0), (0, 0, 1)))
 result = ml.run_pipeline(robot, reaches, fit_model=partial(ml.fit_latent_space, latent_dim=2,
                                                            num_threads=THREADS),
-                         policy=ml.DiscreteDMP(), representative=0, held_out=2,
+                         representative=0, held_out=2,
                          ik_options={"orientation": robot.default_rotation},
                          num_threads=THREADS)
 print(result.metrics()["modulated"]["task"]["mean"])
