@@ -32,6 +32,7 @@ import gzip
 import logging
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -42,7 +43,8 @@ from motionlatent._io import decode_text, read_text, write_text
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BVH", "BVHJoint", "read_bvh", "write_bvh", "parse_bvh", "format_bvh"]
+__all__ = ["BVH", "BVHJoint", "read_bvh", "write_bvh", "parse_bvh", "format_bvh",
+           "euler_to_matrix", "matrix_to_euler"]
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -229,6 +231,96 @@ def _joints_equal(a: BVHJoint, b: BVHJoint) -> bool:
                                                                              b.end_site))
     return (a.name == b.name and a.parent == b.parent and a.channels == b.channels
             and np.array_equal(a.offset, b.offset) and same_end)
+
+
+# ----------------------------------------------------------------------- Euler angles
+def _axis_rotation(axis: str, angle: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation by ``angle`` (radians, any shape) about ``axis`` (X, Y or Z)."""
+    c, s = np.cos(angle), np.sin(angle)
+    one, zero = np.ones_like(angle), np.zeros_like(angle)
+    rows = {"X": ((one, zero, zero), (zero, c, -s), (zero, s, c)),
+            "Y": ((c, zero, s), (zero, one, zero), (-s, zero, c)),
+            "Z": ((c, -s, zero), (s, c, zero), (zero, zero, one))}[axis]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def _check_order(order: str) -> str:
+    if len(order) != 3 or set(order) != {"X", "Y", "Z"}:
+        raise ValueError(f"Euler order must be a permutation of 'XYZ' (the joint's rotation "
+                         f"channels in file order, e.g. 'ZYX'), got {order!r}")
+    return order
+
+
+def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
+    """``(..., 3, 3)`` rotation of BVH Euler ``angles (..., 3)`` (radians, in ``order``).
+
+    The BVH convention (module docstring): ``order = "ZYX"`` is ``Rz @ Ry @ Rx``, the
+    channels' rotations in file order, intrinsic. A matrix does not see whole turns, nor
+    gimbal lock: near it Euler angles swing through large, compensating ranges while the
+    pose barely moves, and averaging such angles across movements gives poses none of
+    them had.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.shape[-1:] != (3,):
+        raise ValueError(f"angles must have shape (..., 3), got {angles.shape}")
+    order = _check_order(order)
+    out = _axis_rotation(order[0], angles[..., 0])
+    for k in (1, 2):
+        out = out @ _axis_rotation(order[k], angles[..., k])
+    return out
+
+
+def matrix_to_euler(matrices: np.ndarray, order: str | Sequence[str],
+                    reference: np.ndarray | None = None) -> np.ndarray:
+    """Continuous BVH Euler angles of a sequence of rotations.
+
+    Every rotation has two Euler decompositions in a Tait-Bryan order,
+    ``(a, b, c)`` and ``(a + pi, pi - b, c + pi)``, each up to whole turns per angle. Frame
+    ``t`` takes the one (and the turns) nearest frame ``t - 1`` in summed squared angle,
+    frame 0 the one nearest ``reference`` (default: the principal decomposition), so the
+    sequence has no jump of a turn or of a flip between decompositions: the inverse of
+    :func:`euler_to_matrix` for a movement that was continuous in its angles. Matrices
+    that are not quite rotations (an average of rotations) are first replaced by the
+    nearest rotation (SVD, Frobenius norm).
+
+    Args:
+        matrices: ``(T, 3, 3)`` one joint's rotations, or ``(T, K, 3, 3)`` K joints'.
+        order: the joint's rotation channels in file order (``"ZYX"``), or one per joint.
+        reference: ``(3,)`` or ``(K, 3)`` angles (radians) the first frame starts near.
+
+    Returns:
+        ``(T, 3)`` or ``(T, K, 3)`` angles, radians.
+    """
+    from scipy.spatial.transform import Rotation
+
+    matrices = np.asarray(matrices, dtype=np.float64)
+    single = matrices.ndim == 3
+    if single:
+        matrices = matrices[:, None]
+    if matrices.ndim != 4 or matrices.shape[2:] != (3, 3):
+        raise ValueError(f"matrices must have shape (T, 3, 3) or (T, K, 3, 3), got "
+                         f"{matrices.shape}")
+    orders = [order] if isinstance(order, str) else list(order)
+    if len(orders) != matrices.shape[1]:
+        raise ValueError(f"{len(orders)} Euler orders for {matrices.shape[1]} joints")
+    u, _, vt = np.linalg.svd(matrices)
+    u[..., -1] *= np.sign(np.linalg.det(u @ vt))[..., None]
+    rotations = u @ vt
+    with warnings.catch_warnings():  # exactly at gimbal lock one solution is as good
+        warnings.simplefilter("ignore", UserWarning)
+        first = np.stack([Rotation.from_matrix(rotations[:, k]).as_euler(_check_order(o))
+                          for k, o in enumerate(orders)], axis=1)  # upper case: intrinsic
+    second = first + np.array([np.pi, 0.0, np.pi])
+    second[..., 1] = np.pi - first[..., 1]
+    out = np.empty_like(first)
+    previous = first[0] if reference is None else np.broadcast_to(
+        np.asarray(reference, dtype=np.float64), first.shape[1:])
+    for t in range(len(first)):
+        a = first[t] + 2 * np.pi * np.round((previous - first[t]) / (2 * np.pi))
+        b = second[t] + 2 * np.pi * np.round((previous - second[t]) / (2 * np.pi))
+        nearer_a = ((a - previous) ** 2).sum(-1) <= ((b - previous) ** 2).sum(-1)
+        out[t] = previous = np.where(nearer_a[:, None], a, b)
+    return out[:, 0] if single else out
 
 
 # ----------------------------------------------------------------------------- reading

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from motionlatent._io import unique_filenames
-from motionlatent.data.bvh import BVH, read_bvh, write_bvh
+from motionlatent.data.bvh import BVH, euler_to_matrix, matrix_to_euler, read_bvh, write_bvh
 from motionlatent.data.captures import MOCAP_DIR_ENV, mocap_dir, mocap_file  # re-exported
 from motionlatent.data.skeleton import ArmJoints, Skeleton, arm_joints, find_hand
 from motionlatent.kinematics import Robot
@@ -41,7 +41,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["Punch", "PunchDetector", "PunchSet", "load_punches", "select_punches",
            "punch_features", "PunchFeatures", "height_labels", "mocap_dir", "mocap_file",
-           "align_turns", "MOCAP_DIR_ENV"]
+           "align_turns", "MOCAP_DIR_ENV", "MatrixRotations"]
 
 #: Fewest frames a take may have: hand speeds and accelerations are frame differences.
 _MIN_TAKE_FRAMES = 3
@@ -75,6 +75,78 @@ def align_turns(
         for Y in Y_list
     ])
     return [Y - 2 * math.pi * k.to(Y) for Y, k in zip(Y_list, turns)], turns.long()
+
+
+class MatrixRotations:
+    """A movement's joint rotations as rotation matrices: ``Y (T, D) <-> F (T, D')``.
+
+    Each joint whose three rotation channels are all among ``Y``'s columns is coded by its
+    rotation matrix (9 entries, :func:`~motionlatent.data.bvh.euler_to_matrix`), every
+    other column (positions, joints with one or two moving channels) as it is. Euler
+    angles near gimbal lock swing through whole turns while the pose barely moves (in the
+    CMU excerpt the two high punches wind ``RightArm`` X and Z by a turn during the
+    strike, the low ones do not), so a regression or average over movements in Euler
+    angles gives arm poses none of them had; matrices have no such singularity and no
+    whole turns. :meth:`decode` maps back to continuous Euler angles
+    (:func:`~motionlatent.data.bvh.matrix_to_euler`), so FK of ``decode(encode(Y))`` is
+    FK of ``Y``.
+
+    Args:
+        punches: the :class:`PunchSet` whose representation ``Y`` is coded.
+
+    Attributes:
+        passthrough: indices of ``Y``'s columns kept as they are (first in ``F``).
+        joints: per coded joint ``(Y column indices in file channel order, order)``, e.g.
+            ``([12, 13, 14], "ZYX")``; its 9 matrix entries follow in ``F`` (row major).
+    """
+
+    def __init__(self, punches: PunchSet):
+        bvh = punches.skeleton.bvh
+        column = {int(c): k for k, c in enumerate(punches.channels)}
+        coded: set[int] = set()
+        self.joints: list[tuple[list[int], str]] = []
+        for j, joint in enumerate(bvh.joints):
+            start = bvh.channel_slice(j).start
+            rotations = [(start + k, name[0]) for k, name in enumerate(joint.channels)
+                         if name.endswith("rotation")]
+            if len(rotations) == 3 and all(c in column for c, _ in rotations):
+                dims = [column[c] for c, _ in rotations]
+                self.joints.append((dims, "".join(axis for _, axis in rotations)))
+                coded.update(dims)
+        self.dim = punches.dim
+        self.passthrough = [k for k in range(punches.dim) if k not in coded]
+
+    @property
+    def coded_dim(self) -> int:
+        """D', the number of columns of ``F``."""
+        return len(self.passthrough) + 9 * len(self.joints)
+
+    def encode(self, Y: torch.Tensor) -> torch.Tensor:
+        """``F (T, D')`` float64 of a movement ``Y (T, D)``."""
+        if Y.ndim != 2 or Y.shape[1] != self.dim:
+            raise ValueError(f"Y must have shape (T, {self.dim}), got {tuple(Y.shape)}")
+        values = Y.detach().cpu().to(torch.float64).numpy()
+        parts = [values[:, self.passthrough]] + [
+            euler_to_matrix(values[:, dims], order).reshape(len(values), 9)
+            for dims, order in self.joints]
+        return torch.as_tensor(np.concatenate(parts, axis=1))
+
+    def decode(self, F: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+        """``Y (T, D)`` float64 of ``F (T, D')``, the angles continuous over frames and the
+        first frame's nearest ``reference (D,)`` (a pose in ``Y``: which of the two Euler
+        decompositions and which whole turns to start from)."""
+        if F.ndim != 2 or F.shape[1] != self.coded_dim:
+            raise ValueError(f"F must have shape (T, {self.coded_dim}), got {tuple(F.shape)}")
+        values = F.detach().cpu().to(torch.float64).numpy()
+        reference = reference.detach().cpu().to(torch.float64).numpy()
+        Y = np.empty((len(values), self.dim))
+        Y[:, self.passthrough] = values[:, :len(self.passthrough)]
+        if self.joints:
+            dims = [d for d, _ in self.joints]
+            matrices = values[:, len(self.passthrough):].reshape(len(values), -1, 3, 3)
+            angles = matrix_to_euler(matrices, [o for _, o in self.joints], reference[dims])
+            Y[:, np.concatenate(dims)] = angles.reshape(len(values), -1)
+        return torch.as_tensor(Y)
 
 
 @dataclass(frozen=True)

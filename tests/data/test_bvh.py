@@ -7,7 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from motionlatent.data.bvh import BVH, BVHJoint, format_bvh, parse_bvh, read_bvh, write_bvh
+from motionlatent.data.bvh import (
+    BVH,
+    BVHJoint,
+    euler_to_matrix,
+    format_bvh,
+    matrix_to_euler,
+    parse_bvh,
+    read_bvh,
+    write_bvh,
+)
 
 TWO_JOINT = """\
 HIERARCHY
@@ -261,3 +270,59 @@ def test_bvh_copies_the_motion_it_is_given():
     other = bvh.with_motion(motion)
     motion[0, 0] = 5.0  # the caller's array stays writable and does not leak in
     assert other.motion[0, 0] == 0.0
+
+
+def test_unwrapped_sequence_is_continuous_and_wraps_back_to_the_file():
+    # A channel crossing +-180 degrees three times, as a file stores it (wrapped).
+    true = np.concatenate([np.linspace(150, 260, 12), np.linspace(260, 120, 15)])
+    wrapped = (true + 180) % 360 - 180
+    lines = "\n".join(f"0 0 0 {float(d)!r} 0 0" for d in wrapped)
+    text = ("HIERARCHY\nROOT R\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition "
+            f"Zrotation Yrotation Xrotation\n}}\nMOTION\nFrames: {len(true)}\n"
+            f"Frame Time: 0.1\n{lines}\n")
+    unwrapped = np.rad2deg(parse_bvh(text).motion[:, 3])
+    assert np.abs(np.diff(unwrapped)).max() < 11
+    np.testing.assert_allclose(unwrapped, true, atol=1e-9)
+    np.testing.assert_allclose((unwrapped + 180) % 360 - 180, wrapped, atol=1e-9)
+
+
+def test_euler_to_matrix_is_the_channel_product_written_out():
+    a, b, c = 0.3, -1.1, 2.4  # ZYX: Rz(a) @ Ry(b) @ Rx(c), the textbook closed form
+    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    expected = np.array([
+        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+        [-sb, cb * sc, cb * cc]])
+    np.testing.assert_allclose(euler_to_matrix([a, b, c], "ZYX"), expected, atol=1e-15)
+    # The same rotation in another channel order: Rx(c) @ Rz(a) @ Ry(b) is "XZY".
+    np.testing.assert_allclose(
+        euler_to_matrix([c, a, b], "XZY"),
+        euler_to_matrix([c, 0, 0], "XYZ") @ euler_to_matrix([a, b, 0], "ZYX"), atol=1e-15)
+    with pytest.raises(ValueError, match="permutation of 'XYZ'"):
+        euler_to_matrix([a, b, c], "ZZX")
+
+
+@pytest.mark.parametrize("order", ["ZYX", "ZXY", "XZY"])
+def test_matrix_to_euler_is_continuous_through_a_wrap_and_past_gimbal_lock(order):
+    # The first angle crosses +-180 degrees, the middle one passes 90 (gimbal lock) to 100:
+    # the principal decomposition keeps it within +-90 and flips the others by 180.
+    t = np.linspace(0.0, 1.0, 41)
+    angles = np.deg2rad(np.stack([150 + 70 * t, 70.3 + 30 * t, -20 + 400 * t], axis=1))
+    recovered = matrix_to_euler(euler_to_matrix(angles, order), order, reference=angles[0])
+    np.testing.assert_allclose(recovered, angles, atol=1e-9)
+    # Starting a whole turn away in every angle gives the same sequence a turn away.
+    shifted = matrix_to_euler(euler_to_matrix(angles, order), order,
+                              reference=angles[0] + 2 * np.pi)
+    np.testing.assert_allclose(shifted, angles + 2 * np.pi, atol=1e-9)
+
+
+def test_matrix_to_euler_projects_an_average_of_rotations_onto_a_rotation():
+    first = euler_to_matrix([0.2, 0.4, -0.3], "ZYX")
+    second = euler_to_matrix([0.9, -0.2, 0.5], "ZYX")
+    angles = matrix_to_euler(np.stack([0.5 * (first + second)]), "ZYX")
+    rotation = euler_to_matrix(angles[0], "ZYX")
+    u, _, vt = np.linalg.svd(0.5 * (first + second))  # the nearest rotation
+    np.testing.assert_allclose(rotation, u @ vt, atol=1e-12)
+    assert math.isclose(np.linalg.det(rotation), 1.0, abs_tol=1e-12)
+    with pytest.raises(ValueError, match="2 Euler orders for 1 joints"):
+        matrix_to_euler(np.stack([first])[:, None], ["ZYX", "ZYX"])

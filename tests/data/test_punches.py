@@ -250,3 +250,36 @@ def test_robot_fk_of_the_representation(take_punches):
     Y = take_punches.Y_list[1]
     torch.testing.assert_close(take_punches.robot.fk(take_punches.to_q(Y)),
                                take_punches.hand_positions(Y), rtol=0, atol=1e-12)
+
+
+@pytest.mark.mocap
+@pytest.mark.parametrize("name", ["cmu_14_03_excerpt.bvh", "dataset-1_punch_normal_002.bvh"])
+def test_matrix_rotations_round_trip_keeps_angles_and_poses(name, mocap_file):
+    from motionlatent.data.bvh import euler_to_matrix
+    from motionlatent.data.punches import MatrixRotations
+
+    punches = load_punches(mocap_file(name))
+    coding = MatrixRotations(punches)
+    # Every coded joint is one with all three rotation channels moving; the rest pass.
+    for dims, order in coding.joints:
+        names = [punches.channel_names[d] for d in dims]
+        assert len({n.split(".")[0] for n in names}) == 1
+        assert order == "".join(n.split(".")[1][0] for n in names)
+    assert sorted(coding.passthrough + [d for ds, _ in coding.joints for d in ds]) == list(
+        range(punches.dim))
+    for Y in punches.Y_list:
+        F = coding.encode(Y)
+        assert F.shape == (len(Y), coding.coded_dim)
+        dims, order = coding.joints[0]
+        np.testing.assert_allclose(
+            F[:, len(coding.passthrough):len(coding.passthrough) + 9].numpy(),
+            euler_to_matrix(Y[:, dims].numpy(), order).reshape(-1, 9), atol=1e-15)
+        back = coding.decode(F, Y[0])
+        np.testing.assert_allclose(back.numpy(), Y.numpy(), atol=1e-9)
+        # From a start a whole turn away the angles are a turn away, the pose the same.
+        turned = coding.decode(F, Y[0] + 2 * math.pi)
+        coded = [d for ds, _ in coding.joints for d in ds]
+        np.testing.assert_allclose((turned - Y)[:, coded].numpy(), 2 * math.pi,
+                                   atol=1e-9)
+        np.testing.assert_allclose(punches.joint_positions(turned).numpy(),
+                                   punches.joint_positions(Y).numpy(), atol=1e-9)
