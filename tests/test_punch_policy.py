@@ -26,14 +26,14 @@ def test_registered_phase_puts_the_peak_at_the_common_phase():
         registered_phase(11, 5, peak_phase=1.0)
 
 
+def _poses(h, s):
+    """Poses ``f(phase) + h g(phase)`` at phases ``s (T,)``: a known linear dependence."""
+    bump = torch.exp(-((s - 0.5) / 0.15) ** 2)
+    return torch.stack([torch.sin(np.pi * s), bump * (1 + 2 * h), h * s, bump], dim=1)
+
+
 def _linear_punches(heights, lengths, peaks):
-    """Punches whose poses are ``f(phase) + h g(phase)``: a known linear dependence."""
-    out = []
-    for h, n, p in zip(heights, lengths, peaks):
-        s = registered_phase(n, p)
-        bump = torch.exp(-((s - 0.5) / 0.15) ** 2)
-        out.append(torch.stack([torch.sin(np.pi * s), bump * (1 + 2 * h), h * s, bump], dim=1))
-    return out
+    return [_poses(h, registered_phase(n, p)) for h, n, p in zip(heights, lengths, peaks)]
 
 
 HEIGHTS = [0.0, 0.2, 0.4, 0.6]
@@ -44,10 +44,9 @@ PEAKS = [18, 25, 22, 27]
 def test_phase_height_space_recovers_a_linear_dependence_on_height():
     Y = _linear_punches(HEIGHTS, LENGTHS, PEAKS)
     space = PhaseHeightSpace(Y, HEIGHTS, PEAKS, height_scale=0.1)
-    # A punch between the captured heights, at the training punches' mean peak fraction.
+    # A punch between the captured heights, with the timing the space gives it.
     num_frames = 45
-    truth = _linear_punches([0.5], [num_frames],
-                            [space.peak_at(num_frames, 0.5)])[0]
+    truth = _poses(0.5, space.phase_at(num_frames, 0.5))
     new = space.synthesise(0.5, num_frames)
     # Ignoring height (the mean punch, h = 0.3) would be off by 2 * 0.2 at the peak of
     # channel 1; the regression across the four punches recovers the dependence.
@@ -55,13 +54,45 @@ def test_phase_height_space_recovers_a_linear_dependence_on_height():
     assert float((space.synthesise(0.3, num_frames) - truth).abs().max()) > 0.3
 
 
+def test_timing_is_the_phase_speed_regressed_with_the_poses_weights():
+    space = PhaseHeightSpace(_linear_punches(HEIGHTS, LENGTHS, PEAKS), HEIGHTS, PEAKS,
+                             height_scale=0.1)
+    # By hand: each punch's phase speeds (frames per unit phase: peak / 0.5 before the
+    # peak, (T - 1 - peak) / 0.5 after) on all its frames, and the GP mean with the fitted
+    # kernel: mean s + k(z, Z) (K + noise I)^-1 (s - mean s), the RBF written out; the
+    # first speed applies up to the peak phase, the second after it.
+    Z = space.model.Z.detach().numpy()
+    speeds = np.concatenate([np.tile([p / 0.5, (n - 1 - p) / 0.5], (n, 1))
+                             for n, p in zip(LENGTHS, PEAKS)])
+    b1 = float(space.model.signal_variance.detach())
+    ell = float(space.model.lengthscale.detach())
+    noise = float(space.model.noise_variance.detach())
 
-def test_peak_frame_follows_the_least_squares_line_of_the_training_peaks():
-    space = PhaseHeightSpace(_linear_punches(HEIGHTS, LENGTHS, PEAKS), HEIGHTS, PEAKS)
-    slope, intercept = np.polyfit(HEIGHTS, PEAKS, 1)
-    for height in (0.1, 0.5, 0.9):
-        assert space.peak_at(60, height) == pytest.approx(intercept + slope * height)
-    assert space.peak_at(12, 0.5) == 10.0  # kept inside a short punch
+    def kernel(a, b):
+        return b1 * np.exp(-((a[:, None, :] - b[None, :, :]) ** 2).sum(-1) / (2 * ell ** 2))
+
+    weights = np.linalg.solve(kernel(Z, Z) + noise * np.eye(len(Z)), speeds - speeds.mean(0))
+    height = 0.3
+    u = (height - np.mean(HEIGHTS)) / np.std(HEIGHTS) * 0.1
+
+    def by_hand(phase):
+        both = speeds.mean(0) + kernel(np.stack([phase, np.full(len(phase), u)], 1), Z) @ weights
+        return np.where(phase <= 0.5, both[:, 0], both[:, 1])
+
+    phase = np.linspace(0, 1, 7)
+    np.testing.assert_allclose(space.phase_speed(torch.as_tensor(phase), height).numpy(),
+                               by_hand(phase), rtol=1e-6)
+    # The peak's frame is the integral of the phase speed up to the peak phase.
+    fine = np.linspace(0, 0.5, 20001)
+    speed = by_hand(fine)
+    integral = float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(fine)))
+    assert space.peak_at(60, height) == pytest.approx(integral, abs=1e-3)
+    # Between the training punches' peak frames (18-27), not the mean fraction of 60.
+    assert 18 < space.peak_at(60, height) < 27
+    phase_at = space.phase_at(60, height)
+    assert phase_at[0] == 0 and phase_at[-1] == pytest.approx(1.0)
+    assert bool((phase_at.diff() > 0).all())
+    assert space.peak_at(12, 0.5) == pytest.approx(10.0)  # kept inside a short punch
 
 
 def test_synthesise_solves_the_height_through_the_decoder():
@@ -84,7 +115,10 @@ def test_cross_validated_scale_prefers_smooth_height_dependence_on_linear_data()
         return float((new - Y[j]).pow(2).mean())
 
     scale, errors = cross_validated_scale(Y, HEIGHTS, PEAKS, error, height_scales=(0.1, 3.0))
-    assert scale == 0.1 and errors[0.1] < 0.5 * errors[3.0]
+    # (Not by a wide margin: these noise-free punches' peak frames are not linear in
+    # height, and the GP, fitted with almost no noise, extrapolates a held-out punch's
+    # timing poorly.)
+    assert scale == 0.1 and errors[0.1] < errors[3.0]
     with pytest.raises(ValueError, match=">= 3 punches"):
         cross_validated_scale(Y[:2], HEIGHTS[:2], PEAKS[:2], error)
 

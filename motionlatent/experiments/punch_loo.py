@@ -44,7 +44,7 @@ import numpy as np
 import torch
 
 from motionlatent import threads
-from motionlatent.data.punches import PunchSet, load_punches
+from motionlatent.data.punches import MatrixRotations, PunchSet, load_punches
 from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation.baselines import blend
 from motionlatent.evaluation.errors import NMSE_UNITS, nmse, nmse_normaliser
@@ -167,7 +167,10 @@ def _fit(Y: list[torch.Tensor], seed: int, max_steps: int) -> GPLVM:
 def _phase_height_space(take: _Take, train: list[int], **options: Any) -> PhaseHeightSpace:
     """The ``phase_height`` model of the ``train`` punches, its height scale chosen by
     leave-one-punch-out among them (joint plus task nMSE, normalisers of ``train`` only:
-    a held-out punch never informs the choice)."""
+    a held-out punch never informs the choice). The GPLVM regresses the joints' rotation
+    matrices (:class:`~motionlatent.data.punches.MatrixRotations`), not their Euler angles,
+    which wind through whole turns near gimbal lock in some punches and not in others."""
+    options.setdefault("representation", MatrixRotations(take.punches))
     Y = [take.Y[m] for m in train]
     x = [take.x[m] for m in train]
     norm_joint, norm_task = nmse_normaliser(torch.cat(Y)), nmse_normaliser(torch.cat(x))

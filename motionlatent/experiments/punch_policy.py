@@ -16,10 +16,15 @@ the two axes, is chosen by leave-one-punch-out error among the training punches
 (:func:`cross_validated_scale`); maximum likelihood over ``c`` prefers large ``c`` (each
 punch an island, the space between decoding towards the mean pose), which loses (measured
 in ``docs/results/punch_loo.md``). A new punch is the decoder's mean along the line
-``(phase, height)``, the phase running over the asked number of frames with its peak at the
-frame the training punches' peak frames regressed on height give
-(:meth:`PhaseHeightSpace.peak_at`), its latent height solved through the decoder so that
-the peak hand height is the asked one (:meth:`PhaseHeightSpace.synthesise`). The latent path
+``(phase, height)`` over the asked number of frames, timed by the training punches' phase
+speeds (frames per unit of phase before and after the peak) regressed with the poses' own
+GP weights (:meth:`PhaseHeightSpace.phase_at`: a mixed shape keeps a mixed timing, so its
+strike is not compressed into a duration that is not its own), its latent height solved
+through the decoder so that the peak hand height is the asked one
+(:meth:`PhaseHeightSpace.synthesise`). The take's punches can be given in any common
+representation; the leave-one-out regresses the joints' rotation matrices
+(:class:`~motionlatent.data.punches.MatrixRotations`), not their Euler angles, which near
+gimbal lock wind through a whole turn in some punches and not in others. The latent path
 is a straight line in phase, so no DMP is needed; the asked start and goal poses are not
 used (moving the punch onto them with a minimum-jerk ramp made the leave-one-out worse on
 the Bandai take, for this method and for the blend: ``docs/results/punch_loo.md``).
@@ -36,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from motionlatent.gplvm import GPLVM
+from motionlatent.gplvm import GPLVM, rbf_kernel
 
 __all__ = ["HEIGHT_SCALES", "PhaseHeightSpace", "cross_validated_scale", "registered_phase"]
 
@@ -79,6 +84,11 @@ class PhaseHeightSpace:
             ``c`` makes each punch an island (:func:`cross_validated_scale` chooses it).
         peak_phase: the common phase of full extension.
         max_iter: L-BFGS iterations of the hyperparameter fit.
+        representation: what the GPLVM regresses, an object with ``encode(Y) -> F`` and
+            ``decode(F, reference) -> Y`` (``reference``: a pose ``(D,)`` of ``Y``, here the
+            training punches' mean first frame), e.g.
+            :class:`~motionlatent.data.punches.MatrixRotations`; ``None``: ``Y`` itself.
+            Inputs and outputs of every method stay in ``Y``.
 
     Raises:
         ValueError: fewer than two punches, mismatched lengths, or ``height_scale <= 0``.
@@ -86,7 +96,8 @@ class PhaseHeightSpace:
 
     def __init__(self, Y: Sequence[torch.Tensor], heights: Sequence[float],
                  peak_frames: Sequence[int], *, height_scale: float = 0.1,
-                 peak_phase: float = 0.5, max_iter: int = 200) -> None:
+                 peak_phase: float = 0.5, max_iter: int = 200,
+                 representation: Any = None) -> None:
         if len(Y) < 2 or not len(Y) == len(heights) == len(peak_frames):
             raise ValueError(f"PhaseHeightSpace needs >= 2 punches with one height and peak "
                              f"frame each, got {len(Y)}, {len(heights)}, {len(peak_frames)}")
@@ -98,27 +109,86 @@ class PhaseHeightSpace:
         self.height_mean = float(heights.mean())
         self.height_std = float(heights.std()) or 1.0
         self.height_range = (float(heights.min()), float(heights.max()))
-        # Peak frame against height: least squares line (the mean when heights coincide).
-        frames = np.asarray(peak_frames, dtype=float)
-        slope = (0.0 if np.ptp(heights) == 0 else
-                 float(np.polyfit(heights - self.height_mean, frames, 1)[0]))
-        self.peak_frame_line = (float(frames.mean()), slope)
         phases = [registered_phase(len(y), p, peak_phase) for y, p in zip(Y, peak_frames)]
         Z = torch.cat([self._latents(ph, h) for ph, h in zip(phases, heights)])
-        data = torch.cat([y.to(torch.float64) for y in Y])
+        self.representation = representation
+        self.reference = torch.stack([y[0].to(torch.float64) for y in Y]).mean(dim=0)
+        data = torch.cat([y.to(torch.float64) if representation is None else
+                          representation.encode(y) for y in Y])
         self.model = _fit_hyperparameters(GPLVM(data, 2, Z_init=Z, scale_data=True), max_iter)
+        # Timing: each punch's phase speeds (frames per unit of phase) before and after
+        # its peak, on every one of its frames, regressed with the poses' GP weights (same
+        # kernel, latents and noise): beta = (K + noise I)^-1 (s - mean s), two columns.
+        speeds = torch.cat([torch.tensor([[p / peak_phase, (len(y) - 1 - p) / (1 - peak_phase)]],
+                                         dtype=torch.float64).expand(len(y), 2)
+                            for y, p in zip(Y, peak_frames)])
+        self.phase_speed_mean = speeds.mean(dim=0)
+        self.phase_speed_floor = 0.01 * float(speeds.min())
+        with torch.no_grad():
+            K = self.model.covariance().to(torch.float64)
+            self._speed_weights = torch.linalg.solve(K, speeds - self.phase_speed_mean)
+
+    def phase_speed(self, phase: torch.Tensor, height: float) -> torch.Tensor:
+        """``(T,)`` frames per unit of phase of a punch at ``height`` (m) at ``phase (T,)``.
+
+        The training punches' phase speeds (``peak_frame / peak_phase`` before the peak,
+        ``(T_m - 1 - peak_frame) / (1 - peak_phase)`` after it; each a constant of the
+        punch, given to all its frames) regressed on (phase, height) with the poses' own GP
+        weights, the first at phases up to the peak, the second after it: at every phase the new punch's timing is
+        the same combination of the training punches' timings as its poses are of their
+        poses, so its hand speed ``sum_m w_m dx_m/dphase / sum_m w_m dt_m/dphase`` is a
+        weighted mean of theirs. (Timing from another rule, e.g. the peak frame regressed
+        on height alone, scales a mixed shape's strike by a duration that is not its own:
+        on CMU the strike of the punch at 0.30 m decoded over the 27 frames such a line
+        gave took 10.3 m/s against its captured 7.7.) Kept above 1 % of the slowest
+        training phase speed.
+        """
+        with torch.no_grad():
+            z = self._latents(phase.to(torch.float64), height)
+            k = rbf_kernel(z, self.model.Z.detach().to(torch.float64),
+                           float(self.model.signal_variance), float(self.model.lengthscale))
+            both = self.phase_speed_mean + k @ self._speed_weights
+            speed = torch.where(phase.to(torch.float64) <= self.peak_phase, both[:, 0],
+                                both[:, 1])
+            return speed.clamp_min(self.phase_speed_floor)
+
+    def _frame_times(self, num_frames: int, height: float, resolution: int = 1000
+                     ) -> tuple[torch.Tensor, torch.Tensor, float]:
+        """Phase grid ``(2 resolution + 1,)``, each grid phase's time (frames) and the
+        peak's frame (:meth:`phase_at`)."""
+        pre = torch.linspace(0.0, self.peak_phase, resolution + 1, dtype=torch.float64)
+        post = torch.linspace(self.peak_phase, 1.0, resolution + 1, dtype=torch.float64)
+        times = []
+        for grid in (pre, post[1:]):
+            speed = self.phase_speed(grid, height)
+            steps = 0.5 * (speed[1:] + speed[:-1]) * grid.diff()
+            times.append(torch.cat([torch.zeros(1, dtype=torch.float64), steps.cumsum(0)]))
+        # The first post-peak step, from the peak phase, at the post-peak speed.
+        times[1] = torch.cat([torch.zeros(1, dtype=torch.float64),
+                              times[1] + float(post[1] - post[0]) * float(speed[0])])
+        peak = float(np.clip(float(times[0][-1]), 1.0, num_frames - 2.0))
+        t = torch.cat([times[0] * peak / times[0][-1],
+                       peak + times[1][1:] * (num_frames - 1 - peak) / times[1][-1]])
+        return torch.cat([pre, post[1:]]), t, peak
+
+    def phase_at(self, num_frames: int, height: float) -> torch.Tensor:
+        """``(num_frames,)`` phase of each frame of a new punch at ``height`` (m).
+
+        Frame times are the integral of :meth:`phase_speed` over phase (trapezoid rule,
+        1000 points either side of the peak): up to the peak as regressed (the peak's
+        frame, :meth:`peak_at`, kept strictly inside the punch), after it scaled to end at
+        the last frame (a punch's length varies mostly with the rest after the
+        retraction). A training punch's own speeds give back :func:`registered_phase`.
+        """
+        grid, t, _ = self._frame_times(num_frames, height)
+        frames = np.arange(num_frames, dtype=np.float64)
+        return torch.as_tensor(np.interp(frames, t.numpy(), grid.numpy()))
 
     def peak_at(self, num_frames: int, height: float) -> float:
-        """The frame of full extension of a new punch of ``num_frames`` frames at ``height``.
-
-        The training punches' peak frame regressed on height (a least squares line), kept
-        inside the punch: the strike takes about as long whatever the punch's length, which
-        varies mostly with the rest after it (a peak at the mean *fraction* of the length
-        compresses the strike of a short punch: hand speeds up to 12 m/s on CMU against a
-        captured 6.6-9.2).
-        """
-        mean, slope = self.peak_frame_line
-        return float(np.clip(mean + slope * (height - self.height_mean), 1.0, num_frames - 2.0))
+        """The frame of full extension of a new punch of ``num_frames`` frames at
+        ``height``: the integral of :meth:`phase_speed` up to the peak phase, kept strictly
+        inside the punch (the strike takes about as long whatever the punch's length)."""
+        return self._frame_times(num_frames, height)[2]
 
     def _latents(self, phase: torch.Tensor, height: float) -> torch.Tensor:
         u = (float(height) - self.height_mean) / self.height_std * self.height_scale
@@ -126,7 +196,15 @@ class PhaseHeightSpace:
 
     def decode(self, phase: torch.Tensor, height: float) -> torch.Tensor:
         """Poses ``(T, D)`` along the latent line at ``phase (T,)`` and ``height`` (m)."""
-        return self.model.predict(self._latents(phase, height))[0].detach()
+        mean = self.model.predict(self._latents(phase, height))[0].detach()
+        if self.representation is None:
+            return mean
+        return self.representation.decode(mean, self.reference)
+
+    def punch(self, num_frames: int, height: float) -> torch.Tensor:
+        """``(num_frames, D)``: decoded at latent ``height`` (m) with its own timing
+        (:meth:`phase_at`)."""
+        return self.decode(self.phase_at(num_frames, height), height)
 
     def synthesise(self, height: float, num_frames: int,
                    peak_height: Callable[[torch.Tensor], float] | None = None,
@@ -139,27 +217,26 @@ class PhaseHeightSpace:
         bisected on the sign change nearest ``height``; where the grid never crosses
         ``height`` (out of reach), the closest punch on the grid is returned.
         """
-        phase = registered_phase(num_frames, self.peak_at(num_frames, height), self.peak_phase)
         if peak_height is None:
-            return self.decode(phase, height)
+            return self.punch(num_frames, height)
         # Over the captured heights widened by a length-scale in latent units (at least one
         # standard deviation of the heights): a small height scale still reaches.
-        widen = self.height_std * max(1.0, float(self.model.lengthscale) / self.height_scale)
+        widen = self.height_std * max(1.0, float(self.model.lengthscale.detach()) / self.height_scale)
         grid = np.linspace(self.height_range[0] - widen, self.height_range[1] + widen, 41)
-        errors = np.array([peak_height(self.decode(phase, u)) - height for u in grid])
+        errors = np.array([peak_height(self.punch(num_frames, u)) - height for u in grid])
         crossings = np.flatnonzero(np.sign(errors[:-1]) != np.sign(errors[1:]))
         if len(crossings) == 0:
-            return self.decode(phase, float(grid[np.abs(errors).argmin()]))
+            return self.punch(num_frames, float(grid[np.abs(errors).argmin()]))
         i = crossings[np.abs(0.5 * (grid[crossings] + grid[crossings + 1]) - height).argmin()]
         a, b, f_a = grid[i], grid[i + 1], errors[i]
         for _ in range(iterations):
             mid = 0.5 * (a + b)
-            f_mid = peak_height(self.decode(phase, mid)) - height
+            f_mid = peak_height(self.punch(num_frames, mid)) - height
             if np.sign(f_mid) == np.sign(f_a):
                 a, f_a = mid, f_mid
             else:
                 b = mid
-        return self.decode(phase, 0.5 * (a + b))
+        return self.punch(num_frames, 0.5 * (a + b))
 
 
 def cross_validated_scale(
