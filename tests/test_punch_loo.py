@@ -73,3 +73,52 @@ def test_loo_needs_three_punches():
     with pytest.raises(ValueError, match=">= 3 punches"):
         run_punch_loo(two)
     assert len(load_all_punches.__doc__) > 0
+
+
+def test_plausibility_reports_each_check_against_the_captures(punches):
+    take = _Take.from_punches(punches)
+    Y = take.Y[1]
+    checks = plausibility(take, Y, float(take.heights[1]) + 0.05)
+    assert set(checks) == {"extension", "peak_height_error", "bone_length_error",
+                           "peak_hand_speed", "repeated_frames"}
+    assert all(set(c) == {"value", "limit", "passed"} for c in checks.values())
+    # Peak hand speed: the largest frame-to-frame hand displacement over the frame time,
+    # against the captured punches' min and max (the hand from the joint positions).
+    dt = punches.frame_time
+    hand = punches.skeleton.bvh.joint_index(punches.hand)
+
+    def speed(movement):
+        path = punches.joint_positions(movement)[:, hand].numpy()
+        return np.linalg.norm(np.diff(path, axis=0), axis=1).max() / dt
+
+    captured = [speed(y) for y in take.Y]
+    assert checks["peak_hand_speed"]["value"] == pytest.approx(speed(Y), rel=1e-12)
+    assert checks["peak_hand_speed"]["limit"] == (f"[{min(captured):.2f}, "
+                                                  f"{max(captured):.2f}] m/s")
+    assert checks["peak_height_error"]["value"] == pytest.approx(0.05, abs=1e-12)
+    assert not checks["peak_height_error"]["passed"]
+
+
+@pytest.mark.mocap
+def test_bandai_punches_are_ordered_by_the_task_height():
+    from motionlatent.data.captures import mocap_file
+
+    try:
+        path = mocap_file("dataset-1_punch_normal_002.bvh")
+    except FileNotFoundError as err:
+        pytest.skip(f"the Bandai take is not shipped: {err}")
+    punches = load_all_punches(path)
+    take = _Take.from_punches(punches)
+    # The detector orders by world height; above the root's start (the task space) the two
+    # highest punches come the other way round, and the leave-one-out uses the task's.
+    world = [p.hand_height for p in punches.punches]
+    dims = take.position_dims
+
+    def task_height(Y):
+        Y = Y.clone()
+        Y[:, dims] -= Y[0, dims].clone()
+        return take.peak_height(Y)
+
+    in_world_order = [task_height(Y) for Y in punches.Y_list]
+    assert world == sorted(world) and in_world_order != sorted(in_world_order)
+    np.testing.assert_allclose(take.heights, sorted(in_world_order), atol=1e-12)

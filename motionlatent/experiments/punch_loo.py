@@ -1,7 +1,7 @@
 """Punches, leave-one-out: every detected punch of a take synthesised from the others.
 
 For each punch ``h`` of a take (all that :class:`~motionlatent.data.PunchDetector` finds,
-ordered by peak hand height), the others train a latent space and ``h`` is synthesised at
+ordered by peak hand height in the task space), the others train a latent space and ``h`` is synthesised at
 its own *target*: its start and goal poses (the rest before and after, joint space) and its
 peak hand height. The synthesis is scored against the capture by nMSE in joint space (the
 punch representation ``Y``, root position relative to the punch's first frame) and task
@@ -80,7 +80,8 @@ def load_all_punches(path: str | os.PathLike, hand: str = "right", **options: An
 
 @dataclass
 class _Take:
-    """A take's punches in height order, turn-aligned and root-relative, with task paths.
+    """A take's punches in (task) height order, turn-aligned and root-relative, with task
+    paths.
 
     A take's punches are thrown at different places in the room: each punch's root
     position channels are taken relative to its first frame (``Y``), so that a latent
@@ -99,22 +100,29 @@ class _Take:
 
     @classmethod
     def from_punches(cls, punches: PunchSet) -> _Take:
-        order = np.argsort([p.hand_height for p in punches.punches])
         rotation_dims = np.flatnonzero(punches.skeleton.bvh.rotation_mask[punches.channels])
-        Y, _ = align_turns([punches.Y_list[i] for i in order], rotation_dims)
         position_dims = [k for k, c in enumerate(punches.channels)
                          if punches.skeleton.bvh.position_mask[c]]
-        relative = []
-        for Y_m in Y:
-            Y_m = Y_m.clone()
-            Y_m[:, position_dims] -= Y_m[0, position_dims].clone()
-            relative.append(Y_m)
-        heights = np.array([punches.punches[i].hand_height for i in order])
-        take = cls(punches, relative, [], heights, torch.as_tensor(punches.features.up),
-                   position_dims)
-        take.x = [take.hand(Y_m) for Y_m in relative]
-        # Heights in the task space: above the root's height at the punch's start.
-        take.heights = np.array([take.peak_height(Y_m) for Y_m in relative])
+        up = torch.as_tensor(punches.features.up)
+
+        def relative(Y_list: list[torch.Tensor]) -> list[torch.Tensor]:
+            out = []
+            for Y_m in Y_list:
+                Y_m = Y_m.clone()
+                Y_m[:, position_dims] -= Y_m[0, position_dims].clone()
+                out.append(Y_m)
+            return out
+
+        # Ordered by the task's height (above the root's start), not the detector's world
+        # height: on the Bandai take the two differ in the order of the two highest punches
+        # (a new height "between neighbours" would otherwise straddle a captured one).
+        # Whole turns do not change the heights, so they are aligned after ordering.
+        unordered = cls(punches, relative(punches.Y_list), [], np.zeros(0), up, position_dims)
+        order = np.argsort([unordered.peak_height(Y_m) for Y_m in unordered.Y], kind="stable")
+        Y, _ = align_turns([punches.Y_list[i] for i in order], rotation_dims)
+        take = cls(punches, relative(Y), [], np.zeros(0), up, position_dims)
+        take.x = [take.hand(Y_m) for Y_m in take.Y]
+        take.heights = np.array([take.peak_height(Y_m) for Y_m in take.Y])
         return take
 
     def hand(self, Y: torch.Tensor) -> torch.Tensor:
