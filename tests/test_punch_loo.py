@@ -122,3 +122,18 @@ def test_bandai_punches_are_ordered_by_the_task_height():
     in_world_order = [task_height(Y) for Y in punches.Y_list]
     assert world == sorted(world) and in_world_order != sorted(in_world_order)
     np.testing.assert_allclose(take.heights, sorted(in_world_order), atol=1e-12)
+
+
+def test_punch_loo_runner_writes_the_report(punches, tmp_path):
+    import json
+
+    from motionlatent.experiments.runners import ExperimentSetup, punch_loo_runner
+
+    setup = ExperimentSetup(robot=None, dataset=punches, fitter=None, policy=None, seed=0)
+    result, robot = punch_loo_runner(setup, tmp_path, methods="blend", max_steps=1,
+                                     title="synthetic")
+    assert robot is punches.robot and result.name == "synthetic"
+    written = json.loads((tmp_path / "punch_loo.json").read_text())
+    mean = result.metrics()["mean"]["blend"]
+    assert written["synthetic"]["mean"]["blend"] == pytest.approx(mean)
+    assert (tmp_path / "punch_loo.md").read_text() == result.markdown() + "\n"

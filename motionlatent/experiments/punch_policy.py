@@ -119,9 +119,10 @@ class PhaseHeightSpace:
         # Timing: each punch's phase speeds (frames per unit of phase) before and after
         # its peak, on every one of its frames, regressed with the poses' GP weights (same
         # kernel, latents and noise): beta = (K + noise I)^-1 (s - mean s), two columns.
-        speeds = torch.cat([torch.tensor([[p / peak_phase, (len(y) - 1 - p) / (1 - peak_phase)]],
-                                         dtype=torch.float64).expand(len(y), 2)
-                            for y, p in zip(Y, peak_frames)])
+        speeds = torch.cat([
+            torch.tensor([[p / peak_phase, (len(y) - 1 - p) / (1 - peak_phase)]],
+                         dtype=torch.float64).expand(len(y), 2)
+            for y, p in zip(Y, peak_frames)])
         self.phase_speed_mean = speeds.mean(dim=0)
         self.phase_speed_floor = 0.01 * float(speeds.min())
         with torch.no_grad():
@@ -134,14 +135,16 @@ class PhaseHeightSpace:
         The training punches' phase speeds (``peak_frame / peak_phase`` before the peak,
         ``(T_m - 1 - peak_frame) / (1 - peak_phase)`` after it; each a constant of the
         punch, given to all its frames) regressed on (phase, height) with the poses' own GP
-        weights, the first at phases up to the peak, the second after it: at every phase the new punch's timing is
-        the same combination of the training punches' timings as its poses are of their
-        poses, so its hand speed ``sum_m w_m dx_m/dphase / sum_m w_m dt_m/dphase`` is a
-        weighted mean of theirs. (Timing from another rule, e.g. the peak frame regressed
-        on height alone, scales a mixed shape's strike by a duration that is not its own:
-        on CMU the strike of the punch at 0.30 m decoded over the 27 frames such a line
-        gave took 10.3 m/s against its captured 7.7.) Kept above 1 % of the slowest
-        training phase speed.
+        weights, the first at phases up to the peak, the second after it: at every phase
+        the new punch's timing is the same combination of the training punches' timings as
+        its poses are of theirs, so its hand speed
+        ``sum_m w_m dx_m/dphase / sum_m w_m dt_m/dphase`` is a weighted mean of theirs
+        (for weights >= 0; with almost no noise the GP's weights can be negative and the
+        timing extrapolates poorly, see the tests' toy punches). Timing from another rule,
+        e.g. the peak frame regressed on height alone, scales a mixed shape's strike by a
+        duration that is not its own: on CMU the strike of the punch at 0.30 m decoded over
+        the 27 frames such a line gave took 10.3 m/s against its captured 7.7. Kept above
+        1 % of the slowest training phase speed.
         """
         with torch.no_grad():
             z = self._latents(phase.to(torch.float64), height)
@@ -221,7 +224,8 @@ class PhaseHeightSpace:
             return self.punch(num_frames, height)
         # Over the captured heights widened by a length-scale in latent units (at least one
         # standard deviation of the heights): a small height scale still reaches.
-        widen = self.height_std * max(1.0, float(self.model.lengthscale.detach()) / self.height_scale)
+        lengthscale = float(self.model.lengthscale.detach())
+        widen = self.height_std * max(1.0, lengthscale / self.height_scale)
         grid = np.linspace(self.height_range[0] - widen, self.height_range[1] + widen, 41)
         errors = np.array([peak_height(self.punch(num_frames, u)) - height for u in grid])
         crossings = np.flatnonzero(np.sign(errors[:-1]) != np.sign(errors[1:]))

@@ -2,7 +2,8 @@
 
 A preset picks its runner by ``_target_`` (``runner: grid`` for the latent grids of Fig. 2,
 ``trajectories`` for Table 2's reaches and figure-8s, ``punch`` for the motion capture,
-``generalisation`` for issue 12's benchmark of held-out synthetic movements).
+``generalisation`` for issue 12's benchmark of held-out synthetic movements, ``punch_loo``
+for its punch leave-one-out).
 Each runner is called as ``runner(setup, output_dir, plots=..., title=..., plot_format=...)``
 with the parts the other config groups built (:class:`ExperimentSetup`), runs its experiment,
 writes its figures (as ``plot_format`` files: png, pdf or svg) and, for punches, BVH files into
@@ -26,14 +27,15 @@ from motionlatent.data.synthetic import GridDataset, TrajectoryDataset
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.experiments.generalisation import GeneralisationReport, run_generalisation
 from motionlatent.experiments.punch import PunchResult, run_punch
+from motionlatent.experiments.punch_loo import PunchLOOResult, run_punch_loo
 from motionlatent.experiments.punch_plots import plot_punches
 from motionlatent.kinematics import Robot
 from motionlatent.pipeline import GridResult, PipelineResult, run_grid, run_pipeline
 from motionlatent.plotting import plot_grids, plot_trajectories
 from motionlatent.training.fit import LatentSpaceFitter
 
-__all__ = ["ExperimentSetup", "generalisation_runner", "grid_runner", "punch_runner",
-           "trajectory_runner"]
+__all__ = ["ExperimentSetup", "generalisation_runner", "grid_runner", "punch_loo_runner",
+           "punch_runner", "trajectory_runner"]
 
 
 @dataclass
@@ -134,3 +136,24 @@ def generalisation_runner(setup: ExperimentSetup, output_dir: str | Path, *,
         robot=setup.robot, ik_options=setup.ik_options, max_steps=max_steps, threads=None)
     report.save(output_dir, plot_format, plots=plots)
     return report, setup.robot
+
+
+def punch_loo_runner(setup: ExperimentSetup, output_dir: str | Path, *,
+                     methods: str | Sequence[str], max_steps: int, name: str | None = None,
+                     plots: bool = True, title: str | None = None, plot_format: str = "png"
+                     ) -> tuple[PunchLOOResult, Robot]:
+    """The punch leave-one-out (``run_punch_loo``) on every punch of the ``dataset`` choice
+    (``dataset: punch_all``); writes ``punch_loo.json`` and ``punch_loo.md`` into
+    ``output_dir``, as ``motionlatent-punch-loo`` does for one take. ``name`` names the take
+    in the report (default: the preset's ``title``); ``model``, ``init``, ``trainer`` and
+    ``policy`` are not used (each method fits its own models, ``max_steps`` per GPLVM fit).
+    No figures."""
+    from motionlatent._io import write_json, write_text
+
+    _check_dataset(setup, PunchSet, "punch_loo")
+    result = run_punch_loo(setup.dataset, [methods] if isinstance(methods, str) else
+                           list(methods), name=name or title or "take", max_steps=max_steps,
+                           seed=setup.seed, num_threads=None)
+    write_json(Path(output_dir) / "punch_loo.json", {result.name: result.metrics()})
+    write_text(Path(output_dir) / "punch_loo.md", result.markdown() + "\n")
+    return result, setup.dataset.robot
