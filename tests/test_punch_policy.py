@@ -54,6 +54,28 @@ def test_phase_height_space_recovers_a_linear_dependence_on_height():
     assert float((space.synthesise(0.3, num_frames) - truth).abs().max()) > 0.3
 
 
+def test_a_representation_is_regressed_and_mapped_back():
+    class Affine:
+        """Y -> 2 Y + 1 per column: the GPLVM's standardisation undoes it exactly."""
+
+        references = []
+
+        def encode(self, Y):
+            return 2 * Y + 1
+
+        def decode(self, F, reference):
+            self.references.append(reference)
+            return (F - 1) / 2
+
+    Y = _linear_punches(HEIGHTS, LENGTHS, PEAKS)
+    plain = PhaseHeightSpace(Y, HEIGHTS, PEAKS, height_scale=0.1)
+    coded = PhaseHeightSpace(Y, HEIGHTS, PEAKS, height_scale=0.1, representation=Affine())
+    torch.testing.assert_close(coded.synthesise(0.5, 45), plain.synthesise(0.5, 45),
+                               atol=1e-6, rtol=0)
+    # decode starts from the training punches' mean first frame (a pose of Y, not of F).
+    torch.testing.assert_close(Affine.references[-1], torch.stack([y[0] for y in Y]).mean(0))
+
+
 def test_timing_is_the_phase_speed_regressed_with_the_poses_weights():
     space = PhaseHeightSpace(_linear_punches(HEIGHTS, LENGTHS, PEAKS), HEIGHTS, PEAKS,
                              height_scale=0.1)
