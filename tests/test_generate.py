@@ -26,9 +26,10 @@ PRESETS = {
     "grid_puma": ["dataset.rows=4"],
     "punch": [],
 }
-#: Presets that export no latent space: the benchmark fits one per case (its own tests,
-#: tests/test_generalisation.py, check that none is written).
-NO_EXPORT = {"generalisation"}
+#: Presets that export no latent space: the benchmark fits one per case and the punch
+#: leave-one-out one per fold and method (their own tests, tests/test_generalisation.py and
+#: tests/test_punch_loo.py, cover them).
+NO_EXPORT = {"generalisation", "punch_loo"}
 
 
 @pytest.fixture(scope="module")
