@@ -19,10 +19,15 @@ object:
   value) trace, reconstruction nMSE in data units;
 - ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
   tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
-  learnt inducing inputs, a shared scaled RBF kernel, the same noise floor) with point latents
-  (``PointLatentVariable``, the model family of ``StochasticSparseGPLVM``) started from the
-  same latents, Adam (lr 0.01) on mini-batches of 500 for ``--gpytorch-steps`` steps or
-  ``--budget`` seconds, whichever comes first: wall time, steps and reconstruction nMSE.
+  learnt inducing inputs, a shared scaled RBF kernel with one length-scale per latent
+  dimension, a Gaussian likelihood per output dimension with the same noise floor,
+  ``VariationalELBO``, Adam lr 0.01 on mini-batches of ``--gpytorch-batch``) started from the
+  same latents and inducing inputs. ``--gpytorch-latent variational`` (default, the
+  tutorial's Bayesian GPLVM): ``VariationalLatentVariable``, ``q(X)`` under a ``N(0, I)``
+  prior, decoded at its mean; ``point``: ``PointLatentVariable`` (the model family of
+  ``StochasticSparseGPLVM``). Runs ``--gpytorch-steps`` steps or ``--budget`` seconds,
+  whichever comes first: wall and CPU time, steps, reconstruction nMSE at the end and at
+  the wall times of ``--checkpoints`` (the clock stopped while it is computed).
 
 The nMSE is motionlatent's: per-dimension squared error over the data variance, averaged.
 """
@@ -98,11 +103,17 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     }
 
 
-def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
-                            batch_size: int = 500) -> dict:
+def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float, batch_size: int = 100,
+                            latent: str = "variational",
+                            checkpoints: tuple[float, ...] = ()) -> dict:
     import gpytorch
     import torch
-    from gpytorch.models.gplvm import BayesianGPLVM, PointLatentVariable
+    from gpytorch.models.gplvm import (
+        BayesianGPLVM,
+        PointLatentVariable,
+        VariationalLatentVariable,
+    )
+    from gpytorch.priors import NormalPrior
     from gpytorch.variational import CholeskyVariationalDistribution, VariationalStrategy
 
     torch.set_num_threads(1)
@@ -111,6 +122,13 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
     Z = torch.tensor(problem["Z"])
     N, D = Y.shape
     M, q = problem["inducing"].shape
+    if latent == "variational":
+        prior = NormalPrior(torch.zeros(N, q, dtype=Y.dtype), torch.ones(N, q, dtype=Y.dtype))
+        latents = VariationalLatentVariable(N, D, q, torch.nn.Parameter(Z.clone()), prior)
+    elif latent == "point":
+        latents = PointLatentVariable(N, q, torch.nn.Parameter(Z.clone()))
+    else:
+        raise ValueError(f"latent must be 'variational' or 'point', got {latent!r}")
 
     class Model(BayesianGPLVM):
         def __init__(self):
@@ -118,14 +136,26 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
             inducing = torch.tensor(problem["inducing"])[None].repeat(D, 1, 1)
             q_u = CholeskyVariationalDistribution(M, batch_shape=batch)
             q_f = VariationalStrategy(self, inducing, q_u, learn_inducing_locations=True)
-            super().__init__(PointLatentVariable(N, q, torch.nn.Parameter(Z.clone())), q_f)
+            super().__init__(latents, q_f)
             self.mean_module = gpytorch.means.ZeroMean()
-            self.covar_module = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel())
+            self.covar_module = gpytorch.kernels.ScaleKernel(
+                gpytorch.kernels.RBFKernel(ard_num_dims=q))
 
         def forward(self, X):
             return gpytorch.distributions.MultivariateNormal(
                 self.mean_module(X), self.covar_module(X)
             )
+
+    scale, offset = problem["data_scale"], problem["data_mean"]
+
+    def reconstruction_nmse(model) -> float:
+        """nMSE of the data decoded at the latents' mean (``q(X)``'s mean, or the points)."""
+        model.eval()
+        with torch.no_grad():
+            X = model.X.q_mu if latent == "variational" else model.X.X
+            mean = torch.cat([model(X[i:i + 1000]).mean.T for i in range(0, N, 1000)])
+        model.train()
+        return nmse(mean.numpy() * scale + offset, problem["Y"] * scale + offset)
 
     with gpytorch.settings.cholesky_jitter(double_value=1e-6):
         model = Model().double()
@@ -139,29 +169,36 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
             [{"params": model.parameters()}, {"params": likelihood.parameters()}], lr=0.01
         )
         batch_size = min(batch_size, N)
-        start = time.perf_counter()
+        pending = sorted(checkpoints)
+        at_checkpoints = []
+        elapsed, cpu = 0.0, 0.0
         for step in range(1, steps + 1):
+            started, cpu_started = time.perf_counter(), time.process_time()
             index = torch.randperm(N)[:batch_size]
             optimizer.zero_grad()
             output = model(model.sample_latent_variable()[index])
             loss = -elbo(output, Y[index].T).sum()
             loss.backward()
             optimizer.step()
-            if time.perf_counter() - start > budget:
+            elapsed += time.perf_counter() - started
+            cpu += time.process_time() - cpu_started
+            while pending and elapsed >= pending[0]:
+                at_checkpoints.append({"wall_s": elapsed, "cpu_s": cpu, "steps": step,
+                                       "recon_nmse": reconstruction_nmse(model)})
+                pending.pop(0)
+            if elapsed > budget:
                 break
-        wall = time.perf_counter() - start
-        model.eval()
-        with torch.no_grad():
-            X = model.X()
-            mean = torch.cat([model(X[i:i + 1000]).mean.T for i in range(0, N, 1000)])
-    scale, offset = problem["data_scale"], problem["data_mean"]
+        recon = reconstruction_nmse(model)
     return {
         "version": gpytorch.__version__,
-        "wall_s": wall,
+        "latent": latent,
+        "wall_s": elapsed,
+        "cpu_s": cpu,
         "steps": step,
         "batch_size": batch_size,
         "final_loss": float(loss),
-        "recon_nmse": nmse(mean.numpy() * scale + offset, problem["Y"] * scale + offset),
+        "recon_nmse": recon,
+        "checkpoints": at_checkpoints,
     }
 
 
@@ -170,16 +207,30 @@ def main() -> None:
     parser.add_argument("problem")
     parser.add_argument("--budget", type=float, default=300.0)
     parser.add_argument("--gpytorch-steps", type=int, default=3000)
+    parser.add_argument("--gpytorch-batch", type=int, default=100,
+                        help="mini-batch size (the tutorial's 100)")
+    parser.add_argument("--gpytorch-latent", choices=("variational", "point"),
+                        default="variational")
+    parser.add_argument("--checkpoints", default="",
+                        help="comma-separated wall times (s) of intermediate GPyTorch nMSEs")
+    parser.add_argument("--only", default="gpy,gpytorch",
+                        help="comma-separated peers to run: gpy, gpytorch")
     args = parser.parse_args()
     import torch
 
     problem = {k: v.numpy() for k, v in torch.load(args.problem, weights_only=True).items()}
+    checkpoints = tuple(float(t) for t in args.checkpoints.split(",") if t)
+    runs = {
+        "gpy": ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
+        "gpytorch": ("gpytorch_bayesian_gplvm", lambda: gpytorch_bayesian_gplvm(
+            problem, args.gpytorch_steps, args.budget, args.gpytorch_batch,
+            args.gpytorch_latent, checkpoints)),
+    }
     result = {}
-    for name, run in (
-        ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
-        ("gpytorch_bayesian_gplvm",
-         lambda: gpytorch_bayesian_gplvm(problem, args.gpytorch_steps, args.budget)),
-    ):
+    for key in args.only.split(","):
+        if key not in runs:
+            raise SystemExit(f"--only: unknown peer {key!r} (gpy, gpytorch)")
+        name, run = runs[key]
         try:
             result[name] = run()
         except Exception as err:  # a peer that cannot run is reported, not fatal
