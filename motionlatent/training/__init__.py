@@ -33,10 +33,12 @@ from motionlatent.training.callbacks import (
 )
 from motionlatent.training.fit import (
     LatentSpaceFitter,
+    coarse_copy,
     fit_gplvm,
     fit_latent_space,
     fit_options,
     fit_staged,
+    initialise_from_coarse,
 )
 from motionlatent.training.gplvm_module import GPLVMLitModule, default_optimizer
 from motionlatent.training.lbfgs import CompactLBFGS
@@ -60,10 +62,12 @@ __all__ = [
     "TQDMProgressBar",
     "TensorBoardLogger",
     "Trainer",
+    "coarse_copy",
     "default_optimizer",
     "fit_gplvm",
     "fit_latent_space",
     "fit_options",
     "fit_staged",
+    "initialise_from_coarse",
     "seed_everything",
 ]

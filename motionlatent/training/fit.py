@@ -1,6 +1,8 @@
 """One-call GPLVM fits: defaults for the Python API, the pipeline and the paper's staged recipe.
 
-- ``fit_gplvm(model, ...)``: train an existing GPLVM (L-BFGS until the NLL plateaus).
+- ``fit_gplvm(model, ...)``: train an existing GPLVM (L-BFGS until the NLL plateaus);
+  ``coarse_stride=k`` first fits a copy on every ``k``-th point of each sequence and starts
+  from it (``coarse_copy``, ``initialise_from_coarse``).
 - ``fit_latent_space(Y, latent_dim, ...)``: build a GPLVM (PCA init) and fit it.
 - ``fit_staged(Y, subset_dims, ...)``: eigenmap on a subset of the data dimensions ->
   GPLVM on that subset -> GPLVM on all dimensions initialised from it (optionally with the
@@ -23,9 +25,12 @@ from typing import Any
 import torch
 
 from motionlatent import devices, threads
-from motionlatent._checks import as_matrix
+from motionlatent._checks import as_matrix, check_count
 from motionlatent.gplvm.init import check_laplacian_options, init_laplacian, order_sequences
+from motionlatent.gplvm.kernels import squared_distances
 from motionlatent.gplvm.model import GPLVM
+from motionlatent.gplvm.priors import sequence_slices
+from motionlatent.gplvm.sparse import SparseGPLVM
 from motionlatent.training.callbacks import (
     Callback,
     EarlyStopping,
@@ -41,10 +46,12 @@ from motionlatent.training.trainer import Trainer
 __all__ = [
     "LatentSpaceFitter",
     "check_fitter",
+    "coarse_copy",
     "fit_gplvm",
     "fit_latent_space",
     "fit_options",
     "fit_staged",
+    "initialise_from_coarse",
 ]
 
 log = logging.getLogger(__name__)
@@ -67,6 +74,7 @@ def fit_gplvm(
     default_root_dir: str | Path = ".",
     name: str = "GPLVM fit",
     device: str | torch.device | None = None,
+    coarse_stride: int | None = None,
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
 
@@ -99,11 +107,33 @@ def fit_gplvm(
             (``gplvm.likelihood``); the L-BFGS line search makes a few per iteration
             (``training.lbfgs``) and Adam one per ``DEVICE_SYNC_INTERVAL`` steps
             (``training.trainer``).
+        coarse_stride: ``k >= 2``: coarse-to-fine. First a copy of the model on every
+            ``k``-th point of each sequence (:func:`coarse_copy`) is fitted with the same
+            options (without ``callbacks``, ``logger``), then ``model`` starts from it
+            (:func:`initialise_from_coarse`) and is fitted as usual. ``None`` (default):
+            one fit from the model's own start. On the skeleton data of
+            ``scripts/benchmarks/bench_sparse.py`` (``SparseGPLVM``, N = 10^4, D = 74,
+            M = 100) ``k = 10`` reached the bound of 3004 plain evaluations (166 s of
+            CPU) after 50 s of CPU, coarse fit included (scripts/benchmarks/NOTES.md).
 
     Raises:
-        ValueError: a bad ``device``, or one this machine lacks (before any work).
+        ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
+            ``coarse_stride``, or one given with ``ckpt_path`` (a resumed fit has its start).
     """
     target = devices.requested(device)
+    if coarse_stride is not None:
+        stride = check_count(coarse_stride, "coarse_stride", 2)
+        if ckpt_path is not None:
+            raise ValueError("coarse_stride and ckpt_path exclude each other: a resumed fit "
+                             "continues from its checkpoint, not from a coarse fit")
+        coarse, index = coarse_copy(model, stride)
+        fit_gplvm(coarse, optimizer=optimizer, max_steps=max_steps,
+                  min_rel_delta=min_rel_delta, patience=patience,
+                  enable_progress_bar=enable_progress_bar, seed=seed,
+                  hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
+                  default_root_dir=default_root_dir,
+                  name=f"{name} (coarse: every {stride}th point)", device=device)
+        initialise_from_coarse(model, coarse, index)
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     extra = list(callbacks)
     if enable_progress_bar is None:
@@ -152,6 +182,111 @@ def fit_gplvm(
             "(trainer.max_steps) if the latents have not settled",
             UserWarning, stacklevel=2,
         )
+    return model
+
+
+def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
+    """A copy of ``model`` on every ``stride``-th point of each of its sequences.
+
+    The rows kept are ``0, stride, 2 stride, ...`` of each sequence of
+    ``model.sequence_lengths`` (the whole data as one sequence if ``None``), so the copy
+    has ``ceil(n / stride)`` points per sequence of ``n`` and its own
+    ``sequence_lengths``. It starts from the model's present state: those rows' latents,
+    the hyperparameters, the noise floor, the priors (copies, with their present
+    parameters), for a :class:`SparseGPLVM` the inducing inputs and options; it sees the data in the
+    model's own normalisation (not re-centred or re-scaled on the subset), so every
+    parameter means the same in both and :func:`initialise_from_coarse` can copy them back.
+
+    Args:
+        model: a :class:`GPLVM` or :class:`SparseGPLVM` with free latents.
+        stride: ``>= 2``.
+
+    Returns:
+        ``(coarse, index)``: the new model and the ``(n,)`` rows of ``model`` it holds.
+
+    Raises:
+        ValueError: ``stride`` not an integer >= 2, a model of another class or with a
+            back-constraint, or a subset with fewer points than the latent dimension
+            allows or than a sparse model's inducing inputs.
+    """
+    stride = check_count(stride, "stride", 2)
+    if type(model) not in (GPLVM, SparseGPLVM):
+        raise ValueError(f"coarse-to-fine fits a GPLVM or SparseGPLVM, got {type(model).__name__}")
+    if model.back_constraint is not None:
+        raise ValueError("coarse-to-fine needs free latents, and this model is back-constrained")
+    slices = sequence_slices(model.num_data, model.sequence_lengths)
+    rows = [torch.arange(part.start, part.stop, stride) for part in slices]
+    index = torch.cat(rows).to(model.Y.device)
+    options: dict[str, Any] = {}
+    if isinstance(model, SparseGPLVM):
+        if model.num_inducing > index.numel():
+            raise ValueError(
+                f"coarse_stride = {stride} keeps {index.numel()} of {model.num_data} points, "
+                f"fewer than the {model.num_inducing} inducing inputs: use a smaller stride"
+            )
+        options = {**model.sparse_options, "inducing_init": model.inducing.detach()}
+    if not 1 <= model.latent_dim < index.numel():
+        raise ValueError(f"coarse_stride = {stride} keeps {index.numel()} points, too few for "
+                         f"latent_dim = {model.latent_dim}: use a smaller stride")
+    with torch.no_grad():
+        Y = model.Y[index]
+        coarse = type(model)(
+            Y * model.data_scale + model.data_mean, model.latent_dim,
+            Z_init=model.Z[index], prior=list(model.priors),
+            sequence_lengths=None if model.sequence_lengths is None else [
+                len(r) for r in rows],
+            scale_data=model.scale_data, signal_variance=float(model.signal_variance),
+            lengthscale=float(model.lengthscale), noise_variance=float(model.noise_variance),
+            min_noise_variance=float(model.min_noise_variance), dtype=model.Y.dtype, **options,
+        )
+        coarse.Y = Y.clone()  # the model's normalisation, not the subset's own
+        coarse.data_mean.copy_(model.data_mean)
+        coarse.data_scale.copy_(model.data_scale)
+        for name, parameter in coarse.named_parameters():  # exact copies, not via softplus
+            if name != "latents":
+                parameter.copy_(model.get_parameter(name))
+    return coarse, index
+
+
+#: Rows of the data per block of the nearest-neighbour search in :func:`initialise_from_coarse`.
+_NEAREST_BLOCK = 4096
+
+
+@torch.no_grad()
+def initialise_from_coarse(model: GPLVM, coarse: GPLVM, index: torch.Tensor) -> GPLVM:
+    """Start ``model`` from a fitted :func:`coarse_copy` of it; returns ``model``.
+
+    Every parameter of ``coarse`` but the latents (hyperparameters, inducing inputs, the
+    priors' parameters) is copied into ``model``; the rows ``index`` take their fitted
+    latents and every other point the latent of the coarse point nearest to it in the
+    (normalised) data space. Interpolating the latents along each sequence instead started
+    the skeleton benchmark's fit at a bound of +3.5e6 against -3.1e5 (latents of frames
+    ten apart need not be close: the GPLVM keeps similar data close, not neighbours in
+    time). Costs one ``N x n`` distance search, in blocks of 4096 rows.
+
+    Raises:
+        ValueError: ``coarse`` is not a model of the same class and latent dimension with
+            ``index.numel()`` points of ``model``'s data dimension.
+    """
+    index = torch.as_tensor(index, device=model.Y.device).long()
+    if (type(coarse) is not type(model) or coarse.latent_dim != model.latent_dim
+            or coarse.data_dim != model.data_dim or index.shape != (coarse.num_data,)):
+        raise ValueError(
+            f"coarse must be a {type(model).__name__} of latent_dim {model.latent_dim} on "
+            f"{index.numel()} rows of D = {model.data_dim}, got a {type(coarse).__name__} "
+            f"of latent_dim {coarse.latent_dim} on {coarse.num_data} x {coarse.data_dim}"
+        )
+    for name, parameter in coarse.named_parameters():
+        if name != "latents":
+            model.get_parameter(name).copy_(parameter)
+    Z_coarse = coarse.Z.detach().to(model.Y.device)
+    nearest = torch.cat([
+        squared_distances(model.Y[start:start + _NEAREST_BLOCK], coarse.Y.to(model.Y.device))
+        .argmin(dim=1) for start in range(0, model.num_data, _NEAREST_BLOCK)
+    ])
+    Z = Z_coarse[nearest]
+    Z[index] = Z_coarse
+    model.latents.copy_(Z)
     return model
 
 

@@ -26,7 +26,10 @@ For each data set and N (PCA init, float64, one thread):
   load inflates least), evaluations, final ``nll``, reconstruction nMSE (``motionlatent.
   evaluation.nmse``, data units), the load average; ``--history`` sets the L-BFGS pairs
   (default the library's 600; at N = 10^4 a direction from 600 pairs of 20,200 numbers
-  costs about 0.8 of an evaluation, from 50 about 0.08);
+  costs about 0.8 of an evaluation, from 50 about 0.08); ``--coarse-stride k`` fits by
+  ``fit_gplvm(coarse_stride=k)`` (every ``k``-th point first; the data are 100-frame
+  movements, so every ``k``-th row is every ``k``-th frame of each for ``k`` dividing 100),
+  the coarse fit's evaluations counted apart, its time in the trace's;
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
@@ -37,7 +40,11 @@ For each data set and N (PCA init, float64, one thread):
 ``--peers PYTHON`` runs ``bench_sparse_peers.py`` with that interpreter (a separate venv with
 GPy and GPyTorch; never project dependencies) on the same normalised data, initial latents and
 inducing inputs and adds its figures beside ours, plus, for GPy's ``SparseGPLVM`` (the same
-collapsed bound), the time each needs to first reach the worse of the two final bounds.
+collapsed bound), the wall and CPU time each needs to first reach the worse of the two final
+bounds. ``--peer-only`` picks the peers, ``--gpytorch-*`` set GPyTorch's run (see
+``bench_sparse_peers.py``), and with ``--cache`` the problem the peers start from is kept
+there (``{data}_{N}_problem.pt``) to rerun one alone:
+``.venv-peers/bin/python scripts/benchmarks/bench_sparse_peers.py FILE --only gpytorch``.
 
 Run from the repository root: ``python scripts/benchmarks/bench_sparse.py [--quick]``.
 Timings drift 2x with the machine's load: compare ratios within one run.
@@ -142,51 +149,68 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 
 
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
-               history: int | None = None) -> dict:
+               history: int | None = None, coarse_stride: int | None = None) -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
+    ``coarse_stride``: ``fit_gplvm``'s coarse-to-fine option; the coarse fit's evaluations
+    are counted apart (``coarse``) and its time is in every later trace entry. ``cpu_trace``
+    holds the process's CPU seconds at the same evaluations as ``trace``.
     """
     trace: list[tuple[float, float]] = []
-    evaluate = model.nll_and_gradient
+    cpu_trace: list[float] = []
+    coarse: dict = {"evaluations": 0}
+    cls = type(model)
+    evaluate = cls.nll_and_gradient
     optimizer = (default_optimizer if history is None
                  else functools.partial(default_optimizer, history_size=history))
     load_start = os.getloadavg()
     cpu_start = time.process_time()
     start = time.perf_counter()
 
-    def recorded():
-        value, gradients = evaluate()
-        trace.append((time.perf_counter() - start, float(value)))
-        if trace[-1][0] > budget_s:  # out of time: a zero gradient ends L-BFGS's step
+    def recorded(self):
+        value, gradients = evaluate(self)
+        now = time.perf_counter() - start
+        if self is model:
+            trace.append((now, float(value)))
+            cpu_trace.append(time.process_time() - cpu_start)
+        else:  # the coarse copy
+            coarse.update(evaluations=coarse["evaluations"] + 1, final_nll=float(value),
+                          wall_s=now, cpu_s=time.process_time() - cpu_start)
+        if now > budget_s:  # out of time: a zero gradient ends L-BFGS's step
             gradients = {p: torch.zeros_like(g) for p, g in gradients.items()}
         return value, gradients
 
-    model.nll_and_gradient = recorded
+    cls.nll_and_gradient = recorded
     try:
         # One thread as everywhere in this benchmark: fit_gplvm's "auto" would give a model of
         # N >= 4096 points every core, and with two threads on the shared 2-core machine an
         # N = 10^4 evaluation took 0.26 s of CPU instead of 0.05 s.
         fit_gplvm(model, optimizer=optimizer, max_steps=100_000, min_rel_delta=min_rel_delta,
-                  patience=3, num_threads=1)
+                  patience=3, num_threads=1, coarse_stride=coarse_stride)
     finally:
-        del model.nll_and_gradient
+        cls.nll_and_gradient = evaluate
     wall = time.perf_counter() - start
     cpu = time.process_time() - cpu_start
     with torch.no_grad():
         recon = nmse(model.reconstruct(), model.Y * model.data_scale + model.data_mean)
+    step = max(1, len(trace) // 200)
     return {
         "wall_s": wall,
         "cpu_s": cpu,
         "load_average": [load_start, os.getloadavg()],
         "history": history,
+        "coarse_stride": coarse_stride,
+        "coarse": coarse if coarse_stride else None,
         "evaluations": len(trace),
         "s_per_evaluation": wall / len(trace),
+        "first_nll": trace[0][1],
         "final_nll": trace[-1][1],
         "recon_nmse": float(recon),
         "converged": trace[-1][0] <= budget_s,
         "noise_variance": float(model.noise_variance.detach()),
-        "trace": trace[:: max(1, len(trace) // 200)] + [trace[-1]],
+        "trace": trace[::step] + [trace[-1]],
+        "cpu_trace": cpu_trace[::step] + [cpu_trace[-1]],
     }
 
 
@@ -224,10 +248,14 @@ def stochastic_fit(Y: torch.Tensor, scale_data: bool, num_inducing: int, batch_s
 
 
 def run_peers(python: str, Y: torch.Tensor, model: SparseGPLVM, budget_s: float,
-              gpytorch_steps: int) -> dict:
-    """``bench_sparse_peers.py`` under ``python`` on the model's data and initial state."""
+              peer_args: list[str], keep: Path | None = None) -> dict:
+    """``bench_sparse_peers.py`` under ``python`` on the model's data and initial state.
+
+    ``peer_args``: its further command-line arguments; ``keep``: also save the problem file
+    (the tensors both sides start from) there, to rerun a peer alone.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp) / "problem.pt"
+        data = Path(tmp) / "problem.pt" if keep is None else keep
         problem = {
             "Y": model.Y, "Z": model.Z.detach(), "inducing": model.inducing.detach(),
             "signal_variance": model.signal_variance.detach(),
@@ -238,7 +266,7 @@ def run_peers(python: str, Y: torch.Tensor, model: SparseGPLVM, budget_s: float,
         }
         save_torch(problem, data)
         command = [python, str(HERE / "bench_sparse_peers.py"), str(data), "--budget",
-                   str(budget_s), "--gpytorch-steps", str(gpytorch_steps)]
+                   str(budget_s), *peer_args]
         done = subprocess.run(command, capture_output=True, text=True,
                               env={**os.environ, "OMP_NUM_THREADS": "1",
                                    "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
@@ -247,9 +275,13 @@ def run_peers(python: str, Y: torch.Tensor, model: SparseGPLVM, budget_s: float,
     return json.loads(done.stdout)
 
 
-def time_to_reach(trace: list, target: float) -> float | None:
-    """First time (s) at which a (seconds, nll) trace is at or below ``target``."""
-    return next((t for t, v in trace if v <= target), None)
+def time_to_reach(trace: list, target: float, cpu_trace: list | None = None) -> float | None:
+    """First time (s) at which a (seconds, nll) trace is at or below ``target``.
+
+    With ``cpu_trace`` (CPU seconds at the same entries) the CPU time of that entry.
+    """
+    times = [t for t, _ in trace] if cpu_trace is None else cpu_trace
+    return next((t for t, (_, v) in zip(times, trace, strict=True) if v <= target), None)
 
 
 def main() -> None:
@@ -262,6 +294,8 @@ def main() -> None:
     parser.add_argument("--min-rel-delta", type=float, default=1e-7)
     parser.add_argument("--history", type=int, default=None,
                         help="L-BFGS pairs of the fits (default: the library's)")
+    parser.add_argument("--coarse-stride", type=int, default=None,
+                        help="fit_gplvm(coarse_stride=...) for the sparse fits")
     parser.add_argument("--batch-size", type=int, default=1000)
     parser.add_argument("--stochastic-steps", type=int, default=3000)
     parser.add_argument("--q-update-every", type=int, default=0,
@@ -272,7 +306,16 @@ def main() -> None:
     parser.add_argument("--peer-sizes", default="1000,10000")
     parser.add_argument("--peer-budget", type=float, default=300.0)
     parser.add_argument("--gpytorch-steps", type=int, default=3000)
-    parser.add_argument("--cache", default=None, help="folder to keep the generated data in")
+    parser.add_argument("--gpytorch-batch", type=int, default=100)
+    parser.add_argument("--gpytorch-latent", choices=("variational", "point"),
+                        default="variational",
+                        help="q(X) of the tutorial's Bayesian GPLVM, or point latents")
+    parser.add_argument("--gpytorch-checkpoints", default="",
+                        help="wall times (s) of intermediate GPyTorch nMSEs, comma-separated")
+    parser.add_argument("--peer-only", default="gpy,gpytorch",
+                        help="which peers to run (comma-separated: gpy, gpytorch)")
+    parser.add_argument("--cache", default=None,
+                        help="folder to keep the generated data (and the peers' problem) in")
     parser.add_argument("--exact-max", type=int, default=2000,
                         help="largest N for the exact model's figures")
     parser.add_argument("--evaluation-only", action="store_true",
@@ -327,30 +370,43 @@ def main() -> None:
                 figures["exact"]["fit"] = traced_fit(exact, args.fit_budget, args.min_rel_delta,
                                                   args.history)
                 progress(data=name, N=N, exact={k: v for k, v in figures["exact"]["fit"].items()
-                                                if k != "trace"})
+                                                if k not in ("trace", "cpu_trace")})
             if N <= 10_000 or args.quick:
                 model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing, scale_data=scale_data)
                 start_model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing,
                                           scale_data=scale_data)
                 figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
-                                            args.history)
+                                            args.history, args.coarse_stride)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
-                                              if k != "trace"})
+                                              if k not in ("trace", "cpu_trace")})
                 if args.peers and N in peer_sizes:
-                    peers = run_peers(args.peers, Y, start_model, args.peer_budget,
-                                      args.gpytorch_steps)
+                    peer_args = ["--gpytorch-steps", str(args.gpytorch_steps),
+                                 "--gpytorch-batch", str(args.gpytorch_batch),
+                                 "--gpytorch-latent", args.gpytorch_latent,
+                                 "--checkpoints", args.gpytorch_checkpoints,
+                                 "--only", args.peer_only]
+                    keep = (Path(args.cache) / f"{name}_{N}_problem.pt" if args.cache
+                            else None)
+                    peers = run_peers(args.peers, Y, start_model, args.peer_budget, peer_args,
+                                      keep)
                     gpy = peers.get("gpy_sparse_gplvm", {})
                     if "trace" in gpy:
                         target = max(figures["fit"]["final_nll"], gpy["final_nll"])
                         ours = time_to_reach(figures["fit"]["trace"], target)
                         theirs = time_to_reach(gpy["trace"], target)
+                        ours_cpu = time_to_reach(figures["fit"]["trace"], target,
+                                                 figures["fit"]["cpu_trace"])
+                        theirs_cpu = time_to_reach(gpy["trace"], target, gpy["cpu_trace"])
                         peers["same_bound"] = {
                             "target_nll": target, "ours_s": ours, "gpy_s": theirs,
                             "speedup": None if not (ours and theirs) else theirs / ours,
+                            "ours_cpu_s": ours_cpu, "gpy_cpu_s": theirs_cpu,
+                            "cpu_speedup": (None if not (ours_cpu and theirs_cpu)
+                                            else theirs_cpu / ours_cpu),
                         }
                     figures["peers"] = peers
                     progress(data=name, N=N, peers={k: {kk: vv for kk, vv in v.items()
-                                                        if kk != "trace"}
+                                                        if kk not in ("trace", "cpu_trace")}
                                                     if isinstance(v, dict) else v
                                                     for k, v in peers.items()})
             if N >= 100_000 and not args.quick:

@@ -14,9 +14,9 @@ object:
 - ``gpy_sparse_gplvm``: ``GPy.models.SparseGPLVM`` (Titsias' collapsed bound, the objective
   of ``SparseGPLVM``; RBF kernel, Gaussian noise with motionlatent's noise floor) from the
   same start, optimised by GPy's
-  default L-BFGS-B until it converges or ``--budget`` seconds: wall time, evaluations, the
+  default L-BFGS-B until it converges or ``--budget`` seconds: wall and CPU time, evaluations, the
   final bound (``-log_likelihood``, nats, comparable with ``SparseGPLVM.nll``), a (seconds,
-  value) trace, reconstruction nMSE in data units;
+  value) trace and the CPU seconds at the same evaluations, reconstruction nMSE in data units;
 - ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
   tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
   learnt inducing inputs, a shared scaled RBF kernel with one length-scale per latent
@@ -69,7 +69,9 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     model.likelihood.variance.constrain_bounded(floor, 1e6, warning=False)
     model.likelihood.variance[:] = float(problem["noise_variance"])
     trace: list[tuple[float, float]] = []
+    cpu_trace: list[float] = []
     objective = model._objective_grads
+    cpu_start = time.process_time()
     start = time.perf_counter()
 
     class OutOfTime(Exception):
@@ -78,6 +80,7 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     def recorded(x):
         value, gradient = objective(x)
         trace.append((time.perf_counter() - start, float(np.asarray(value).reshape(-1)[0])))
+        cpu_trace.append(time.process_time() - cpu_start)
         if trace[-1][0] > budget:
             raise OutOfTime
         return value, gradient
@@ -89,17 +92,20 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     except OutOfTime:
         converged = False
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     mean, _ = model.predict(np.asarray(model.X))
     scale, offset = problem["data_scale"], problem["data_mean"]
     return {
         "version": GPy.__version__,
         "wall_s": wall,
+        "cpu_s": cpu,
         "evaluations": len(trace),
         "s_per_evaluation": wall / max(1, len(trace)),
         "final_nll": -float(np.asarray(model.log_likelihood()).reshape(-1)[0]),
         "converged": converged,
         "recon_nmse": nmse(mean * scale + offset, Y * scale + offset),
         "trace": trace[:: max(1, len(trace) // 200)] + trace[-1:],
+        "cpu_trace": cpu_trace[:: max(1, len(trace) // 200)] + cpu_trace[-1:],
     }
 
 
@@ -196,7 +202,7 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float, batch_size
         "cpu_s": cpu,
         "steps": step,
         "batch_size": batch_size,
-        "final_loss": float(loss),
+        "final_loss": float(loss.detach()),
         "recon_nmse": recon,
         "checkpoints": at_checkpoints,
     }
@@ -235,7 +241,8 @@ def main() -> None:
             result[name] = run()
         except Exception as err:  # a peer that cannot run is reported, not fatal
             result[name] = {"error": f"{type(err).__name__}: {err}"}
-        print(json.dumps({name: {k: v for k, v in result[name].items() if k != "trace"}}),
+        print(json.dumps({name: {k: v for k, v in result[name].items()
+                                 if k not in ("trace", "cpu_trace")}}),
               file=sys.stderr, flush=True)
     print(json.dumps(result))
 
