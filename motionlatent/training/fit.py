@@ -75,6 +75,7 @@ def fit_gplvm(
     name: str = "GPLVM fit",
     device: str | torch.device | None = None,
     coarse_stride: int | None = None,
+    coarse_min_rel_delta: float | None = None,
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
 
@@ -115,6 +116,10 @@ def fit_gplvm(
             ``scripts/benchmarks/bench_sparse.py`` (``SparseGPLVM``, N = 10^4, D = 74,
             M = 100) ``k = 10`` reached the bound of 3004 plain evaluations (166 s of
             CPU) after 50 s of CPU, coarse fit included (scripts/benchmarks/NOTES.md).
+        coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
+            Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
+            (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
+            -3.82e5 where the 1e-7 start went on to -4.05e5.
 
     Raises:
         ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
@@ -128,7 +133,8 @@ def fit_gplvm(
                              "continues from its checkpoint, not from a coarse fit")
         coarse, index = coarse_copy(model, stride)
         fit_gplvm(coarse, optimizer=optimizer, max_steps=max_steps,
-                  min_rel_delta=min_rel_delta, patience=patience,
+                  min_rel_delta=min_rel_delta if coarse_min_rel_delta is None
+                  else coarse_min_rel_delta, patience=patience,
                   enable_progress_bar=enable_progress_bar, seed=seed,
                   hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
                   default_root_dir=default_root_dir,

@@ -149,7 +149,8 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 
 
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
-               history: int | None = None, coarse_stride: int | None = None) -> dict:
+               history: int | None = None, coarse_stride: int | None = None,
+               coarse_min_rel_delta: float | None = None) -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
@@ -187,7 +188,8 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         # N >= 4096 points every core, and with two threads on the shared 2-core machine an
         # N = 10^4 evaluation took 0.26 s of CPU instead of 0.05 s.
         fit_gplvm(model, optimizer=optimizer, max_steps=100_000, min_rel_delta=min_rel_delta,
-                  patience=3, num_threads=1, coarse_stride=coarse_stride)
+                  patience=3, num_threads=1, coarse_stride=coarse_stride,
+                  coarse_min_rel_delta=coarse_min_rel_delta)
     finally:
         cls.nll_and_gradient = evaluate
     wall = time.perf_counter() - start
@@ -202,6 +204,7 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         "history": history,
         "coarse_stride": coarse_stride,
         "coarse": coarse if coarse_stride else None,
+        "coarse_min_rel_delta": coarse_min_rel_delta,
         "evaluations": len(trace),
         "s_per_evaluation": wall / len(trace),
         "first_nll": trace[0][1],
@@ -296,6 +299,8 @@ def main() -> None:
                         help="L-BFGS pairs of the fits (default: the library's)")
     parser.add_argument("--coarse-stride", type=int, default=None,
                         help="fit_gplvm(coarse_stride=...) for the sparse fits")
+    parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
+                        help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
     parser.add_argument("--stochastic-steps", type=int, default=3000)
     parser.add_argument("--q-update-every", type=int, default=0,
@@ -376,7 +381,8 @@ def main() -> None:
                 start_model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing,
                                           scale_data=scale_data)
                 figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
-                                            args.history, args.coarse_stride)
+                                            args.history, args.coarse_stride,
+                                            args.coarse_min_rel_delta)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
                                               if k not in ("trace", "cpu_trace")})
                 if args.peers and N in peer_sizes:

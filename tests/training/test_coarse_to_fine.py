@@ -139,3 +139,17 @@ def test_coarse_stride_and_a_checkpoint_exclude_each_other(tmp_path) -> None:
         fit_gplvm(GPLVM(_sequences(), 2), coarse_stride=2, ckpt_path=str(tmp_path / "x.ckpt"))
     with pytest.raises(ValueError, match="coarse_stride must be an integer >= 2"):
         fit_gplvm(GPLVM(_sequences(), 2), coarse_stride=0)
+
+
+def test_coarse_min_rel_delta_sets_the_coarse_fits_plateau_test(caplog) -> None:
+    """With a threshold of 1 every coarse step after the first (which has nothing to be
+    compared with) counts as a plateau: it stops after 1 + ``patience`` = 4 steps, while
+    the full fit runs to its own test."""
+    model = SparseGPLVM(_sequences(num_sequences=8, length=30), 2, num_inducing=15)
+    with caplog.at_level("INFO", logger="motionlatent.training.fit"):
+        fit_gplvm(model, coarse_stride=3, coarse_min_rel_delta=1.0, min_rel_delta=1e-6,
+                  max_steps=300, num_threads=1, enable_progress_bar=False)
+    coarse_line, full_line = [r.getMessage() for r in caplog.records
+                              if r.getMessage().startswith("GPLVM (N=")]
+    assert coarse_line.startswith("GPLVM (N=80,") and "after 4 steps" in coarse_line
+    assert full_line.startswith("GPLVM (N=240,") and "after 4 steps" not in full_line
