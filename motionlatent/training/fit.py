@@ -138,7 +138,7 @@ def fit_gplvm(
                   enable_progress_bar=enable_progress_bar, seed=seed,
                   hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
                   default_root_dir=default_root_dir,
-                  name=f"{name} (coarse: every {stride}th point)", device=device)
+                  name=f"{name} (coarse: 1 point in {stride})", device=device)
         initialise_from_coarse(model, coarse, index)
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
     extra = list(callbacks)
@@ -199,9 +199,10 @@ def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
     has ``ceil(n / stride)`` points per sequence of ``n`` and its own
     ``sequence_lengths``. It starts from the model's present state: those rows' latents,
     the hyperparameters, the noise floor, the priors (copies, with their present
-    parameters), for a :class:`SparseGPLVM` the inducing inputs and options; it sees the data in the
-    model's own normalisation (not re-centred or re-scaled on the subset), so every
-    parameter means the same in both and :func:`initialise_from_coarse` can copy them back.
+    parameters), for a :class:`SparseGPLVM` the inducing inputs and options. It sees the
+    data in the model's own normalisation (not re-centred or re-scaled on the subset), so
+    every parameter means the same in both and :func:`initialise_from_coarse` can copy
+    them back.
 
     Args:
         model: a :class:`GPLVM` or :class:`SparseGPLVM` with free latents.
