@@ -2,8 +2,8 @@
 # fitted first and the full fit starts from it (hyperparameters, inducing inputs, each
 # point's latent from its nearest coarse point in data space). For sparse models on 10^4+
 # frames (model=sparse_gplvm): on the skeleton benchmark (N = 10^4, M = 100) it reached the
-# bound of 3004 plain L-BFGS evaluations (166 s of CPU) after 50 s of CPU, and a better one
-# at equal evaluations (scripts/benchmarks/NOTES.md).
+# bound of a 240 s plain fit (144 s of CPU) after 45 s of CPU and ended lower in the same
+# 240 s (scripts/benchmarks/NOTES.md).
 _target_: motionlatent.training.fit_gplvm
 _partial_: true
 max_steps: 500

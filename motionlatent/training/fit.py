@@ -114,8 +114,9 @@ def fit_gplvm(
             (:func:`initialise_from_coarse`) and is fitted as usual. ``None`` (default):
             one fit from the model's own start. On the skeleton data of
             ``scripts/benchmarks/bench_sparse.py`` (``SparseGPLVM``, N = 10^4, D = 74,
-            M = 100) ``k = 10`` reached the bound of 3004 plain evaluations (166 s of
-            CPU) after 50 s of CPU, coarse fit included (scripts/benchmarks/NOTES.md).
+            M = 100) ``k = 10`` reached the bound of a 240 s plain fit (144 s of CPU)
+            after 45 s of CPU, coarse fit included, and ended lower (-3.99e5 against
+            -3.77e5, nMSE 0.0170 against 0.0179; scripts/benchmarks/NOTES.md).
         coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
