@@ -14,15 +14,20 @@ object:
 - ``gpy_sparse_gplvm``: ``GPy.models.SparseGPLVM`` (Titsias' collapsed bound, the objective
   of ``SparseGPLVM``; RBF kernel, Gaussian noise with motionlatent's noise floor) from the
   same start, optimised by GPy's
-  default L-BFGS-B until it converges or ``--budget`` seconds: wall time, evaluations, the
+  default L-BFGS-B until it converges or ``--budget`` seconds: wall and CPU time, evaluations, the
   final bound (``-log_likelihood``, nats, comparable with ``SparseGPLVM.nll``), a (seconds,
-  value) trace, reconstruction nMSE in data units;
+  value) trace and the CPU seconds at the same evaluations, reconstruction nMSE in data units;
 - ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
   tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
-  learnt inducing inputs, a shared scaled RBF kernel, the same noise floor) with point latents
-  (``PointLatentVariable``, the model family of ``StochasticSparseGPLVM``) started from the
-  same latents, Adam (lr 0.01) on mini-batches of 500 for ``--gpytorch-steps`` steps or
-  ``--budget`` seconds, whichever comes first: wall time, steps and reconstruction nMSE.
+  learnt inducing inputs, a shared scaled RBF kernel with one length-scale per latent
+  dimension, a Gaussian likelihood per output dimension with the same noise floor,
+  ``VariationalELBO``, Adam lr 0.01 on mini-batches of ``--gpytorch-batch``) started from the
+  same latents and inducing inputs. ``--gpytorch-latent variational`` (default, the
+  tutorial's Bayesian GPLVM): ``VariationalLatentVariable``, ``q(X)`` under a ``N(0, I)``
+  prior, decoded at its mean; ``point``: ``PointLatentVariable`` (the model family of
+  ``StochasticSparseGPLVM``). Runs ``--gpytorch-steps`` steps or ``--budget`` seconds,
+  whichever comes first: wall and CPU time, steps, reconstruction nMSE at the end and at
+  the wall times of ``--checkpoints`` (the clock stopped while it is computed).
 
 The nMSE is motionlatent's: per-dimension squared error over the data variance, averaged.
 """
@@ -64,7 +69,9 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     model.likelihood.variance.constrain_bounded(floor, 1e6, warning=False)
     model.likelihood.variance[:] = float(problem["noise_variance"])
     trace: list[tuple[float, float]] = []
+    cpu_trace: list[float] = []
     objective = model._objective_grads
+    cpu_start = time.process_time()
     start = time.perf_counter()
 
     class OutOfTime(Exception):
@@ -73,6 +80,7 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     def recorded(x):
         value, gradient = objective(x)
         trace.append((time.perf_counter() - start, float(np.asarray(value).reshape(-1)[0])))
+        cpu_trace.append(time.process_time() - cpu_start)
         if trace[-1][0] > budget:
             raise OutOfTime
         return value, gradient
@@ -84,25 +92,34 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     except OutOfTime:
         converged = False
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     mean, _ = model.predict(np.asarray(model.X))
     scale, offset = problem["data_scale"], problem["data_mean"]
     return {
         "version": GPy.__version__,
         "wall_s": wall,
+        "cpu_s": cpu,
         "evaluations": len(trace),
         "s_per_evaluation": wall / max(1, len(trace)),
         "final_nll": -float(np.asarray(model.log_likelihood()).reshape(-1)[0]),
         "converged": converged,
         "recon_nmse": nmse(mean * scale + offset, Y * scale + offset),
         "trace": trace[:: max(1, len(trace) // 200)] + trace[-1:],
+        "cpu_trace": cpu_trace[:: max(1, len(trace) // 200)] + cpu_trace[-1:],
     }
 
 
-def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
-                            batch_size: int = 500) -> dict:
+def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float, batch_size: int = 100,
+                            latent: str = "variational",
+                            checkpoints: tuple[float, ...] = ()) -> dict:
     import gpytorch
     import torch
-    from gpytorch.models.gplvm import BayesianGPLVM, PointLatentVariable
+    from gpytorch.models.gplvm import (
+        BayesianGPLVM,
+        PointLatentVariable,
+        VariationalLatentVariable,
+    )
+    from gpytorch.priors import NormalPrior
     from gpytorch.variational import CholeskyVariationalDistribution, VariationalStrategy
 
     torch.set_num_threads(1)
@@ -111,6 +128,13 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
     Z = torch.tensor(problem["Z"])
     N, D = Y.shape
     M, q = problem["inducing"].shape
+    if latent == "variational":
+        prior = NormalPrior(torch.zeros(N, q, dtype=Y.dtype), torch.ones(N, q, dtype=Y.dtype))
+        latents = VariationalLatentVariable(N, D, q, torch.nn.Parameter(Z.clone()), prior)
+    elif latent == "point":
+        latents = PointLatentVariable(N, q, torch.nn.Parameter(Z.clone()))
+    else:
+        raise ValueError(f"latent must be 'variational' or 'point', got {latent!r}")
 
     class Model(BayesianGPLVM):
         def __init__(self):
@@ -118,14 +142,26 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
             inducing = torch.tensor(problem["inducing"])[None].repeat(D, 1, 1)
             q_u = CholeskyVariationalDistribution(M, batch_shape=batch)
             q_f = VariationalStrategy(self, inducing, q_u, learn_inducing_locations=True)
-            super().__init__(PointLatentVariable(N, q, torch.nn.Parameter(Z.clone())), q_f)
+            super().__init__(latents, q_f)
             self.mean_module = gpytorch.means.ZeroMean()
-            self.covar_module = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel())
+            self.covar_module = gpytorch.kernels.ScaleKernel(
+                gpytorch.kernels.RBFKernel(ard_num_dims=q))
 
         def forward(self, X):
             return gpytorch.distributions.MultivariateNormal(
                 self.mean_module(X), self.covar_module(X)
             )
+
+    scale, offset = problem["data_scale"], problem["data_mean"]
+
+    def reconstruction_nmse(model) -> float:
+        """nMSE of the data decoded at the latents' mean (``q(X)``'s mean, or the points)."""
+        model.eval()
+        with torch.no_grad():
+            X = model.X.q_mu if latent == "variational" else model.X.X
+            mean = torch.cat([model(X[i:i + 1000]).mean.T for i in range(0, N, 1000)])
+        model.train()
+        return nmse(mean.numpy() * scale + offset, problem["Y"] * scale + offset)
 
     with gpytorch.settings.cholesky_jitter(double_value=1e-6):
         model = Model().double()
@@ -139,29 +175,36 @@ def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float,
             [{"params": model.parameters()}, {"params": likelihood.parameters()}], lr=0.01
         )
         batch_size = min(batch_size, N)
-        start = time.perf_counter()
+        pending = sorted(checkpoints)
+        at_checkpoints = []
+        elapsed, cpu = 0.0, 0.0
         for step in range(1, steps + 1):
+            started, cpu_started = time.perf_counter(), time.process_time()
             index = torch.randperm(N)[:batch_size]
             optimizer.zero_grad()
             output = model(model.sample_latent_variable()[index])
             loss = -elbo(output, Y[index].T).sum()
             loss.backward()
             optimizer.step()
-            if time.perf_counter() - start > budget:
+            elapsed += time.perf_counter() - started
+            cpu += time.process_time() - cpu_started
+            while pending and elapsed >= pending[0]:
+                at_checkpoints.append({"wall_s": elapsed, "cpu_s": cpu, "steps": step,
+                                       "recon_nmse": reconstruction_nmse(model)})
+                pending.pop(0)
+            if elapsed > budget:
                 break
-        wall = time.perf_counter() - start
-        model.eval()
-        with torch.no_grad():
-            X = model.X()
-            mean = torch.cat([model(X[i:i + 1000]).mean.T for i in range(0, N, 1000)])
-    scale, offset = problem["data_scale"], problem["data_mean"]
+        recon = reconstruction_nmse(model)
     return {
         "version": gpytorch.__version__,
-        "wall_s": wall,
+        "latent": latent,
+        "wall_s": elapsed,
+        "cpu_s": cpu,
         "steps": step,
         "batch_size": batch_size,
-        "final_loss": float(loss),
-        "recon_nmse": nmse(mean.numpy() * scale + offset, problem["Y"] * scale + offset),
+        "final_loss": float(loss.detach()),
+        "recon_nmse": recon,
+        "checkpoints": at_checkpoints,
     }
 
 
@@ -170,21 +213,36 @@ def main() -> None:
     parser.add_argument("problem")
     parser.add_argument("--budget", type=float, default=300.0)
     parser.add_argument("--gpytorch-steps", type=int, default=3000)
+    parser.add_argument("--gpytorch-batch", type=int, default=100,
+                        help="mini-batch size (the tutorial's 100)")
+    parser.add_argument("--gpytorch-latent", choices=("variational", "point"),
+                        default="variational")
+    parser.add_argument("--checkpoints", default="",
+                        help="comma-separated wall times (s) of intermediate GPyTorch nMSEs")
+    parser.add_argument("--only", default="gpy,gpytorch",
+                        help="comma-separated peers to run: gpy, gpytorch")
     args = parser.parse_args()
     import torch
 
     problem = {k: v.numpy() for k, v in torch.load(args.problem, weights_only=True).items()}
+    checkpoints = tuple(float(t) for t in args.checkpoints.split(",") if t)
+    runs = {
+        "gpy": ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
+        "gpytorch": ("gpytorch_bayesian_gplvm", lambda: gpytorch_bayesian_gplvm(
+            problem, args.gpytorch_steps, args.budget, args.gpytorch_batch,
+            args.gpytorch_latent, checkpoints)),
+    }
     result = {}
-    for name, run in (
-        ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
-        ("gpytorch_bayesian_gplvm",
-         lambda: gpytorch_bayesian_gplvm(problem, args.gpytorch_steps, args.budget)),
-    ):
+    for key in args.only.split(","):
+        if key not in runs:
+            raise SystemExit(f"--only: unknown peer {key!r} (gpy, gpytorch)")
+        name, run = runs[key]
         try:
             result[name] = run()
         except Exception as err:  # a peer that cannot run is reported, not fatal
             result[name] = {"error": f"{type(err).__name__}: {err}"}
-        print(json.dumps({name: {k: v for k, v in result[name].items() if k != "trace"}}),
+        print(json.dumps({name: {k: v for k, v in result[name].items()
+                                 if k not in ("trace", "cpu_trace")}}),
               file=sys.stderr, flush=True)
     print(json.dumps(result))
 
