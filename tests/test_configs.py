@@ -110,3 +110,12 @@ def test_default_pipeline_is_the_benchmarks_winner_and_paper_is_the_papers_metho
         assert table.policy._target_.endswith(target), preset
         assert table.policy.get("scale_forcing", True) is True, preset
         assert (table.pipeline.representative, table.pipeline.held_out) == roles, preset
+
+
+def test_coarse_to_fine_trainer_is_the_default_trainer_with_a_coarse_stride(compose_app):
+    default = dict(compose_app([]).trainer)
+    coarse = dict(compose_app(["trainer=coarse_to_fine"]).trainer)
+    assert coarse.pop("coarse_stride") == 10
+    assert coarse == default
+    # An override of a shared key reaches the preset (it inherits, not copies, the default).
+    assert compose_app(["trainer=coarse_to_fine", "trainer.max_steps=7"]).trainer.max_steps == 7
