@@ -30,7 +30,7 @@ from motionlatent.gplvm.init import check_laplacian_options, init_laplacian, ord
 from motionlatent.gplvm.kernels import squared_distances
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import sequence_slices
-from motionlatent.gplvm.sparse import SparseGPLVM
+from motionlatent.gplvm.sparse import SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.training.callbacks import (
     Callback,
     EarlyStopping,
@@ -272,12 +272,22 @@ def initialise_from_coarse(model: GPLVM, coarse: GPLVM, index: torch.Tensor) -> 
     ten apart need not be close: the GPLVM keeps similar data close, not neighbours in
     time). Costs one ``N x n`` distance search, in blocks of 4096 rows.
 
+    ``model`` may also be a :class:`StochasticSparseGPLVM` started from a fitted collapsed
+    ``SparseGPLVM`` copy (``coarse_copy`` of a ``SparseGPLVM`` on the same data): it takes
+    the same parameters and then its ``q(u)`` at the collapsed optimum
+    (:meth:`~StochasticSparseGPLVM.optimal_q_`), so mini-batch training starts from the
+    coarse fit and its ``reconstruct()`` is the collapsed model's at the same state
+    (scripts/benchmarks/bench_sparse_budget.py, ``coarse_stochastic``).
+
     Raises:
-        ValueError: ``coarse`` is not a model of the same class and latent dimension with
+        ValueError: ``coarse`` is not a model of the same class (or, for a
+            ``StochasticSparseGPLVM``, a ``SparseGPLVM``) and latent dimension with
             ``index.numel()`` points of ``model``'s data dimension.
     """
     index = torch.as_tensor(index, device=model.Y.device).long()
-    if (type(coarse) is not type(model) or coarse.latent_dim != model.latent_dim
+    stochastic = type(model) is StochasticSparseGPLVM and type(coarse) is SparseGPLVM
+    if ((type(coarse) is not type(model) and not stochastic)
+            or coarse.latent_dim != model.latent_dim
             or coarse.data_dim != model.data_dim or index.shape != (coarse.num_data,)):
         raise ValueError(
             f"coarse must be a {type(model).__name__} of latent_dim {model.latent_dim} on "
@@ -295,6 +305,8 @@ def initialise_from_coarse(model: GPLVM, coarse: GPLVM, index: torch.Tensor) -> 
     Z = Z_coarse[nearest]
     Z[index] = Z_coarse
     model.latents.copy_(Z)
+    if stochastic:
+        model.optimal_q_()
     return model
 
 

@@ -89,6 +89,56 @@ def test_initialise_from_coarse_takes_the_nearest_coarse_latent_and_the_hyperpar
             torch.testing.assert_close(model.get_parameter(name), parameter, rtol=0, atol=0)
 
 
+def _perturbed(model: SparseGPLVM, seed: int = 1) -> SparseGPLVM:
+    """``model`` with arbitrary latents and hyperparameters: a stand-in for a fitted one."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        model.latents.copy_(torch.randn(model.latents.shape, generator=g, dtype=torch.float64))
+        model.inducing.add_(0.3)
+        model.raw_lengthscale.add_(0.2)
+        model.raw_noise_variance.sub_(1.0)
+    return model
+
+
+def test_a_stochastic_model_started_from_a_collapsed_fit_predicts_as_it_does() -> None:
+    # The "coarse" model is a collapsed SparseGPLVM on all the rows: every point is its own
+    # nearest neighbour, so the stochastic model gets the same state and, with q(u) at the
+    # collapsed optimum, the same posterior mean and bound.
+    Y = _sequences()
+    source = _perturbed(SparseGPLVM(Y, 2, num_inducing=15, scale_data=True))
+    model = StochasticSparseGPLVM(Y, 2, num_inducing=15, batch_size=50, scale_data=True)
+    with torch.no_grad():  # they start apart
+        assert float(model.nll()) != pytest.approx(float(source.nll()), rel=1e-3)
+    initialise_from_coarse(model, source, torch.arange(source.num_data))
+    with torch.no_grad():
+        torch.testing.assert_close(model.Z, source.Z, rtol=0, atol=0)
+        torch.testing.assert_close(model.reconstruct(), source.reconstruct(), rtol=1e-10,
+                                   atol=1e-10)
+        assert float(model.nll()) == pytest.approx(float(source.nll()), rel=1e-10)
+
+
+def test_a_stochastic_model_starts_from_a_coarse_collapsed_copy() -> None:
+    Y = _sequences()
+    full = SparseGPLVM(Y, 2, num_inducing=15)
+    coarse, index = coarse_copy(full, 4)
+    _perturbed(coarse)
+    model = StochasticSparseGPLVM(Y, 2, num_inducing=15, batch_size=50)
+    initialise_from_coarse(model, coarse, index)
+    expected = initialise_from_coarse(SparseGPLVM(Y, 2, num_inducing=15), coarse, index)
+    with torch.no_grad():  # the same latents and parameters as a collapsed model gets
+        for name, parameter in expected.named_parameters():
+            torch.testing.assert_close(model.get_parameter(name), parameter, rtol=0, atol=0)
+        assert float(model.nll()) == pytest.approx(float(expected.nll()), rel=1e-10)
+
+
+def test_initialise_from_coarse_rejects_a_model_of_another_class() -> None:
+    Y = _sequences()
+    coarse, index = coarse_copy(GPLVM(Y, 2), 4)
+    with pytest.raises(ValueError, match="coarse must be a StochasticSparseGPLVM .* got a GPLVM"):
+        initialise_from_coarse(StochasticSparseGPLVM(Y, 2, num_inducing=15, batch_size=50),
+                               coarse, index)
+
+
 def test_coarse_to_fine_is_ahead_at_equal_full_evaluations_and_ends_no_worse():
     """From the same PCA start: after two trainer steps on the full model (up to 40 L-BFGS
     iterations) the coarse-started fit has the lower bound; at the plateau (relative
