@@ -116,7 +116,11 @@ def fit_gplvm(
             ``scripts/benchmarks/bench_sparse.py`` (``SparseGPLVM``, N = 10^4, D = 74,
             M = 100) ``k = 10`` reached the bound of a 240 s plain fit (144 s of CPU)
             after 45 s of CPU, coarse fit included, and ended lower (-3.99e5 against
-            -3.77e5, nMSE 0.0170 against 0.0179; scripts/benchmarks/NOTES.md).
+            -3.77e5, nMSE 0.0170 against 0.0179; scripts/benchmarks/NOTES.md). At
+            N = 10^5 of the same data the coarse fit alone (stopped by a 300 s CPU budget)
+            copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
+            ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
+            (``scripts/benchmarks/bench_sparse_budget.py``).
         coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at

@@ -37,6 +37,9 @@ For each data set and N (PCA init, float64, one thread):
   from its optimum), reconstruction nMSE;
 - ``exact`` (N <= 2000): the exact ``GPLVM``'s evaluation time and fit on the same data.
 
+``bench_sparse_budget.py`` compares the stochastic model with coarse-to-fine collapsed fits
+at N = 10^5 under one wall or CPU budget.
+
 ``--peers PYTHON`` runs ``bench_sparse_peers.py`` with that interpreter (a separate venv with
 GPy and GPyTorch; never project dependencies) on the same normalised data, initial latents and
 inducing inputs and adds its figures beside ours, plus, for GPy's ``SparseGPLVM`` (the same
