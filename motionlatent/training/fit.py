@@ -30,7 +30,7 @@ from motionlatent.gplvm.init import check_laplacian_options, init_laplacian, ord
 from motionlatent.gplvm.kernels import squared_distances
 from motionlatent.gplvm.model import GPLVM
 from motionlatent.gplvm.priors import sequence_slices
-from motionlatent.gplvm.sparse import SparseGPLVM
+from motionlatent.gplvm.sparse import SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.training.callbacks import (
     Callback,
     EarlyStopping,
@@ -116,7 +116,11 @@ def fit_gplvm(
             ``scripts/benchmarks/bench_sparse.py`` (``SparseGPLVM``, N = 10^4, D = 74,
             M = 100) ``k = 10`` reached the bound of a 240 s plain fit (144 s of CPU)
             after 45 s of CPU, coarse fit included, and ended lower (-3.99e5 against
-            -3.77e5, nMSE 0.0170 against 0.0179; scripts/benchmarks/NOTES.md).
+            -3.77e5, nMSE 0.0170 against 0.0179; scripts/benchmarks/NOTES.md). At
+            N = 10^5 of the same data the coarse fit alone (stopped by a 300 s CPU budget)
+            copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
+            ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
+            (``scripts/benchmarks/bench_sparse_budget.py``).
         coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
@@ -272,12 +276,22 @@ def initialise_from_coarse(model: GPLVM, coarse: GPLVM, index: torch.Tensor) -> 
     ten apart need not be close: the GPLVM keeps similar data close, not neighbours in
     time). Costs one ``N x n`` distance search, in blocks of 4096 rows.
 
+    ``model`` may also be a :class:`StochasticSparseGPLVM` started from a fitted collapsed
+    ``SparseGPLVM`` copy (``coarse_copy`` of a ``SparseGPLVM`` on the same data): it takes
+    the same parameters and then its ``q(u)`` at the collapsed optimum
+    (:meth:`~StochasticSparseGPLVM.optimal_q_`), so mini-batch training starts from the
+    coarse fit and its ``reconstruct()`` is the collapsed model's at the same state
+    (scripts/benchmarks/bench_sparse_budget.py, ``coarse_stochastic``).
+
     Raises:
-        ValueError: ``coarse`` is not a model of the same class and latent dimension with
+        ValueError: ``coarse`` is not a model of the same class (or, for a
+            ``StochasticSparseGPLVM``, a ``SparseGPLVM``) and latent dimension with
             ``index.numel()`` points of ``model``'s data dimension.
     """
     index = torch.as_tensor(index, device=model.Y.device).long()
-    if (type(coarse) is not type(model) or coarse.latent_dim != model.latent_dim
+    stochastic = type(model) is StochasticSparseGPLVM and type(coarse) is SparseGPLVM
+    if ((type(coarse) is not type(model) and not stochastic)
+            or coarse.latent_dim != model.latent_dim
             or coarse.data_dim != model.data_dim or index.shape != (coarse.num_data,)):
         raise ValueError(
             f"coarse must be a {type(model).__name__} of latent_dim {model.latent_dim} on "
@@ -295,6 +309,8 @@ def initialise_from_coarse(model: GPLVM, coarse: GPLVM, index: torch.Tensor) -> 
     Z = Z_coarse[nearest]
     Z[index] = Z_coarse
     model.latents.copy_(Z)
+    if stochastic:
+        model.optimal_q_()
     return model
 
 
