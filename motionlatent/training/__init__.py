@@ -11,7 +11,8 @@ Vocabulary (as in Lightning):
                            ``optimizer.step(closure)`` (up to ``max_iter`` L-BFGS iterations)
 ``Callback``               ``hook(trainer, pl_module, ...)``: ``EarlyStopping`` (relative
                            plateau of ``train/nll``), ``ModelCheckpoint``, ``TQDMProgressBar``,
-                           ``ProgressLog`` (log lines where no bar renders)
+                           ``ProgressLog`` (log lines where no bar renders), ``Timer``
+                           (a wall-time budget)
 ``Logger``                 loss curves: ``CSVLogger``, ``JSONLogger``, ``TensorBoardLogger``
 metrics                    ``train/nll`` (nats, at the start of each step),
                            ``train/signal_variance``, ``train/lengthscale``,
@@ -30,6 +31,7 @@ from motionlatent.training.callbacks import (
     ModelCheckpoint,
     ProgressLog,
     TQDMProgressBar,
+    Timer,
 )
 from motionlatent.training.fit import (
     LatentSpaceFitter,
@@ -61,6 +63,7 @@ __all__ = [
     "ProgressLog",
     "TQDMProgressBar",
     "TensorBoardLogger",
+    "Timer",
     "Trainer",
     "coarse_copy",
     "default_optimizer",

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from motionlatent.training.trainer import Trainer
 
 __all__ = ["Callback", "EarlyStopping", "ModelCheckpoint", "ProgressLog", "TQDMProgressBar",
-           "interactive_output"]
+           "Timer", "interactive_output"]
 
 log = logging.getLogger(__name__)
 
@@ -200,6 +200,57 @@ class ProgressLog(Callback):
                  self.monitor.rsplit("/", 1)[-1],
                  trainer.callback_metrics.get(self.monitor, math.nan),
                  time.monotonic() - self._start)
+
+
+class Timer(Callback):
+    """Stop the fit once ``duration_s`` seconds of wall time have passed since its training
+    started (Lightning's ``Timer``): for a fit of 10^4-10^5 points that should end within a
+    budget rather than at a plateau.
+
+    The clock is read at every trainer read-back, so a fit overruns by at most one step (for
+    L-BFGS up to ``max_iter`` evaluations) plus the read-back interval. A resumed fit starts a
+    fresh budget (the timer keeps no checkpoint state).
+
+    Args:
+        duration_s: the budget in seconds, > 0.
+        clock: the time source in seconds (``None``: ``time.monotonic``, looked up when
+            read; tests pass a fake one).
+
+    Attributes:
+        stopped_step: the step at which the budget ran out, or ``None``.
+    """
+
+    def __init__(self, duration_s: float, clock: Any = None) -> None:
+        if (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float))
+                or not math.isfinite(duration_s) or duration_s <= 0):
+            raise ValueError(f"duration_s must be a positive number of seconds, got "
+                             f"{duration_s!r}")
+        self.duration_s = float(duration_s)
+        self._clock = clock
+        self.start: float | None = None
+        self.stopped_step: int | None = None
+
+    def on_train_start(self, trainer: Trainer, pl_module: LitModule) -> None:
+        """Start the clock."""
+        self.start = self._now()
+        self.stopped_step = None
+
+    def _now(self) -> float:
+        return time.monotonic() if self._clock is None else self._clock()
+
+    def on_train_batch_end(
+        self,
+        trainer: Trainer,
+        pl_module: LitModule,
+        outputs: torch.Tensor,
+        batch: Any,
+        batch_idx: int,
+    ) -> None:
+        """Set ``trainer.should_stop`` once the budget is spent."""
+        if self.start is not None and self._now() - self.start >= self.duration_s:
+            trainer.should_stop = True
+            if self.stopped_step is None:
+                self.stopped_step = trainer.global_step
 
 
 class EarlyStopping(Callback):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -35,6 +36,7 @@ from motionlatent.training.callbacks import (
     Callback,
     EarlyStopping,
     ProgressLog,
+    Timer,
     TQDMProgressBar,
     interactive_output,
 )
@@ -76,10 +78,11 @@ def fit_gplvm(
     device: str | torch.device | None = None,
     coarse_stride: int | None = None,
     coarse_min_rel_delta: float | None = None,
+    max_time_s: float | None = None,
 ) -> GPLVM:
     """Train ``model`` in place with a ``Trainer`` and early stopping; returns it.
 
-    A fit that ends at ``max_steps`` before the plateau test passed warns
+    A fit that ends at ``max_steps`` or ``max_time_s`` before the plateau test passed warns
     (``UserWarning``, once per call site) and says so in its log line.
 
     Args:
@@ -126,11 +129,19 @@ def fit_gplvm(
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
             -3.82e5 where the 1e-7 start went on to -4.05e5.
 
+        max_time_s: a wall-time budget in seconds for the whole call, coarse fit included
+            (a :class:`Timer`; the fit overruns it by at most one trainer step); ``None``:
+            none. The coarse fit may spend all of it, and the full fit then takes one step
+            from the coarse start.
+
     Raises:
         ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
-            ``coarse_stride``, or one given with ``ckpt_path`` (a resumed fit has its start).
+            ``coarse_stride``, or one given with ``ckpt_path`` (a resumed fit has its start);
+            a ``max_time_s`` that is not a positive number.
     """
     target = devices.requested(device)
+    timer = None if max_time_s is None else Timer(max_time_s)
+    started = time.monotonic()
     if coarse_stride is not None:
         stride = check_count(coarse_stride, "coarse_stride", 2)
         if ckpt_path is not None:
@@ -143,10 +154,13 @@ def fit_gplvm(
                   enable_progress_bar=enable_progress_bar, seed=seed,
                   hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
                   default_root_dir=default_root_dir,
-                  name=f"{name} (coarse: 1 point in {stride})", device=device)
+                  name=f"{name} (coarse: 1 point in {stride})", device=device,
+                  max_time_s=max_time_s)
         initialise_from_coarse(model, coarse, index)
+        if timer is not None:  # what the coarse fit left of the budget (one step at least)
+            timer = Timer(max(max_time_s - (time.monotonic() - started), 1e-9))
     stopping = EarlyStopping(min_rel_delta=min_rel_delta, patience=patience)
-    extra = list(callbacks)
+    extra = list(callbacks) + ([] if timer is None else [timer])
     if enable_progress_bar is None:
         if not any(isinstance(c, (TQDMProgressBar, ProgressLog)) for c in extra):
             extra.insert(0, TQDMProgressBar() if interactive_output() else ProgressLog(name=name))
@@ -175,6 +189,8 @@ def fit_gplvm(
             final = float(model.nll())
     model.to(home)
     capped = stopping.stopped_step is None and trainer.global_step >= max_steps
+    timed_out = (stopping.stopped_step is None and not capped and timer is not None
+                 and timer.stopped_step is not None)
     log.info(
         "GPLVM (N=%d, D=%d, q=%d): nll %.6g after %d steps, %d evaluations%s",
         model.num_data,
@@ -184,8 +200,15 @@ def fit_gplvm(
         trainer.global_step,
         trainer.num_evaluations,
         " (stopped at max_steps, not converged)" if capped else
+        f" (stopped at max_time_s={max_time_s:g}, not converged)" if timed_out else
         "" if stopping.stopped_step is None else " (converged)",
     )
+    if timed_out:
+        warnings.warn(
+            f"{name} stopped at its time budget max_time_s={max_time_s:g} before its "
+            f"relative NLL change stayed below min_rel_delta={min_rel_delta:g} for "
+            f"{patience} steps", UserWarning, stacklevel=2,
+        )
     if capped:
         warnings.warn(
             f"{name} stopped at max_steps={max_steps} before its relative NLL change stayed "
