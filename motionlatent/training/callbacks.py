@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 import torch
 from tqdm.auto import tqdm
 
+from motionlatent._checks import check_positive
+
 if TYPE_CHECKING:
     from motionlatent.training.module import LitModule
     from motionlatent.training.trainer import Trainer
@@ -221,11 +223,10 @@ class Timer(Callback):
     """
 
     def __init__(self, duration_s: float, clock: Any = None) -> None:
-        if (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float))
-                or not math.isfinite(duration_s) or duration_s <= 0):
+        if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)):
             raise ValueError(f"duration_s must be a positive number of seconds, got "
                              f"{duration_s!r}")
-        self.duration_s = float(duration_s)
+        self.duration_s = check_positive(duration_s, "duration_s")
         self._clock = clock
         self.start: float | None = None
         self.stopped_step: int | None = None
