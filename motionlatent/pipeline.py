@@ -41,6 +41,7 @@ where and why). Without one they compute where their inputs are and return it th
 from __future__ import annotations
 
 import logging
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -84,6 +85,14 @@ log = logging.getLogger(__name__)
 #: How the new movement between two neighbours is made (module docstring); the first is
 #: the default.
 INTERPOLATIONS = ("conditioned", "representative")
+
+#: Below this mean mapping confidence (``GPLVM.confidence``, 1 - predictive variance / prior)
+#: along the interpolated latents, ``run_latent_pipeline`` warns: the new movement lies where
+#: no training latent reaches and the decoder returns (nearly) its prior mean, a near-constant
+#: pose. Measured on ``experiment=punch``'s held-out check: the aligned variant's 2-punch fits
+#: learn length-scales of 0.002-0.011 against neighbours ~0.5 apart, and decode the held-out
+#: punch to one constant pose (confidence 0 to machine precision) on both takes.
+LOW_CONFIDENCE = 0.5
 
 def default_policy(periodic: bool) -> DiscreteDMP | PeriodicDMP:
     """The unfitted policy ``run_pipeline`` uses when given none: ``PeriodicDMP()`` for
@@ -184,6 +193,9 @@ class PipelineResult:
     errors: dict[str, dict[str, torch.Tensor | None]] = field(default_factory=dict)
     #: The training movements' timings (order of ``train``), or ``None`` unregistered.
     registration: TimeRegistration | None = None
+    #: Mean ``model.confidence`` along ``Z_interpolated`` in [0, 1]: near 0 the decoder
+    #: returns its prior mean there (see :data:`LOW_CONFIDENCE`).
+    interpolated_confidence: float | None = None
 
     def to(self, device: torch.device | str) -> PipelineResult:
         """Every tensor, the model and the policy on ``device`` (the model and the policy
@@ -207,6 +219,7 @@ class PipelineResult:
         )
         out["interpolation"] = self.interpolation
         out["register_time"] = self.registration is not None
+        out["interpolated_confidence"] = self.interpolated_confidence
         out["noise_variance"] = float(self.model.noise_variance.detach())
         return out
 
@@ -524,6 +537,16 @@ def _run_latent_pipeline(
         z_ends = model.project(interpolation_ends).detach()
         parameters.update(z0=z_ends[:1], g=z_ends[1:])
     Z_interpolated = imitate(parameters, num_new, source)
+    with torch.no_grad():
+        confidence = float(model.confidence(Z_interpolated).mean())
+    if confidence < LOW_CONFIDENCE:
+        warnings.warn(
+            f"{name}: the interpolated movement's latents are far from the training latents "
+            f"(mean mapping confidence {confidence:.3g} < {LOW_CONFIDENCE}; GPLVM "
+            f"length-scale {float(model.lengthscale.detach()):.3g}): the decoder pulls the new movement "
+            "towards its prior mean, the data mean (a constant pose where the confidence is "
+            "0). The latent space does not connect the two neighbours.",
+            stacklevel=3)
 
     # 6.-7. Back to joint space (GPLVM mean), each movement's own timing, and task space
     # (FK).
@@ -543,6 +566,7 @@ def _run_latent_pipeline(
             x_reconstructed=[to_task(v) for v in q_reconstructed], x_fitted=to_task(q_fitted),
             x_modulated=[to_task(v) for v in q_modulated],
             x_interpolated=to_task(q_interpolated), registration=registration,
+            interpolated_confidence=confidence,
         )
     result.errors = _evaluate(result)
     return result

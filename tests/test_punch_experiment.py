@@ -308,7 +308,8 @@ def test_cli_punch_preset_writes_its_outputs(compose_app, cmu_punches, tmp_path)
 
     from motionlatent.cli.app import run
 
-    cfg = compose_app(["experiment=punch", "trainer.max_steps=3"])  # a smoke run
+    cfg = compose_app(["experiment=punch", "trainer.max_steps=3",  # a smoke run
+                       "runner.interpolation=conditioned"])
     metrics, result = run(cfg, tmp_path, "punch")
     written = json.loads((tmp_path / "metrics.json").read_text())
     assert written["variant"] == "aligned" and set(written["topology"]) == {
@@ -316,6 +317,8 @@ def test_cli_punch_preset_writes_its_outputs(compose_app, cmu_punches, tmp_path)
     for key in ("pca2", "pca10", "gplvm", "noise_floor", "held_out_check"):
         assert key in written
     assert written["policy"] == "DiscreteDMP(scale_forcing=False)"
+    assert written["interpolation"] == result.held_out.interpolation == "conditioned"
+    assert 0.0 <= written["held_out_check"]["interpolated_confidence"] <= 1.0
     assert "(paper 351.55" in (tmp_path / "table.md").read_text()
     for name in ("trajectories.png", "hand_paths.png", "latent_topology.png",
                  "generated_modulated_high.bvh", "generated_modulated_low.bvh",

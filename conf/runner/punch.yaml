@@ -11,6 +11,11 @@ representative: middle
 modulate_to: [high, low]
 interpolate: [middle, high]
 held_out_check: true
+# How the new punch is read (run_latent_pipeline): the paper's `representative` or
+# `conditioned`. On the shipped takes the aligned variant's held-out check is the same for
+# both: its 2-punch latent space does not connect the neighbours (interpolated_confidence 0 in
+# metrics.json, and a warning).
+interpolation: representative
 num_neighbours: 10
 whole_turns: true
 pca_components: [2, 10]

@@ -357,6 +357,7 @@ class PunchResult:
             "representative": self.labels[self.held_out.representative],
             "neighbours": [self.labels[m] for m in self.held_out.neighbours],
             **summarise_cells(self.held_out.errors),
+            "interpolated_confidence": self.held_out.interpolated_confidence,
             "blend_baseline": self._blend_baseline(),
         }
         return out
@@ -455,6 +456,7 @@ def run_punch(
     seed: int = 0,
     num_threads: int | str | None = "auto",
     device: torch.device | str | None = None,
+    interpolation: str = "representative",
 ) -> PunchResult:
     """Run the punch experiment (see the module docstring).
 
@@ -497,6 +499,13 @@ def run_punch(
         num_threads: torch threads during the run (restored afterwards); ``None`` keeps
             torch's setting; ``"auto"`` (default): ``threads.recommended_threads`` of the
             number of frames, one for the CMU punches (``motionlatent.threads`` says why).
+        interpolation: ``run_latent_pipeline``'s reading of the new punch; default the
+            paper's ``"representative"``. Measured with the ``aligned`` variant on both
+            shared takes, ``"conditioned"`` gives the same held-out check to the last digit:
+            the 2-punch fit's length-scale (0.002-0.011) is far below the neighbours'
+            separation, so either latent path decodes to one constant pose, the data mean
+            (``interpolated_confidence`` 0, a warning says so). The punch leave-one-out
+            (``run_punch_loo``) is the experiment whose new punches hold up.
         device: where the fits, DMPs, IK and decoding run (``motionlatent.devices``; e.g.
             ``"cuda"``); ``None``: the enclosing ``devices.using`` block's, else the CPU.
             A bad name or a missing GPU fails before any work.
@@ -547,12 +556,9 @@ def run_punch(
         context = FitContext(options=options, init=init, trainer=trainer,
                              arm_dims=list(punches.arm_dims), num_neighbours=num_neighbours,
                              seed=seed)
-        # The paper's interpolation (the representative's policy, the neighbours' CP
-        # parameters averaged): the punch results predate the conditioned default and were
-        # not remeasured with it.
         pipeline = functools.partial(run_latent_pipeline, Y_list, x_list, dt=punches.frame_time,
                                      to_task=to_task, policy=policy,
-                                     interpolation="representative")
+                                     interpolation=interpolation)
         models: dict[str, GPLVM] = {}
         runs: dict[str, PipelineResult] = {}
         topology: dict[str, dict[str, float]] = {}
