@@ -1208,7 +1208,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--families", nargs="+", choices=list(_ALL_FAMILIES))
     parser.add_argument("--variations", nargs="+", choices=list(VARIATIONS))
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    parser.add_argument("--seeds", type=int, default=10,
+                        help="number of seeds (default 10): OFFSET .. OFFSET+N-1")
+    parser.add_argument("--seed-offset", type=int, default=0,
+                        help="first seed (default 0, the in-sample seeds the defaults were "
+                             "chosen on; e.g. 10 for held-out seeds 10..19)")
     parser.add_argument("--max-steps", type=int, default=30, help="L-BFGS steps per fit")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     args = parser.parse_args(argv)
@@ -1218,7 +1222,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         report.save(args.out)
         log.info("merged report in %s\n%s", args.out, report.markdown())
         return
-    chosen = dict(QUICK) if args.quick else {"seeds": tuple(range(args.seeds))}
+    if args.seeds < 1 or args.seed_offset < 0:
+        parser.error(f"--seeds must be >= 1 and --seed-offset >= 0, got {args.seeds} and "
+                     f"{args.seed_offset}")
+    seeds = tuple(range(args.seed_offset, args.seed_offset + args.seeds))
+    chosen = (dict(QUICK, seeds=tuple(s + args.seed_offset for s in QUICK["seeds"]))
+              if args.quick else {"seeds": seeds})
     if args.families:
         chosen["families"] = tuple(args.families)
     if args.variations:
