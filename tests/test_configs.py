@@ -119,3 +119,24 @@ def test_coarse_to_fine_trainer_is_the_default_trainer_with_a_coarse_stride(comp
     assert coarse == default
     # An override of a shared key reaches the preset (it inherits, not copies, the default).
     assert compose_app(["trainer=coarse_to_fine", "trainer.max_steps=7"]).trainer.max_steps == 7
+
+
+def test_pipeline_period_key_reaches_run_pipeline(compose_app, monkeypatch):
+    import types
+
+    import motionlatent.experiments.runners as runners
+
+    # Default null: run_pipeline estimates the period, as it does without the argument.
+    assert compose_app([]).pipeline.period is None
+    assert instantiate(compose_app([]).runner).keywords["period"] is None
+    cfg = compose_app(["experiment=puma_figure8", "pipeline.period=2.0"])
+    runner = instantiate(cfg.runner)
+    assert runner.keywords["period"] == 2.0
+    seen = {}
+    monkeypatch.setattr(runners, "run_pipeline", lambda *args, **kwargs: seen.update(kwargs))
+    setup = types.SimpleNamespace(dataset=instantiate(cfg.dataset), robot=None, fitter=None,
+                                  policy=None, ik_options={})
+    runner(setup, ".", plots=False)
+    assert seen["period"] == 2.0
+    with pytest.raises(ConfigCompositionException, match="period"):
+        compose_app(["pipeline.period=abc"])

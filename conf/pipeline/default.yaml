@@ -14,3 +14,7 @@ register_time: auto
 # Discrete CPs: start and goal from the task-space endpoints (IK + GPLVM.project) instead of
 # the neighbours' latent starts and goals averaged.
 interpolate_in_task_space: true
+# Periodic policies only: the movements' period (the data set's time units, e.g. s) when it
+# is known (each demonstration one cycle); null estimates it from each fitted latent path
+# (run_pipeline's `period`).
+period: null

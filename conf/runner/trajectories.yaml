@@ -8,3 +8,4 @@ held_out: ${pipeline.held_out}
 interpolation: ${pipeline.interpolation}
 register_time: ${pipeline.register_time}
 interpolate_in_task_space: ${pipeline.interpolate_in_task_space}
+period: ${pipeline.period}

@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
@@ -26,6 +26,8 @@ class PipelineSchema:
     # True, False or "auto" (a union OmegaConf cannot type): run_pipeline checks it.
     register_time: Any = "auto"
     interpolate_in_task_space: bool = True
+    # Periodic policies only; None estimates it (run_pipeline's ``period``).
+    period: Optional[float] = None
 
 
 @dataclass

@@ -82,7 +82,7 @@ def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool =
 def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, representative: int,
                       held_out: int, interpolation: str = "conditioned",
                       register_time: bool | str = "auto", interpolate_in_task_space: bool = True,
-                      plots: bool = True, title: str | None = None, plot_format: str = "png"
+                      period: float | None = None, plots: bool = True, title: str | None = None, plot_format: str = "png"
                       ) -> tuple[PipelineResult, Robot]:
     """The seven steps on task-space movements (``run_pipeline``, its arguments); plots
     ``trajectories.<format>``."""
@@ -91,7 +91,7 @@ def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, represe
         setup.robot, setup.dataset, fit_model=setup.fitter, policy=setup.policy,
         representative=representative, held_out=held_out, interpolation=interpolation,
         register_time=register_time, interpolate_in_task_space=interpolate_in_task_space,
-        ik_options=setup.ik_options,
+        period=period, ik_options=setup.ik_options,
         num_threads=None,
     )
     if plots:
