@@ -16,10 +16,13 @@ from motionlatent.experiments.generalisation import (
     FAMILIES,
     METHODS,
     VARIATIONS,
+    GeneralisationReport,
     common_phase,
+    compare_reports,
     dtw_path,
     evaluate_case,
     load_report,
+    main,
     make_case,
     registered_nmse,
     retime,
@@ -417,3 +420,62 @@ def test_each_candidate_is_held_to_the_timing_floor_its_movement_comes_out_with(
     # 5.5 <= 1.2 x 5.0 (joint) passes, 5.5 > 1.2 x 3.0 (task) does not; 3.3 <= 3.6, 3.3 > 2.4.
     assert [t["passed"] for t in floor_checks["task_ends"]] == [True, False]
     assert [t["passed"] for t in floor_checks["default"]] == [True, False]
+
+
+def test_seed_offset_runs_the_held_out_seeds(robot, tmp_path):
+    # Cheap methods only (no GPLVM): the machinery, not the methods.
+    common = ["--families", "parallel_vertical", "--variations", "clean", "--methods", "nearest",
+              "blend", "--seeds", "2"]
+    main(common + ["--out", str(tmp_path / "in")])
+    main(common + ["--seed-offset", "10", "--out", str(tmp_path / "held")])
+    held = load_report(tmp_path / "held" / "generalisation.json")
+    assert held.settings["seeds"] == [10, 11]
+    assert sorted({r["seed"] for r in held.records}) == [10, 11]
+    # The records are seed 10's and 11's cases (scored again here), not seed 0's.
+    case = make_case("parallel_vertical", "clean", 11, robot,
+                     {"orientation": robot.default_rotation})
+    (again,) = evaluate_case(case, robot, ["nearest"])
+    record = next(r for r in held.records if r["seed"] == 11 and r["method"] == "nearest")
+    assert record["interpolated"] == again["interpolated"]
+    seed_1 = next(r for r in load_report(tmp_path / "in" / "generalisation.json").records
+                  if r["seed"] == 1 and r["method"] == "nearest")
+    assert seed_1["interpolated"]["joint"] != pytest.approx(record["interpolated"]["joint"])
+    with pytest.raises(ValueError, match="no 'default' records"):
+        compare_reports(load_report(tmp_path / "in" / "generalisation.json"), held)
+    with pytest.raises(SystemExit):
+        main(common + ["--seed-offset", "-1", "--out", str(tmp_path / "bad")])
+
+
+def _report(seeds, values):
+    """A report of one cell from ``{method: [(joint, task) per seed]}``."""
+    records = [{"family": "star", "variation": "noise_1mm", "seed": s, "method": m,
+                "weight": 0.5, "interpolated": {"joint": j, "task": t}, "modulated": None,
+                "floor": {}}
+               for m, per in values.items() for s, (j, t) in zip(seeds, per)]
+    return GeneralisationReport(records, {"seeds": list(seeds), "methods": list(values),
+                                          "families": ["star"], "variations": ["noise_1mm"],
+                                          "max_steps": 1})
+
+
+def test_compare_reports_counts_wins_and_lists_the_flipped_targets(tmp_path):
+    # In-sample: default 1.0 / 2.0 against blend's 1.5 / 1.5 (wins joint, loses task);
+    # held out: 2.0 / 1.0 against 1.5 / 1.5 (the other way round).
+    ref = _report([0, 1], {"default": [(0.5, 2.5), (1.5, 1.5)], "blend": [(1.5, 1.5)] * 2})
+    other = _report([10, 11], {"default": [(2.0, 1.0)] * 2, "blend": [(1.0, 2.0), (2.0, 1.0)]})
+    text = compare_reports(ref, other)
+    assert "| targets passed | 1 of 2 | 1 of 2 |" in text
+    assert "| cells won, joint (mean <= best baseline's) | 1 of 1 | 0 of 1 |" in text
+    assert "| cells won, task (mean <= best baseline's) | 0 of 1 | 1 of 1 |" in text
+    assert "| star | 1 / 2 | 1.5 / 1.5 | 2 / 1 | 1.5 / 1.5 |" in text
+    assert "Targets whose mark differs: 2." in text
+    assert "| star/noise_1mm: mean joint nMSE <= best baseline's | 1 vs blend 1.5 (pass) | " \
+           "2 vs blend 1.5 (MISS) |" in text
+    # The CLI: --merge a finished run, --compare it against the reference.
+    ref.save(tmp_path / "ref", plots=False)
+    other.save(tmp_path / "other", plots=False)
+    main(["--merge", str(tmp_path / "other" / "generalisation.json"), "--compare",
+          str(tmp_path / "ref" / "generalisation.json"), "--out", str(tmp_path / "cmp")])
+    written = (tmp_path / "cmp" / "comparison.md").read_text()
+    assert written.startswith(text) and other.markdown() in written
+    assert "this run's seeds are all held out" in other.markdown()
+    assert "this run is (partly) in-sample" in ref.markdown()

@@ -125,6 +125,7 @@ __all__ = [
     "GeneralisationReport",
     "Variation",
     "common_phase",
+    "compare_reports",
     "dtw_path",
     "load_report",
     "main",
@@ -943,8 +944,12 @@ class GeneralisationReport:
             f"{self.settings['max_steps']} steps.",
             "",
             "Read with care: the candidates beyond the paper, and the library default among "
-            "them, were chosen on these same cells (in-sample, no held-out split of "
-            "families or seeds). The issue-12 families are affine images of one task-space "
+            "them, were chosen on these cells' seeds "
+            f"{_CHOSEN_ON[0]}-{_CHOSEN_ON[-1]} (no held-out split of families); "
+            + ("this run's seeds are all held out (none was used to choose). "
+               if not set(self.settings["seeds"]) & set(_CHOSEN_ON) else
+               "this run is (partly) in-sample. ")
+            + "The issue-12 families are affine images of one task-space "
             "movement solved by the same IK, so `task_dmp_ik` (a scaled DMP in task space, "
             "then that IK) reproduces their clean and off-midway cells exactly (~1e-13) by "
             "construction, and their duration cells up to the retimed integration's error "
@@ -1079,6 +1084,103 @@ def load_report(*paths: str | Path) -> GeneralisationReport:
     return GeneralisationReport(records, settings)
 
 
+def _seed_range(report: GeneralisationReport) -> str:
+    seeds = sorted(report.settings["seeds"])
+    contiguous = seeds == list(range(seeds[0], seeds[-1] + 1))
+    return f"{seeds[0]}-{seeds[-1]}" if contiguous else ", ".join(map(str, seeds))
+
+
+def _won(cell: dict[str, Any], candidate: str, space: str) -> tuple[float, str, float] | None:
+    """``(candidate's mean, best baseline, its mean)`` of one cell's interpolated nMSE in
+    ``space``, or ``None`` where either is missing."""
+    mine = cell["methods"].get(candidate, {}).get("interpolated", {}).get(space)
+    base = {b: cell["methods"][b]["interpolated"][space]["mean"] for b in BASELINES
+            if b in cell["methods"] and space in cell["methods"][b]["interpolated"]}
+    if mine is None or not base:
+        return None
+    best = min(base, key=base.get)
+    return mine["mean"], best, base[best]
+
+
+def compare_reports(reference: GeneralisationReport, other: GeneralisationReport,
+                    candidate: str = "default") -> str:
+    """Markdown: does ``other`` (e.g. held-out seeds) bear out ``reference``'s conclusions
+    for ``candidate``? Targets passed, cells won per space (the candidate's mean
+    interpolated nMSE at or below the best baseline's), per family the mean over its cells
+    of the candidate's and of the best baseline's mean nMSE, each cell's win/loss in both,
+    and every target whose pass/miss mark differs. Only cells both reports ran count.
+
+    Raises:
+        ValueError: if either report lacks ``candidate`` or the two share no cell.
+    """
+    for name, report in (("reference", reference), ("other", other)):
+        if candidate not in report.settings["methods"]:
+            raise ValueError(f"the {name} report has no {candidate!r} records "
+                             f"(methods {report.settings['methods']})")
+    ref_summary, other_summary = reference.summary(), other.summary()
+    keys = [k for k in ref_summary if k in other_summary]
+    if not keys:
+        raise ValueError("the two reports share no family/variation cell")
+    ref_seeds, other_seeds = _seed_range(reference), _seed_range(other)
+    head = f"seeds {ref_seeds} | seeds {other_seeds}"
+    summaries = (ref_summary, other_summary)
+    targets = [{t["target"]: t for t in r.targets(candidate) if t["target"].split(":")[0] in keys}
+               for r in (reference, other)]
+    lines = [f"## `{candidate}` on seeds {other_seeds} against seeds {ref_seeds}", "",
+             f"| | {head} |", "| --- | --- | --- |",
+             "| targets passed | " + " | ".join(
+                 f"{sum(t['passed'] for t in ts.values())} of {len(ts)}" for ts in targets)
+             + " |"]
+    for space in ("joint", "task"):
+        counts = []
+        for summary in summaries:
+            won = [_won(summary[k], candidate, space) for k in keys]
+            won = [w for w in won if w is not None]
+            counts.append(f"{sum(w[0] <= w[2] for w in won)} of {len(won)}")
+        lines.append(f"| cells won, {space} (mean <= best baseline's) | " + " | ".join(counts)
+                     + " |")
+    lines += ["", f"Per family: mean over its cells of `{candidate}`'s and of the best "
+              "baseline's mean interpolated nMSE (1e-3; the best baseline per cell), "
+              "joint / task.", "",
+              f"| family | {candidate}, seeds {ref_seeds} | best baseline, seeds {ref_seeds} "
+              f"| {candidate}, seeds {other_seeds} | best baseline, seeds {other_seeds} |",
+              "| --- | --- | --- | --- | --- |"]
+    for family in dict.fromkeys(k.split("/")[0] for k in keys):
+        row = []
+        for summary in summaries:
+            per = {space: [_won(summary[k], candidate, space) for k in keys
+                           if k.split("/")[0] == family] for space in ("joint", "task")}
+            mine = " / ".join(f"{np.mean([w[0] for w in per[s] if w]):.3g}" for s in per)
+            best = " / ".join(f"{np.mean([w[2] for w in per[s] if w]):.3g}" for s in per)
+            row += [mine, best]
+        lines.append(f"| {family} | " + " | ".join(row) + " |")
+    lines += ["", f"Per cell: `{candidate}`'s mean vs the best baseline's (joint / task; "
+              "**won** where at or below it).", "",
+              f"| cell | {head} |", "| --- | --- | --- |"]
+    for key in keys:
+        row = []
+        for summary in summaries:
+            parts = []
+            for space in ("joint", "task"):
+                w = _won(summary[key], candidate, space)
+                parts.append("n/a" if w is None else
+                             (f"**won** {w[0]:.3g} vs {w[1]} {w[2]:.3g}" if w[0] <= w[2]
+                              else f"lost {w[0]:.3g} vs {w[1]} {w[2]:.3g}"))
+            row.append(" / ".join(parts))
+        lines.append(f"| {key} | " + " | ".join(row) + " |")
+    flips = [name for name in targets[0] if name in targets[1]
+             and targets[0][name]["passed"] != targets[1][name]["passed"]]
+    lines += ["", f"Targets whose mark differs: {len(flips)}.", ""]
+    if flips:
+        lines += [f"| target | {head} |", "| --- | --- | --- |"]
+        for name in flips:
+            lines.append(f"| {name} | " + " | ".join(
+                f"{ts[name]['value']} ({'pass' if ts[name]['passed'] else 'MISS'})"
+                for ts in targets) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def _spaces_of(records: list[dict[str, Any]], family: str, variation: str, column: str
                ) -> list[str]:
     spaces: dict[str, None] = {}
@@ -1119,6 +1221,10 @@ def _extra_lines(summary: dict[str, Any], keys: list[str]) -> list[str]:
         lines.append("")
     return lines
 
+
+#: Seeds the library default and the other candidates were chosen on (in-sample); others,
+#: e.g. ``--seed-offset 10``, are held out.
+_CHOSEN_ON = range(10)
 
 QUICK = dict(families=("parallel_vertical", "figure8"), variations=("clean", "off_midway"),
              seeds=(0, 1))
@@ -1203,6 +1309,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--merge", nargs="+", metavar="JSON",
                         help="merge finished runs' generalisation.json files into --out "
                              "instead of running")
+    parser.add_argument("--compare", metavar="JSON",
+                        help="also write comparison.md: this run's (or the merged) report "
+                             "against a reference generalisation.json (e.g. held-out seeds "
+                             "against the in-sample run; compare_reports), then the report")
     parser.add_argument("--quick", action="store_true",
                         help="2 seeds, parallel_vertical and figure8, clean and off_midway")
     parser.add_argument("--families", nargs="+", choices=list(_ALL_FAMILIES))
@@ -1221,6 +1331,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         report = load_report(*args.merge)
         report.save(args.out)
         log.info("merged report in %s\n%s", args.out, report.markdown())
+        _write_comparison(args.compare, report, args.out)
         return
     if args.seeds < 1 or args.seed_offset < 0:
         parser.error(f"--seeds must be >= 1 and --seed-offset >= 0, got {args.seeds} and "
@@ -1235,3 +1346,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     report = run_generalisation(**chosen, methods=args.methods, max_steps=args.max_steps,
                                 threads=args.threads, out_dir=args.out)
     log.info("report in %s\n%s", args.out, report.markdown())
+    _write_comparison(args.compare, report, args.out)
+
+
+def _write_comparison(reference: str | None, report: GeneralisationReport,
+                      out: str | Path) -> None:
+    """``--compare``: ``comparison.md`` in ``out``, the comparison then the full report."""
+    if reference is None:
+        return
+    text = compare_reports(load_report(reference), report)
+    path = write_text(Path(out) / "comparison.md", text + "\n\n" + report.markdown() + "\n")
+    log.info("comparison in %s\n%s", path, text)
