@@ -67,6 +67,7 @@ from motionlatent.registration import TimeRegistration, register_time as time_re
 
 __all__ = [
     "INTERPOLATIONS",
+    "PERIODIC_NUM_BASIS",
     "GridResult",
     "PipelineResult",
     "decode",
@@ -85,13 +86,25 @@ log = logging.getLogger(__name__)
 #: the default.
 INTERPOLATIONS = ("conditioned", "representative")
 
+#: Basis functions per cycle of :func:`default_policy`'s periodic DMP. The GPLVM passes a
+#: demonstration's noise into its latent path, and ``PeriodicDMP``'s own default of 50 per
+#: cycle (two samples each at 100 samples a cycle) reproduces it; 12 smooth it away and
+#: still fit a smooth cycle (issue 12's figure-8s with 1 / 3 mm noise, seeds 0-9: the
+#: held-out figure-8's joint nMSE 0.154 / 1.14e-3 with 12, 0.189 / 1.45e-3 with 50, clean
+#: cells unchanged; docs/results/generalisation_heldout.md).
+PERIODIC_NUM_BASIS = 12
+
+
 def default_policy(periodic: bool) -> DiscreteDMP | PeriodicDMP:
-    """The unfitted policy ``run_pipeline`` uses when given none: ``PeriodicDMP()`` for
-    rhythmic movements, else ``DiscreteDMP(scale_forcing="similarity")`` (the app's default
-    ``policy`` group, ``discrete_similarity``): with the conditioned interpolation the
-    per-axis scaled forcing can multiply a latent excursion many times over where the
-    neighbours' blend barely moves along one latent axis; the similarity is axis-free."""
-    return PeriodicDMP() if periodic else DiscreteDMP(scale_forcing="similarity")
+    """The unfitted policy ``run_pipeline`` uses when given none:
+    ``PeriodicDMP(num_basis=PERIODIC_NUM_BASIS)`` for rhythmic movements (smooth enough not
+    to replay the demonstrations' noise), else ``DiscreteDMP(scale_forcing="similarity")``
+    (the app's default ``policy`` group, ``discrete_similarity``): with the conditioned
+    interpolation the per-axis scaled forcing can multiply a latent excursion many times
+    over where the neighbours' blend barely moves along one latent axis; the similarity is
+    axis-free."""
+    return (PeriodicDMP(num_basis=PERIODIC_NUM_BASIS) if periodic
+            else DiscreteDMP(scale_forcing="similarity"))
 
 
 def require_ik(

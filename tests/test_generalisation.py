@@ -479,3 +479,17 @@ def test_compare_reports_counts_wins_and_lists_the_flipped_targets(tmp_path):
     assert written.startswith(text) and other.markdown() in written
     assert "this run's seeds are all held out" in other.markdown()
     assert "this run is (partly) in-sample" in ref.markdown()
+
+
+def test_merging_a_rerun_replaces_its_records_in_place(tmp_path):
+    run = _report([0, 1], {"default": [(1.0, 1.0), (2.0, 2.0)], "blend": [(3.0, 3.0)] * 2})
+    rerun = _report([1], {"default": [(0.5, 0.25)]})  # one method, one seed, after a change
+    run.save(tmp_path / "run", plots=False)
+    rerun.save(tmp_path / "rerun", plots=False)
+    merged = load_report(tmp_path / "run" / "generalisation.json",
+                         tmp_path / "rerun" / "generalisation.json")
+    assert [(r["method"], r["seed"]) for r in merged.records] == [
+        ("default", 0), ("default", 1), ("blend", 0), ("blend", 1)]
+    assert merged.values("star", "noise_1mm", "default", "interpolated", "joint") == [1.0, 0.5]
+    assert merged.settings["seeds"] == [0, 1] and merged.settings["methods"] == [
+        "default", "blend"]

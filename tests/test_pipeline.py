@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -11,7 +12,14 @@ from motionlatent.data.synthetic import figure8, grid, minimum_jerk, parallel_re
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
-from motionlatent.pipeline import grid_topology, run_grid, run_latent_pipeline, run_pipeline
+from motionlatent.pipeline import (
+    PERIODIC_NUM_BASIS,
+    default_policy,
+    grid_topology,
+    run_grid,
+    run_latent_pipeline,
+    run_pipeline,
+)
 from motionlatent.registration import task_progress
 from motionlatent.training import LatentSpaceFitter
 
@@ -230,3 +238,27 @@ def test_periodic_data_refuse_time_registration(puma):
     with pytest.raises(ValueError, match="register_time=True"):
         run_pipeline(puma, data, fit_model=FAST_FIT, representative=2, held_out=1,
                      register_time=True)
+
+
+def test_default_periodic_policy_smooths_noise_away_and_still_fits_a_smooth_cycle():
+    # A smooth 2-D cycle (harmonics 1 and 2, 100 samples a period) with white noise: a
+    # policy with K basis functions per cycle is a least-squares fit in a space of about K
+    # dimensions, so it keeps about K / 100 of the noise power; 50 (PeriodicDMP's default)
+    # keep (and through the forcing's differences amplify) far more.
+    dt, period = 0.02, 2.0
+    t = torch.arange(100, dtype=torch.float64) * dt
+    w = 2 * math.pi / period
+    clean = torch.stack([torch.sin(w * t) + 0.3 * torch.cos(2 * w * t),
+                         0.5 * torch.sin(2 * w * t)], -1)
+    generator = torch.Generator().manual_seed(0)
+    kept = {"default": [], "50": []}
+    for _ in range(3):
+        noisy = clean + 0.02 * torch.randn(clean.shape, generator=generator,
+                                           dtype=torch.float64)
+        for name, policy in (("default", default_policy(True)), ("50", PeriodicDMP())):
+            z = policy.fit(noisy[None], dt=dt, period=period).rollout()[0][0]
+            kept[name].append(float(((z - clean) ** 2).mean() / ((noisy - clean) ** 2).mean()))
+    assert default_policy(True).num_basis == PERIODIC_NUM_BASIS < 50
+    assert np.mean(kept["default"]) < 0.25 < 0.5 < np.mean(kept["50"])
+    fitted = default_policy(True).fit(clean[None], dt=dt, period=period).rollout()[0][0]
+    assert float(((fitted - clean) ** 2).mean() / clean.var(0).mean()) < 1e-6

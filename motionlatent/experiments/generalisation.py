@@ -1066,22 +1066,26 @@ class GeneralisationReport:
 
 def load_report(*paths: str | Path) -> GeneralisationReport:
     """A report from one or more ``generalisation.json`` files (runs split over processes
-    are merged: records concatenated, settings' families/variations united)."""
+    are merged: records joined, settings' families/variations/seeds/methods united). A
+    record of a (family, variation, seed, method) that an earlier file already has replaces
+    it (in its place): a rerun of some cells, e.g. of one method after a change, updates a
+    finished run."""
     import json
 
-    records: list[dict[str, Any]] = []
+    records: dict[tuple[str, str, int, str], dict[str, Any]] = {}
     settings: dict[str, Any] | None = None
     for path in paths:
         data = json.loads(Path(path).read_text())
-        records += data["records"]
+        for r in data["records"]:
+            records[(r["family"], r["variation"], r["seed"], r["method"])] = r
         if settings is None:
             settings = dict(data["settings"])
         else:
-            for key in ("families", "variations"):
+            for key in ("families", "variations", "seeds", "methods"):
                 settings[key] = list(dict.fromkeys(settings[key] + data["settings"][key]))
     if settings is None:
         raise ValueError("load_report needs at least one generalisation.json")
-    return GeneralisationReport(records, settings)
+    return GeneralisationReport(list(records.values()), settings)
 
 
 def _seed_range(report: GeneralisationReport) -> str:
