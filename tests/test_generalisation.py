@@ -493,3 +493,29 @@ def test_merging_a_rerun_replaces_its_records_in_place(tmp_path):
     assert merged.values("star", "noise_1mm", "default", "interpolated", "joint") == [1.0, 0.5]
     assert merged.settings["seeds"] == [0, 1] and merged.settings["methods"] == [
         "default", "blend"]
+
+
+def test_a_method_whose_ik_fails_is_recorded_as_failed_not_ending_the_run(robot, monkeypatch):
+    import motionlatent.experiments.generalisation as generalisation
+
+    case = make_case("parallel_vertical", "clean", 0, robot,
+                     {"orientation": robot.default_rotation})
+    call = generalisation._Runner.__call__
+
+    def failing(self, method):
+        if method == "blend":
+            raise RuntimeError("IK failed for 1 of 51 targets")
+        return call(self, method)
+
+    monkeypatch.setattr(generalisation._Runner, "__call__", failing)
+    records = evaluate_case(case, robot, ["nearest", "blend"])
+    assert [r["method"] for r in records] == ["nearest", "blend"]
+    assert records[0]["interpolated"] is not None and "failed" not in records[0]
+    assert records[1]["interpolated"] is None
+    assert records[1]["failed"] == "IK failed for 1 of 51 targets"
+    report = GeneralisationReport(records, {"seeds": [0], "methods": ["nearest", "blend"],
+                                            "families": ["parallel_vertical"],
+                                            "variations": ["clean"], "max_steps": 1})
+    assert report.summary()["parallel_vertical/clean"]["methods"]["blend"]["interpolated"] == {}
+    assert "| parallel_vertical/clean | 0 | blend | IK failed for 1 of 51 targets |" in (
+        report.markdown())

@@ -735,6 +735,9 @@ def evaluate_case(case: Case, robot: Robot, methods: Sequence[str] = METHODS, *,
     A record: ``family``, ``variation``, ``seed``, ``method``, ``weight``, ``interpolated``
     (``{space: value}`` or None where the method does not apply), ``modulated`` (mean over
     the modulated movements, or None), ``floor`` (velocity cells: ``{timing: {space}}``).
+    A method that raises ``RuntimeError`` on the case (IK of its path failing) gets a record
+    with no scores and ``failed`` (the message) instead of ending the run; the report lists
+    such failures and its means leave them out.
     """
     ik_options = dict(ik_options or {})
     runner = _Runner(case, robot, ik_options, max_steps)
@@ -744,7 +747,16 @@ def evaluate_case(case: Case, robot: Robot, methods: Sequence[str] = METHODS, *,
               for name, (x, q) in case.floors.items()}
     records = []
     for method in methods:
-        pred = runner(method)
+        try:
+            pred = runner(method)
+        except RuntimeError as error:  # e.g. require_ik: the method's path is out of reach
+            log.warning("%s/%s seed %d: %s failed: %s", case.family.name, case.variation.name,
+                        case.seed, method, error)
+            records.append({"family": case.family.name, "variation": case.variation.name,
+                            "seed": case.seed, "method": method, "weight": case.weight,
+                            "interpolated": None, "modulated": None, "floor": floors,
+                            "failed": str(error)})
+            continue
         held = None if pred.held_out is None else _score(case, pred.held_out, case.held_out,
                                                          robot, norm, extra=True)
         modulated = None
@@ -989,6 +1001,13 @@ class GeneralisationReport:
             extra = _extra_lines(summary, keys)
             if extra:
                 lines += extra + [""]
+        failed = [r for r in self.records if r.get("failed")]
+        if failed:
+            lines += [f"## Failed runs ({len(failed)}; left out of the means)", "",
+                      "| cell | seed | method | error |", "| --- | --- | --- | --- |"]
+            lines += [f"| {r['family']}/{r['variation']} | {r['seed']} | {r['method']} | "
+                      f"{r['failed']} |" for r in failed]
+            lines.append("")
         lines += ["## Winners (lowest mean interpolated nMSE)", "",
                   "| cell | joint | task |", "| --- | --- | --- |"]
         for key, cell in summary.items():
@@ -1135,6 +1154,10 @@ def compare_reports(reference: GeneralisationReport, other: GeneralisationReport
              "| targets passed | " + " | ".join(
                  f"{sum(t['passed'] for t in ts.values())} of {len(ts)}" for ts in targets)
              + " |"]
+    lines.append("| failed runs (a method's IK failing; left out of the means) | " + " | ".join(
+        str(sum(1 for r in report.records if r.get("failed")
+                and f"{r['family']}/{r['variation']}" in keys))
+        for report in (reference, other)) + " |")
     for space in ("joint", "task"):
         counts = []
         for summary in summaries:
