@@ -476,7 +476,8 @@ def test_compare_reports_counts_wins_and_lists_the_flipped_targets(tmp_path):
     main(["--merge", str(tmp_path / "other" / "generalisation.json"), "--compare",
           str(tmp_path / "ref" / "generalisation.json"), "--out", str(tmp_path / "cmp")])
     written = (tmp_path / "cmp" / "comparison.md").read_text()
-    assert written.startswith(text) and other.markdown() in written
+    assert written.startswith("# Generalisation benchmark against a reference run")
+    assert text in written and other.markdown() in written
     assert "this run's seeds are all held out" in other.markdown()
     assert "this run is (partly) in-sample" in ref.markdown()
 

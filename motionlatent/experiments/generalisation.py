@@ -1382,5 +1382,9 @@ def _write_comparison(reference: str | None, report: GeneralisationReport,
     if reference is None:
         return
     text = compare_reports(load_report(reference), report)
-    path = write_text(Path(out) / "comparison.md", text + "\n\n" + report.markdown() + "\n")
+    head = (f"# Generalisation benchmark against a reference run ({Path(reference).name})\n\n"
+            "Protocol and provenance: scripts/benchmarks/NOTES.md. The full report of this "
+            "run follows the comparison.\n\n")
+    path = write_text(Path(out) / "comparison.md",
+                      head + text + "\n\n" + report.markdown() + "\n")
     log.info("comparison in %s\n%s", path, text)
