@@ -90,8 +90,9 @@ INTERPOLATIONS = ("conditioned", "representative")
 #: demonstration's noise into its latent path, and ``PeriodicDMP``'s own default of 50 per
 #: cycle (two samples each at 100 samples a cycle) reproduces it; 12 smooth it away and
 #: still fit a smooth cycle (issue 12's figure-8s with 1 / 3 mm noise, seeds 0-9: the
-#: held-out figure-8's joint nMSE 0.154 / 1.14e-3 with 12, 0.189 / 1.45e-3 with 50, clean
-#: cells unchanged; docs/results/generalisation_heldout.md).
+#: held-out figure-8's joint nMSE 0.154 / 1.14e-3 with 12, 0.189 / 1.45e-3 with 50, against
+#: task_dmp_ik's 0.160 / 1.44e-3; seeds 10-19, never used to choose: 0.149 / 1.12e-3 against
+#: 0.154 / 1.38e-3; clean cells unchanged; docs/results/generalisation_heldout.md).
 PERIODIC_NUM_BASIS = 12
 
 
