@@ -68,6 +68,7 @@ from motionlatent.registration import TimeRegistration, register_time as time_re
 
 __all__ = [
     "INTERPOLATIONS",
+    "PERIODIC_NUM_BASIS",
     "GridResult",
     "PipelineResult",
     "decode",
@@ -94,13 +95,26 @@ INTERPOLATIONS = ("conditioned", "representative")
 #: punch to one constant pose (confidence 0 to machine precision) on both takes.
 LOW_CONFIDENCE = 0.5
 
+#: Basis functions per cycle of :func:`default_policy`'s periodic DMP. The GPLVM passes a
+#: demonstration's noise into its latent path, and ``PeriodicDMP``'s own default of 50 per
+#: cycle (two samples each at 100 samples a cycle) reproduces it; 12 smooth it away and
+#: still fit a smooth cycle (issue 12's figure-8s with 1 / 3 mm noise, seeds 0-9: the
+#: held-out figure-8's joint nMSE 0.154 / 1.14e-3 with 12, 0.189 / 1.45e-3 with 50, against
+#: task_dmp_ik's 0.160 / 1.44e-3; seeds 10-19, never used to choose: 0.149 / 1.12e-3 against
+#: 0.154 / 1.38e-3; clean cells unchanged; docs/results/generalisation_heldout.md).
+PERIODIC_NUM_BASIS = 12
+
+
 def default_policy(periodic: bool) -> DiscreteDMP | PeriodicDMP:
-    """The unfitted policy ``run_pipeline`` uses when given none: ``PeriodicDMP()`` for
-    rhythmic movements, else ``DiscreteDMP(scale_forcing="similarity")`` (the app's default
-    ``policy`` group, ``discrete_similarity``): with the conditioned interpolation the
-    per-axis scaled forcing can multiply a latent excursion many times over where the
-    neighbours' blend barely moves along one latent axis; the similarity is axis-free."""
-    return PeriodicDMP() if periodic else DiscreteDMP(scale_forcing="similarity")
+    """The unfitted policy ``run_pipeline`` uses when given none:
+    ``PeriodicDMP(num_basis=PERIODIC_NUM_BASIS)`` for rhythmic movements (smooth enough not
+    to replay the demonstrations' noise), else ``DiscreteDMP(scale_forcing="similarity")``
+    (the app's default ``policy`` group, ``discrete_similarity``): with the conditioned
+    interpolation the per-axis scaled forcing can multiply a latent excursion many times
+    over where the neighbours' blend barely moves along one latent axis; the similarity is
+    axis-free."""
+    return (PeriodicDMP(num_basis=PERIODIC_NUM_BASIS) if periodic
+            else DiscreteDMP(scale_forcing="similarity"))
 
 
 def require_ik(

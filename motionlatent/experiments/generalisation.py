@@ -125,6 +125,7 @@ __all__ = [
     "GeneralisationReport",
     "Variation",
     "common_phase",
+    "compare_reports",
     "dtw_path",
     "load_report",
     "main",
@@ -734,6 +735,9 @@ def evaluate_case(case: Case, robot: Robot, methods: Sequence[str] = METHODS, *,
     A record: ``family``, ``variation``, ``seed``, ``method``, ``weight``, ``interpolated``
     (``{space: value}`` or None where the method does not apply), ``modulated`` (mean over
     the modulated movements, or None), ``floor`` (velocity cells: ``{timing: {space}}``).
+    A method that raises ``RuntimeError`` on the case (IK of its path failing) gets a record
+    with no scores and ``failed`` (the message) instead of ending the run; the report lists
+    such failures and its means leave them out.
     """
     ik_options = dict(ik_options or {})
     runner = _Runner(case, robot, ik_options, max_steps)
@@ -743,7 +747,16 @@ def evaluate_case(case: Case, robot: Robot, methods: Sequence[str] = METHODS, *,
               for name, (x, q) in case.floors.items()}
     records = []
     for method in methods:
-        pred = runner(method)
+        try:
+            pred = runner(method)
+        except RuntimeError as error:  # e.g. require_ik: the method's path is out of reach
+            log.warning("%s/%s seed %d: %s failed: %s", case.family.name, case.variation.name,
+                        case.seed, method, error)
+            records.append({"family": case.family.name, "variation": case.variation.name,
+                            "seed": case.seed, "method": method, "weight": case.weight,
+                            "interpolated": None, "modulated": None, "floor": floors,
+                            "failed": str(error)})
+            continue
         held = None if pred.held_out is None else _score(case, pred.held_out, case.held_out,
                                                          robot, norm, extra=True)
         modulated = None
@@ -943,8 +956,12 @@ class GeneralisationReport:
             f"{self.settings['max_steps']} steps.",
             "",
             "Read with care: the candidates beyond the paper, and the library default among "
-            "them, were chosen on these same cells (in-sample, no held-out split of "
-            "families or seeds). The issue-12 families are affine images of one task-space "
+            "them, were chosen on these cells' seeds "
+            f"{_CHOSEN_ON[0]}-{_CHOSEN_ON[-1]} (no held-out split of families); "
+            + ("this run's seeds are all held out (none was used to choose). "
+               if not set(self.settings["seeds"]) & set(_CHOSEN_ON) else
+               "this run is (partly) in-sample. ")
+            + "The issue-12 families are affine images of one task-space "
             "movement solved by the same IK, so `task_dmp_ik` (a scaled DMP in task space, "
             "then that IK) reproduces their clean and off-midway cells exactly (~1e-13) by "
             "construction, and their duration cells up to the retimed integration's error "
@@ -984,6 +1001,13 @@ class GeneralisationReport:
             extra = _extra_lines(summary, keys)
             if extra:
                 lines += extra + [""]
+        failed = [r for r in self.records if r.get("failed")]
+        if failed:
+            lines += [f"## Failed runs ({len(failed)}; left out of the means)", "",
+                      "| cell | seed | method | error |", "| --- | --- | --- | --- |"]
+            lines += [f"| {r['family']}/{r['variation']} | {r['seed']} | {r['method']} | "
+                      f"{r['failed']} |" for r in failed]
+            lines.append("")
         lines += ["## Winners (lowest mean interpolated nMSE)", "",
                   "| cell | joint | task |", "| --- | --- | --- |"]
         for key, cell in summary.items():
@@ -1061,22 +1085,127 @@ class GeneralisationReport:
 
 def load_report(*paths: str | Path) -> GeneralisationReport:
     """A report from one or more ``generalisation.json`` files (runs split over processes
-    are merged: records concatenated, settings' families/variations united)."""
+    are merged: records joined, settings' families/variations/seeds/methods united). A
+    record of a (family, variation, seed, method) that an earlier file already has replaces
+    it (in its place): a rerun of some cells, e.g. of one method after a change, updates a
+    finished run."""
     import json
 
-    records: list[dict[str, Any]] = []
+    records: dict[tuple[str, str, int, str], dict[str, Any]] = {}
     settings: dict[str, Any] | None = None
     for path in paths:
         data = json.loads(Path(path).read_text())
-        records += data["records"]
+        for r in data["records"]:
+            records[(r["family"], r["variation"], r["seed"], r["method"])] = r
         if settings is None:
             settings = dict(data["settings"])
         else:
-            for key in ("families", "variations"):
+            for key in ("families", "variations", "seeds", "methods"):
                 settings[key] = list(dict.fromkeys(settings[key] + data["settings"][key]))
     if settings is None:
         raise ValueError("load_report needs at least one generalisation.json")
-    return GeneralisationReport(records, settings)
+    return GeneralisationReport(list(records.values()), settings)
+
+
+def _seed_range(report: GeneralisationReport) -> str:
+    seeds = sorted(report.settings["seeds"])
+    contiguous = seeds == list(range(seeds[0], seeds[-1] + 1))
+    return f"{seeds[0]}-{seeds[-1]}" if contiguous else ", ".join(map(str, seeds))
+
+
+def _won(cell: dict[str, Any], candidate: str, space: str) -> tuple[float, str, float] | None:
+    """``(candidate's mean, best baseline, its mean)`` of one cell's interpolated nMSE in
+    ``space``, or ``None`` where either is missing."""
+    mine = cell["methods"].get(candidate, {}).get("interpolated", {}).get(space)
+    base = {b: cell["methods"][b]["interpolated"][space]["mean"] for b in BASELINES
+            if b in cell["methods"] and space in cell["methods"][b]["interpolated"]}
+    if mine is None or not base:
+        return None
+    best = min(base, key=base.get)
+    return mine["mean"], best, base[best]
+
+
+def compare_reports(reference: GeneralisationReport, other: GeneralisationReport,
+                    candidate: str = "default") -> str:
+    """Markdown: does ``other`` (e.g. held-out seeds) bear out ``reference``'s conclusions
+    for ``candidate``? Targets passed, cells won per space (the candidate's mean
+    interpolated nMSE at or below the best baseline's), per family the mean over its cells
+    of the candidate's and of the best baseline's mean nMSE, each cell's win/loss in both,
+    and every target whose pass/miss mark differs. Only cells both reports ran count.
+
+    Raises:
+        ValueError: if either report lacks ``candidate`` or the two share no cell.
+    """
+    for name, report in (("reference", reference), ("other", other)):
+        if candidate not in report.settings["methods"]:
+            raise ValueError(f"the {name} report has no {candidate!r} records "
+                             f"(methods {report.settings['methods']})")
+    ref_summary, other_summary = reference.summary(), other.summary()
+    keys = [k for k in ref_summary if k in other_summary]
+    if not keys:
+        raise ValueError("the two reports share no family/variation cell")
+    ref_seeds, other_seeds = _seed_range(reference), _seed_range(other)
+    head = f"seeds {ref_seeds} | seeds {other_seeds}"
+    summaries = (ref_summary, other_summary)
+    targets = [{t["target"]: t for t in r.targets(candidate) if t["target"].split(":")[0] in keys}
+               for r in (reference, other)]
+    lines = [f"## `{candidate}` on seeds {other_seeds} against seeds {ref_seeds}", "",
+             f"| | {head} |", "| --- | --- | --- |",
+             "| targets passed | " + " | ".join(
+                 f"{sum(t['passed'] for t in ts.values())} of {len(ts)}" for ts in targets)
+             + " |"]
+    lines.append("| failed runs (a method's IK failing; left out of the means) | " + " | ".join(
+        str(sum(1 for r in report.records if r.get("failed")
+                and f"{r['family']}/{r['variation']}" in keys))
+        for report in (reference, other)) + " |")
+    for space in ("joint", "task"):
+        counts = []
+        for summary in summaries:
+            won = [_won(summary[k], candidate, space) for k in keys]
+            won = [w for w in won if w is not None]
+            counts.append(f"{sum(w[0] <= w[2] for w in won)} of {len(won)}")
+        lines.append(f"| cells won, {space} (mean <= best baseline's) | " + " | ".join(counts)
+                     + " |")
+    lines += ["", f"Per family: mean over its cells of `{candidate}`'s and of the best "
+              "baseline's mean interpolated nMSE (1e-3; the best baseline per cell), "
+              "joint / task.", "",
+              f"| family | {candidate}, seeds {ref_seeds} | best baseline, seeds {ref_seeds} "
+              f"| {candidate}, seeds {other_seeds} | best baseline, seeds {other_seeds} |",
+              "| --- | --- | --- | --- | --- |"]
+    for family in dict.fromkeys(k.split("/")[0] for k in keys):
+        row = []
+        for summary in summaries:
+            per = {space: [_won(summary[k], candidate, space) for k in keys
+                           if k.split("/")[0] == family] for space in ("joint", "task")}
+            mine = " / ".join(f"{np.mean([w[0] for w in per[s] if w]):.3g}" for s in per)
+            best = " / ".join(f"{np.mean([w[2] for w in per[s] if w]):.3g}" for s in per)
+            row += [mine, best]
+        lines.append(f"| {family} | " + " | ".join(row) + " |")
+    lines += ["", f"Per cell: `{candidate}`'s mean vs the best baseline's (joint / task; "
+              "**won** where at or below it).", "",
+              f"| cell | {head} |", "| --- | --- | --- |"]
+    for key in keys:
+        row = []
+        for summary in summaries:
+            parts = []
+            for space in ("joint", "task"):
+                w = _won(summary[key], candidate, space)
+                parts.append("n/a" if w is None else
+                             (f"**won** {w[0]:.3g} vs {w[1]} {w[2]:.3g}" if w[0] <= w[2]
+                              else f"lost {w[0]:.3g} vs {w[1]} {w[2]:.3g}"))
+            row.append(" / ".join(parts))
+        lines.append(f"| {key} | " + " | ".join(row) + " |")
+    flips = [name for name in targets[0] if name in targets[1]
+             and targets[0][name]["passed"] != targets[1][name]["passed"]]
+    lines += ["", f"Targets whose mark differs: {len(flips)}.", ""]
+    if flips:
+        lines += [f"| target | {head} |", "| --- | --- | --- |"]
+        for name in flips:
+            lines.append(f"| {name} | " + " | ".join(
+                f"{ts[name]['value']} ({'pass' if ts[name]['passed'] else 'MISS'})"
+                for ts in targets) + " |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def _spaces_of(records: list[dict[str, Any]], family: str, variation: str, column: str
@@ -1119,6 +1248,10 @@ def _extra_lines(summary: dict[str, Any], keys: list[str]) -> list[str]:
         lines.append("")
     return lines
 
+
+#: Seeds the library default and the other candidates were chosen on (in-sample); others,
+#: e.g. ``--seed-offset 10``, are held out.
+_CHOSEN_ON = range(10)
 
 QUICK = dict(families=("parallel_vertical", "figure8"), variations=("clean", "off_midway"),
              seeds=(0, 1))
@@ -1203,12 +1336,20 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--merge", nargs="+", metavar="JSON",
                         help="merge finished runs' generalisation.json files into --out "
                              "instead of running")
+    parser.add_argument("--compare", metavar="JSON",
+                        help="also write comparison.md: this run's (or the merged) report "
+                             "against a reference generalisation.json (e.g. held-out seeds "
+                             "against the in-sample run; compare_reports), then the report")
     parser.add_argument("--quick", action="store_true",
                         help="2 seeds, parallel_vertical and figure8, clean and off_midway")
     parser.add_argument("--families", nargs="+", choices=list(_ALL_FAMILIES))
     parser.add_argument("--variations", nargs="+", choices=list(VARIATIONS))
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    parser.add_argument("--seeds", type=int, default=10,
+                        help="number of seeds (default 10): OFFSET .. OFFSET+N-1")
+    parser.add_argument("--seed-offset", type=int, default=0,
+                        help="first seed (default 0, the in-sample seeds the defaults were "
+                             "chosen on; e.g. 10 for held-out seeds 10..19)")
     parser.add_argument("--max-steps", type=int, default=30, help="L-BFGS steps per fit")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     args = parser.parse_args(argv)
@@ -1217,8 +1358,14 @@ def main(argv: Sequence[str] | None = None) -> None:
         report = load_report(*args.merge)
         report.save(args.out)
         log.info("merged report in %s\n%s", args.out, report.markdown())
+        _write_comparison(args.compare, report, args.out)
         return
-    chosen = dict(QUICK) if args.quick else {"seeds": tuple(range(args.seeds))}
+    if args.seeds < 1 or args.seed_offset < 0:
+        parser.error(f"--seeds must be >= 1 and --seed-offset >= 0, got {args.seeds} and "
+                     f"{args.seed_offset}")
+    seeds = tuple(range(args.seed_offset, args.seed_offset + args.seeds))
+    chosen = (dict(QUICK, seeds=tuple(s + args.seed_offset for s in QUICK["seeds"]))
+              if args.quick else {"seeds": seeds})
     if args.families:
         chosen["families"] = tuple(args.families)
     if args.variations:
@@ -1226,3 +1373,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     report = run_generalisation(**chosen, methods=args.methods, max_steps=args.max_steps,
                                 threads=args.threads, out_dir=args.out)
     log.info("report in %s\n%s", args.out, report.markdown())
+    _write_comparison(args.compare, report, args.out)
+
+
+def _write_comparison(reference: str | None, report: GeneralisationReport,
+                      out: str | Path) -> None:
+    """``--compare``: ``comparison.md`` in ``out``, the comparison then the full report."""
+    if reference is None:
+        return
+    text = compare_reports(load_report(reference), report)
+    head = (f"# Generalisation benchmark against a reference run ({Path(reference).name})\n\n"
+            "Protocol and provenance: scripts/benchmarks/NOTES.md. The full report of this "
+            "run follows the comparison.\n\n")
+    path = write_text(Path(out) / "comparison.md",
+                      head + text + "\n\n" + report.markdown() + "\n")
+    log.info("comparison in %s\n%s", path, text)
