@@ -9,7 +9,9 @@ CSV files (and BVH for skeletons); ``motionlatent generate latent_space.pt ...``
 command line.
 
 The policy is the one the export's run used (``metadata["config"]["policy"]``, a
-``DiscreteDMP`` or ``PeriodicDMP``), else a ``DiscreteDMP``; the sample spacing is
+``DiscreteDMP`` or ``PeriodicDMP``), else the library's default
+(``pipeline.default_policy``: the similarity ``DiscreteDMP``, or with ``periodic=True`` the
+smooth ``PeriodicDMP``); the sample spacing is
 ``metadata["dt"]`` (else 1), and the movements are ``metadata["movement_lengths"]`` (else
 the GPLVM's ``sequence_lengths``).
 """
@@ -31,7 +33,7 @@ from motionlatent._io import write_text
 from motionlatent.dmp import DiscreteDMP, PeriodicDMP
 from motionlatent.export import TaskSpace
 from motionlatent.gplvm import GPLVM
-from motionlatent.pipeline import decode
+from motionlatent.pipeline import decode, default_policy
 
 __all__ = ["GeneratedMovement", "generate", "movement_latents"]
 
@@ -108,12 +110,13 @@ def movement_latents(space: GPLVM) -> list[torch.Tensor]:
 
 
 def _policy(metadata: dict[str, Any], periodic: bool | None) -> DiscreteDMP | PeriodicDMP:
-    """The export run's policy (whitelisted classes, plain arguments), else a default one."""
+    """The export run's policy (whitelisted classes, plain arguments), else
+    ``default_policy`` of the asked form."""
     config = ((metadata.get("config") or {}).get("policy")) or {}
     cls = _POLICIES.get(config.get("_target_", ""))
     if cls is not None and (periodic is None or periodic == (cls is PeriodicDMP)):
         return cls(**{k: v for k, v in config.items() if not k.startswith("_")})
-    return PeriodicDMP() if periodic else DiscreteDMP()
+    return default_policy(bool(periodic))
 
 
 def _latent_point(value: Any, like: torch.Tensor, name: str) -> torch.Tensor:

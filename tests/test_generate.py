@@ -86,6 +86,26 @@ def test_readme_recipe_works_for_every_preset(exports, preset):
 
 
 @pytest.mark.slow
+def test_an_export_without_its_policy_falls_back_to_the_library_default(exports):
+    from motionlatent.dmp import DiscreteDMP, PeriodicDMP
+    from motionlatent.pipeline import PERIODIC_NUM_BASIS
+
+    space = ml.load_latent_space(exports["puma_figure8"][0])
+    space.metadata = {**space.metadata, "config": {}}  # no policy recorded
+    demo = ml.movement_latents(space)[0]
+    dt = float(space.metadata["dt"])
+    new = ml.generate(space, amplitude=1.3, periodic=True)
+    smooth = PeriodicDMP(num_basis=PERIODIC_NUM_BASIS).fit(demo[None], dt=dt)
+    expected = smooth.modulate(A=1.3, tau=1.0).rollout(num_steps=len(demo))[0][0]
+    torch.testing.assert_close(new.Z, expected, rtol=0, atol=1e-12)
+    new = ml.generate(space, goal_offset=[0.1, 0.0], periodic=False)
+    similarity = DiscreteDMP(scale_forcing="similarity").fit(demo[None], dt=dt)
+    goal = (demo[-1] + torch.tensor([0.1, 0.0], dtype=demo.dtype))[None]
+    expected = similarity.modulate(g=goal, tau=1.0).rollout(num_steps=len(demo))[0][0]
+    torch.testing.assert_close(new.Z, expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", list(PRESETS))
 def test_generate_writes_every_space(exports, preset, tmp_path):
     path, _ = exports[preset]
