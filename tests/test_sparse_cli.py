@@ -21,6 +21,8 @@ TINY = ["experiment=puma_parallel", "dataset.num_steps=30", "dataset.num_reaches
         (["model=sparse_gplvm", "trainer.max_steps=10"], SparseGPLVM),
         (["model=sparse_gplvm_stochastic", "model.batch_size=50", "trainer=adam_stochastic",
           "trainer.max_steps=30"], StochasticSparseGPLVM),
+        (["model=sparse_gplvm_stochastic", "model.batch_size=50", "trainer=adam_stochastic",
+          "model.natural_gradient_lr=0.2", "trainer.max_steps=30"], StochasticSparseGPLVM),
     ],
 )
 def test_sparse_presets_run_from_the_app(compose_app, tmp_path, overrides, model_cls):
@@ -33,6 +35,7 @@ def test_sparse_presets_run_from_the_app(compose_app, tmp_path, overrides, model
     assert metrics["reconstruction"]["joint"]["mean"] is not None
     loaded = load_latent_space(tmp_path / "latent_space.pt")
     assert type(loaded) is model_cls
+    assert loaded.config == result.model.config  # natural_gradient_lr included
     Z = result.model.Z.detach()[:5]
     with torch.no_grad():
         torch.testing.assert_close(loaded.predict(Z)[0], result.model.predict(Z)[0],

@@ -626,7 +626,9 @@ class StochasticSparseGPLVM(SparseGPLVM):
     replacement from torch's global generator, so ``seed_everything`` fixes it), which
     ``GPLVMLitModule`` minimises: train it with Adam (``trainer=adam_stochastic``), not
     L-BFGS, whose line search needs a deterministic objective. Only the latents of the
-    batch get a gradient from the data term in a step.
+    batch get a gradient from the data term in a step. With ``natural_gradient_lr`` the
+    ``q(u)`` part is instead taken by natural-gradient steps (Hensman et al. 2013's SVI),
+    one per :meth:`training_nll` call, and Adam optimises only the rest.
 
     Args:
         Y, latent_dim: as :class:`SparseGPLVM`.
@@ -637,13 +639,19 @@ class StochasticSparseGPLVM(SparseGPLVM):
             ``ceil(N / batch_size)`` calls; at N = 10^5 this halved the reconstruction
             nMSE of a 3000-step fit for 30 % more time, ``scripts/benchmarks/NOTES.md``);
             ``0`` (default): never, ``q(u)`` follows its gradient.
+        natural_gradient_lr: ``rho`` in ``[0, 1]``: if positive, every :meth:`training_nll`
+            call first takes a natural-gradient step of this size on ``q(u)`` from its
+            batch (:meth:`natural_gradient_step_`, Hensman et al. 2013) and ``q_mean`` /
+            ``q_sqrt`` are frozen to the optimiser (``requires_grad=False``): Adam then
+            moves only the latents, inducing inputs and hyperparameters. ``0`` (default):
+            ``q(u)`` is one more Adam parameter.
         **options: the keyword arguments of :class:`SparseGPLVM` (``approximation`` must
             stay ``"vfe"``: the uncollapsed bound is the variational one).
     """
 
     def __init__(
         self, Y: Any, latent_dim: int = 2, *, batch_size: int = 1000,
-        q_update_every: int | str = 0, **options: Any,
+        q_update_every: int | str = 0, natural_gradient_lr: float = 0.0, **options: Any,
     ) -> None:
         if options.get("approximation", "vfe") != "vfe":
             raise ValueError(
@@ -661,10 +669,18 @@ class StochasticSparseGPLVM(SparseGPLVM):
             raise ValueError(f"q_update_every must be an int >= 0 or 'epoch', got "
                              f"{q_update_every!r}")
         self.q_update_every = q_update_every
+        if (isinstance(natural_gradient_lr, bool)
+                or not isinstance(natural_gradient_lr, (int, float))
+                or not 0.0 <= natural_gradient_lr <= 1.0):
+            raise ValueError(
+                f"natural_gradient_lr must be a number in [0, 1], got {natural_gradient_lr!r}"
+            )
+        self.natural_gradient_lr = float(natural_gradient_lr)
         self._training_calls = 0
         M, D = self.num_inducing, self.data_dim
-        self.q_mean = nn.Parameter(self.Y.new_zeros(M, D))
-        self.q_sqrt = nn.Parameter(self.Y.new_zeros(M, M))
+        by_gradient = self.natural_gradient_lr == 0.0
+        self.q_mean = nn.Parameter(self.Y.new_zeros(M, D), requires_grad=by_gradient)
+        self.q_sqrt = nn.Parameter(self.Y.new_zeros(M, M), requires_grad=by_gradient)
         self.optimal_q_()
 
     @torch.no_grad()
@@ -678,13 +694,53 @@ class StochasticSparseGPLVM(SparseGPLVM):
         self.q_mean.copy_(posterior.mean)
         self.q_sqrt.copy_(torch.linalg.cholesky(posterior.covariance))
 
+    @torch.no_grad()
+    def natural_gradient_step_(self, index: torch.Tensor | None = None,
+                               lr: float | None = None) -> None:
+        r"""One natural-gradient step on ``q(u)`` from the points ``index`` (all if ``None``).
+
+        In the natural parameters ``theta_1 = S^-1 m``, ``theta_2 = -S^-1 / 2`` of ``q(v)``,
+        a step of size ``rho = lr`` (default :attr:`natural_gradient_lr`) is ``theta <- (1 -
+        rho) theta + rho theta_hat``, with ``theta_hat`` the optimum of :meth:`minibatch_nll`
+        on the batch: ``S_hat^-1 = I + s A A^T / b3``, ``S_hat^-1 m_hat = s A Y / b3``
+        (``A = [a_n]`` of the batch, ``s = N / B``; Hensman et al. 2013). Latents, inducing
+        inputs and hyperparameters stay fixed. With ``rho = 1`` and all points it lands on
+        :meth:`optimal_q_`'s ``q(u)``; with all points and any ``rho`` in ``(0, 1]`` the
+        bound does not get worse (``KL(q || q_hat)`` falls along the segment). ``O(B M^2 +
+        M^3)``.
+        """
+        rho = self.natural_gradient_lr if lr is None else lr
+        if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not 0.0 < rho <= 1.0:
+            raise ValueError(f"lr (natural_gradient_lr if None) must be in (0, 1], got {rho!r}")
+        if index is None:
+            Y, a, scale = self.Y, self._projection(self.Z), 1.0
+        else:
+            Y, a, scale = self._batch(index)
+        self._natural_step(Y, a, scale, float(rho))
+
+    def _natural_step(self, Y: torch.Tensor, a: torch.Tensor, scale: float, rho: float) -> None:
+        """:meth:`natural_gradient_step_` given ``Y (B, D)``, ``a (M, B)`` and ``N / B``."""
+        a = a.detach()
+        weight = scale / float(self.noise_variance)
+        eye = torch.eye(self.num_inducing, dtype=a.dtype, device=a.device)
+        precision = torch.addmm(eye, a, a.T, alpha=weight)  # S_hat^-1
+        theta_1 = (a @ Y) * weight  # S_hat^-1 m_hat
+        if rho < 1.0:  # the convex combination with the current q(v)
+            old_precision = torch.cholesky_inverse(self._covariance_root())
+            precision = torch.lerp(old_precision, precision, rho)
+            theta_1 = torch.lerp(old_precision @ self.q_mean, theta_1, rho)
+        L_P = torch.linalg.cholesky(precision)  # positive definite: a mean of two such
+        self.q_mean.copy_(torch.cholesky_solve(theta_1, L_P))
+        self.q_sqrt.copy_(torch.linalg.cholesky(torch.cholesky_inverse(L_P)))
+
     @property
     def sparse_options(self) -> dict[str, Any]:
         """:class:`SparseGPLVM`'s options (less ``approximation``, always VFE) plus
-        ``batch_size``."""
+        ``batch_size``, ``q_update_every`` and ``natural_gradient_lr``."""
         options = super().sparse_options
         del options["approximation"]
-        return {**options, "batch_size": self.batch_size, "q_update_every": self.q_update_every}
+        return {**options, "batch_size": self.batch_size, "q_update_every": self.q_update_every,
+                "natural_gradient_lr": self.natural_gradient_lr}
 
     def _covariance_root(self) -> torch.Tensor:
         return torch.tril(self.q_sqrt)
@@ -696,36 +752,43 @@ class StochasticSparseGPLVM(SparseGPLVM):
         log_det = 2.0 * L_S.diagonal().abs().log().sum()
         return 0.5 * (D * (L_S.pow(2).sum() - M - log_det) + self.q_mean.pow(2).sum())
 
-    def _expected_log_likelihood(self, index: torch.Tensor | None) -> torch.Tensor:
-        """``sum_n E_q[log N(y_n | f_n, b3 I)]`` over the points ``index`` (all if ``None``)."""
-        b1, b2, b3 = self.signal_variance, self.lengthscale, self.noise_variance
-        Z, Y = self.Z, self.Y
-        if index is not None:
-            Z, Y = Z[index], Y[index]
+    def _projection(self, Z: torch.Tensor) -> torch.Tensor:
+        """``a = L_uu^-1 k(Z_u, Z)``, ``(M, B)`` for latents ``Z (B, q)``."""
+        b1, b2 = self.signal_variance, self.lengthscale
         L_uu = self._inducing_factor(b1, b2)
-        a = torch.linalg.solve_triangular(L_uu, rbf_kernel(self.inducing, Z, b1, b2), upper=False)
+        return torch.linalg.solve_triangular(L_uu, rbf_kernel(self.inducing, Z, b1, b2),
+                                             upper=False)
+
+    def _batch(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, float]:
+        """``Y (B, D)``, ``a (M, B)`` and ``N / B`` of the points ``index (B,)``."""
+        index = torch.as_tensor(index, device=self.Y.device)
+        if index.ndim != 1 or index.numel() == 0:
+            raise ValueError(f"index must be a non-empty 1-D tensor, got {tuple(index.shape)}")
+        return self.Y[index], self._projection(self.Z[index]), self.num_data / index.numel()
+
+    def _expected_log_likelihood(self, Y: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """``sum_n E_q[log N(y_n | f_n, b3 I)]`` over the points of ``Y (B, D)``, ``a (M, B)``."""
+        b1, b3 = self.signal_variance, self.noise_variance
         residual = (Y - a.T @ self.q_mean).pow(2).sum()
         La = self._covariance_root().T @ a
-        variance = Z.shape[0] * b1 - a.pow(2).sum() + La.pow(2).sum()
-        D = Y.shape[1]
-        return -0.5 * (
-            Z.shape[0] * D * torch.log(2 * math.pi * b3) + (residual + D * variance) / b3
-        )
+        B, D = Y.shape
+        variance = B * b1 - a.pow(2).sum() + La.pow(2).sum()
+        return -0.5 * (B * D * torch.log(2 * math.pi * b3) + (residual + D * variance) / b3)
 
     def data_nll(self) -> torch.Tensor:
         """``-F`` on all the data (no priors), nats."""
-        return self._kl() - self._expected_log_likelihood(None)
+        return self._kl() - self._expected_log_likelihood(self.Y, self._projection(self.Z))
 
     def minibatch_nll(self, index: torch.Tensor, include_prior: bool = True) -> torch.Tensor:
         """Unbiased estimate of ``nll()`` from the points ``index (B,)``: ``N / B`` scaling.
 
         The priors (if any) are evaluated on all latents (``GaussianPrior`` is ``O(N q)``).
         """
-        index = torch.as_tensor(index, device=self.Y.device)
-        if index.ndim != 1 or index.numel() == 0:
-            raise ValueError(f"index must be a non-empty 1-D tensor, got {tuple(index.shape)}")
-        scale = self.num_data / index.numel()
-        value = self._kl() - scale * self._expected_log_likelihood(index)
+        return self._minibatch_nll(*self._batch(index), include_prior)
+
+    def _minibatch_nll(self, Y: torch.Tensor, a: torch.Tensor, scale: float,
+                       include_prior: bool = True) -> torch.Tensor:
+        value = self._kl() - scale * self._expected_log_likelihood(Y, a)
         if include_prior:
             Z = self.Z
             for prior in self.priors:
@@ -734,14 +797,21 @@ class StochasticSparseGPLVM(SparseGPLVM):
 
     def training_nll(self) -> torch.Tensor:
         """:meth:`minibatch_nll` on ``batch_size`` points drawn without replacement
-        (after :meth:`optimal_q_` on every ``q_update_every``-th call, if set)."""
+        (after :meth:`optimal_q_` on every ``q_update_every``-th call, if set, and then,
+        with ``natural_gradient_lr``, a natural-gradient step on ``q(u)`` from the batch:
+        the loss is at the stepped ``q(u)``)."""
         self._training_calls += 1
         if self.q_update_every and self._training_calls % self.q_update_every == 0:
             self.optimal_q_()
         if self.batch_size == self.num_data:
-            return self.nll()
-        index = torch.randperm(self.num_data, device=self.Y.device)[: self.batch_size]
-        return self.minibatch_nll(index)
+            batch = self.Y, self._projection(self.Z), 1.0
+        else:
+            index = torch.randperm(self.num_data, device=self.Y.device)[: self.batch_size]
+            batch = self._batch(index)
+        if self.natural_gradient_lr:
+            with torch.no_grad():
+                self._natural_step(*batch, self.natural_gradient_lr)
+        return self._minibatch_nll(*batch)
 
     def _posterior(self) -> _SparsePosterior:
         """The learnt ``q(u)`` (whitened)."""

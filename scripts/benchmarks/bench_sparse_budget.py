@@ -12,7 +12,19 @@ one thread:
   every ``k``-th frame, then on all) until the budget;
 - ``coarse_stochastic``: the coarse collapsed fit, then ``StochasticSparseGPLVM`` started
   from it (``initialise_from_coarse``: hyperparameters, inducing inputs, nearest-neighbour
-  latents, the optimal ``q(u)``) and Adam as ``stochastic`` for the rest of the budget.
+  latents, the optimal ``q(u)``) and Adam as ``stochastic`` for the rest of the budget;
+- ``first_step`` (a diagnostic, not a fit): ``coarse_stochastic``'s start after a coarse
+  fit of ``--budget``, then from that same state one Adam step (lr 0.01, one seeded batch of
+  1000) on each parameter group alone (``q_mean``, ``q_sqrt``, latents, inducing inputs,
+  hyperparameters), on all of them, and a natural-gradient step on ``q(u)``
+  (``--natural-gradient-lr``, default 0.1 here) followed by Adam's step on the rest: which
+  parameter's first step ruins the coarse start.
+
+``--freeze-inducing`` keeps a stochastic model's inducing inputs where they start (the
+coarse fit's, for ``coarse_stochastic``). ``--natural-gradient-lr rho`` trains ``q(u)`` of the stochastic methods by natural-gradient
+steps of size ``rho`` (``StochasticSparseGPLVM(natural_gradient_lr=rho)``; Adam then has
+only the latents, inducing inputs and hyperparameters); ``--q-update-every`` (default
+``epoch``, the preset's) its analytic ``q(u)`` resets.
 
 At ``--checkpoints`` seconds of the budget (and at its end) each records the reconstruction
 nMSE (``motionlatent.evaluation.nmse`` of ``reconstruct()``, data units, as
@@ -162,10 +174,89 @@ def adam_fit(model: StochasticSparseGPLVM, budget: Budget, phase: str) -> dict:
     return {"training_calls": model._training_calls, "converged": not budget.over()}
 
 
+def first_step(model: StochasticSparseGPLVM, budget: Budget, rho: float) -> dict:
+    """One step on each parameter group alone from ``model``'s state (see the docstring).
+
+    Each row: the group, the largest change of its entries, and the checkpoint record
+    (nMSE of ``reconstruct()`` with the stepped ``q(u)``, the collapsed bound) plus the full
+    bound ``nll()`` after the step.
+    """
+    state = {k: v.clone() for k, v in model.state_dict().items()}
+    trainable = {name: p.requires_grad for name, p in model.named_parameters()}
+    named = dict(model.named_parameters())
+    groups = {
+        "q_mean": ["q_mean"], "q_sqrt": ["q_sqrt"], "latents": ["latents"],
+        "inducing": ["inducing"],
+        "hyperparameters": [n for n in named if n.rsplit(".", 1)[-1].startswith("raw_")],
+    }
+    rest = [n for n in named if n not in ("q_mean", "q_sqrt")]
+    groups["all"] = list(named)
+    torch.manual_seed(0)
+    index = torch.randperm(model.num_data)[:1000]
+    rows = []
+
+    def row(name: str, names: list[str], natural: bool) -> None:
+        model.load_state_dict(state)
+        for n, p in named.items():
+            p.requires_grad_(n in names)
+        if natural:
+            model.natural_gradient_step_(index, lr=rho)
+        model.zero_grad()
+        model.minibatch_nll(index).backward()
+        torch.optim.Adam([named[n] for n in names], lr=0.01).step()
+        change = max(float((named[n].detach() - state[n]).abs().max()) for n in
+                     (names + ["q_mean", "q_sqrt"] if natural else names))
+        budget.record(model, name)
+        with torch.no_grad():
+            budget.records[-1]["nll"] = float(model.nll())
+        rows.append({"step": name, "max_abs_change": change, **budget.records[-1]})
+
+    budget.record(model, "start")
+    with torch.no_grad():
+        rows.append({"step": "start", "nll": float(model.nll()), **budget.records[-1]})
+    for name, names in groups.items():
+        row(f"adam_{name}", names, natural=False)
+    row(f"natural_{rho}_then_adam_rest", rest, natural=True)
+    row(f"natural_{rho}_then_adam_rest_but_inducing", [n for n in rest if n != "inducing"],
+        natural=True)
+    # The inducing step again, then q(u) back at its optimum: what is left of the damage
+    # once q(u) follows the moved inducing inputs.
+    row("adam_inducing", ["inducing"], natural=False)
+    model.optimal_q_()
+    budget.record(model, "adam_inducing_then_optimal_q")
+    rows.append({"step": "adam_inducing_then_optimal_q", **budget.records[-1]})
+    model.load_state_dict(state)
+    with torch.no_grad():
+        inducing = model.inducing.detach()
+        distance = torch.cdist(inducing, inducing) + torch.diag(
+            torch.full((model.num_inducing,), float("inf"), dtype=inducing.dtype))
+        L_uu = model._inducing_factor(model.signal_variance, model.lengthscale)
+        scales = {
+            "lengthscale": float(model.lengthscale),
+            "latent_std": model.Z.detach().std(dim=0).tolist(),
+            "inducing_nearest_distance_median": float(distance.min(dim=1).values.median()),
+            "inducing_nearest_distance_min": float(distance.min()),
+            "K_uu_condition": float(torch.linalg.cond(L_uu @ L_uu.T)),
+            "q_mean_abs_median": float(model.q_mean.detach().abs().median()),
+        }
+    for n, p in named.items():
+        p.requires_grad_(trainable[n])
+    return {"batch": 1000, "adam_lr": 0.01, "natural_gradient_lr": rho, "rows": rows,
+            "start_scales": scales}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--method", choices=("stochastic", "coarse", "coarse_stochastic"),
-                        required=True)
+    parser.add_argument("--method", choices=("stochastic", "coarse", "coarse_stochastic",
+                                             "first_step"), required=True)
+    parser.add_argument("--natural-gradient-lr", type=float, default=None,
+                        help="natural-gradient steps of this size on q(u) (stochastic "
+                        "methods; default 0: Adam on q(u), the preset; first_step: 0.1)")
+    parser.add_argument("--freeze-inducing", action="store_true",
+                        help="stochastic methods: keep the inducing inputs where they start "
+                        "(learn_inducing=False)")
+    parser.add_argument("--q-update-every", default="epoch",
+                        help="StochasticSparseGPLVM's q_update_every (an int or 'epoch')")
     parser.add_argument("--num-data", type=int, default=100_000)
     parser.add_argument("--num-inducing", type=int, default=100)
     parser.add_argument("--budget", type=float, default=600.0,
@@ -203,9 +294,20 @@ def main() -> None:
     budget = Budget(args.budget, [float(c) for c in args.checkpoints.split(",") if c],
                     time.process_time if args.cpu_budget else time.perf_counter)
     options = {"num_inducing": args.num_inducing, "scale_data": True}
+    rho = args.natural_gradient_lr
+    if rho is None:
+        rho = 0.1 if args.method == "first_step" else 0.0
+    q_update_every = (args.q_update_every if args.q_update_every == "epoch"
+                      else int(args.q_update_every))
+    stochastic = functools.partial(
+        StochasticSparseGPLVM, Y, 2, batch_size=1000, q_update_every=q_update_every,
+        natural_gradient_lr=0.0 if args.method == "first_step" else rho,
+        learn_inducing=not args.freeze_inducing, **options)
+    result.update(natural_gradient_lr=rho, q_update_every=args.q_update_every,
+                  freeze_inducing=args.freeze_inducing)
     if args.method == "stochastic":
         torch.manual_seed(0)
-        model = StochasticSparseGPLVM(Y, 2, batch_size=1000, q_update_every="epoch", **options)
+        model = stochastic()
         result["fit"] = adam_fit(model, budget, "stochastic")
     elif args.method == "coarse":
         model = SparseGPLVM(Y, 2, **options)
@@ -215,10 +317,14 @@ def main() -> None:
         coarse, index = coarse_copy(source, args.coarse_stride)
         result["coarse_fit"] = lbfgs_fit(coarse, budget, None, args.min_rel_delta, "coarse")
         torch.manual_seed(0)
-        model = StochasticSparseGPLVM(Y, 2, batch_size=1000, q_update_every="epoch", **options)
+        model = stochastic()
         initialise_from_coarse(model, coarse, index)
         result["coarse_end_s"] = budget.elapsed()
-        result["fit"] = adam_fit(model, budget, "stochastic")
+        if args.method == "first_step":
+            budget.pending = []
+            result["first_step"] = first_step(model, budget, rho)
+        else:
+            result["fit"] = adam_fit(model, budget, "stochastic")
     budget.record(model, "end", args.budget)
     result.update(
         wall_s=budget.records[-1]["wall_s"], cpu_s=budget.records[-1]["cpu_s"], checkpoints=budget.records,

@@ -165,6 +165,151 @@ def test_stochastic_minibatches_are_unbiased_and_exact_at_m_equals_n():
         stochastic.minibatch_nll(torch.tensor([], dtype=torch.long))
 
 
+def _moved_stochastic(**options) -> StochasticSparseGPLVM:
+    """A stochastic model on a cylinder whose latents, length-scale and q(u) have all moved
+    off the start, so that q(u) is not at the optimum for the current state."""
+    model = StochasticSparseGPLVM(cylinder(8), 2, num_inducing=12, batch_size=16,
+                                  noise_variance=0.05, **options)
+    with torch.no_grad():
+        model.raw_lengthscale.add_(0.2)
+        model.latents.mul_(1.1)
+        model.q_mean.mul_(0.9)
+        model.q_sqrt.mul_(1.3)
+    return model
+
+
+def _natural_parameters(model: StochasticSparseGPLVM) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(S^-1 m, -S^-1 / 2)`` of q(v), computed directly from ``m`` and ``L_S``."""
+    with torch.no_grad():
+        L_S = torch.tril(model.q_sqrt)
+        precision = torch.linalg.inv(L_S @ L_S.T)
+        return precision @ model.q_mean, -0.5 * precision
+
+
+def test_natural_gradient_step_of_one_on_all_points_lands_on_the_optimal_q():
+    """rho = 1 replaces theta by theta_hat, which on all points is the collapsed optimum:
+    S^-1 = I + A A^T / b3 and m = S A Y / b3, i.e. optimal_q_'s q(u)."""
+    stepped, reference = _moved_stochastic(), _moved_stochastic()
+    reference.optimal_q_()
+    assert _nll(stepped) > _nll(reference) + 1.0  # the moved q(u) is strictly worse
+    stepped.natural_gradient_step_(lr=1.0)
+    torch.testing.assert_close(stepped.q_mean, reference.q_mean, rtol=1e-8, atol=1e-10)
+    torch.testing.assert_close(torch.tril(stepped.q_sqrt), torch.tril(reference.q_sqrt),
+                               rtol=1e-8, atol=1e-10)
+    assert _nll(stepped) == pytest.approx(_nll(reference), rel=1e-10)
+
+
+def test_natural_gradient_step_on_a_batch_is_the_batch_optimum_and_a_convex_combination():
+    """On a batch, rho = 1 lands where the N / B-scaled minibatch_nll has zero gradient in
+    q(u); a step of rho is (1 - rho) theta + rho theta_hat in natural parameters."""
+    index = torch.tensor([0, 5, 9, 20, 33, 41, 50, 63])
+    full = _moved_stochastic()
+    full.natural_gradient_step_(index, lr=1.0)
+    full.zero_grad()
+    full.minibatch_nll(index).backward()
+    assert float(full.q_mean.grad.abs().max()) < 1e-8
+    assert float(torch.tril(full.q_sqrt.grad).abs().max()) < 1e-8
+    # Not the full-data optimum: the batch's N / B-scaled estimate differs from it.
+    assert not torch.allclose(full.q_mean, _moved_stochastic().q_mean, atol=1e-3)
+    partial = _moved_stochastic()
+    before = _natural_parameters(partial)
+    partial.natural_gradient_step_(index, lr=0.3)
+    target = _natural_parameters(full)
+    for got, start, end in zip(_natural_parameters(partial), before, target, strict=True):
+        torch.testing.assert_close(got, 0.7 * start + 0.3 * end, rtol=1e-7, atol=1e-7)
+
+
+def _quadratic_curve(num_points: int = 60) -> torch.Tensor:
+    """``(N, 3)``: points on the parabola ``(t, t^2, t^2 / 2)``, a little noise."""
+    t = torch.linspace(-1, 1, num_points, dtype=torch.float64)
+    Y = torch.stack([t, t.pow(2), 0.5 * t.pow(2)], dim=1)
+    return Y + 0.01 * torch.randn(Y.shape, generator=torch.Generator().manual_seed(4),
+                                  dtype=Y.dtype)
+
+
+def test_natural_gradient_steps_on_all_points_never_worsen_the_bound():
+    """In q(u) the bound is -KL(q || q_hat) + const, a Bregman divergence that falls along the
+    segment from theta to theta_hat: any rho in (0, 1] improves it, larger rho more, and
+    k steps of rho leave (1 - rho)^k of the natural-parameter gap."""
+    def moved() -> StochasticSparseGPLVM:
+        model = StochasticSparseGPLVM(_quadratic_curve(), 1, num_inducing=8, batch_size=60,
+                                      noise_variance=0.02)
+        with torch.no_grad():
+            model.q_mean.mul_(0.5).add_(0.3)
+            model.q_sqrt.mul_(3.0)
+        return model
+    start = _nll(moved())
+    values = []
+    for rho in (0.1, 0.5, 1.0):
+        model = moved()
+        model.natural_gradient_step_(lr=rho)
+        values.append(_nll(model))
+    assert start > values[0] > values[1] > values[2]
+    optimum = moved()
+    optimum.optimal_q_()
+    assert values[2] == pytest.approx(_nll(optimum), rel=1e-10)
+    model = moved()
+    history = [_nll(model)]
+    for _ in range(4):
+        model.natural_gradient_step_(lr=0.5)
+        history.append(_nll(model))
+    assert all(a > b for a, b in zip(history, history[1:]))
+    gap = [e - t for e, t in zip(_natural_parameters(moved()), _natural_parameters(optimum),
+                                 strict=True)]
+    for got, want, g in zip(_natural_parameters(model), _natural_parameters(optimum), gap,
+                            strict=True):
+        torch.testing.assert_close(got - want, g / 16, rtol=1e-6, atol=1e-8)
+
+
+def test_natural_gradient_training_freezes_q_to_adam_and_improves_the_bound():
+    """With natural_gradient_lr, q(u) has no gradient (Adam moves the rest) but each
+    training_nll call steps it: after training it moved and the full bound fell."""
+    Y = cylinder(10)
+    model = StochasticSparseGPLVM(Y, 2, num_inducing=20, batch_size=25,
+                                  natural_gradient_lr=0.2)
+    assert not model.q_mean.requires_grad and not model.q_sqrt.requires_grad
+    q_start, before = model.q_mean.detach().clone(), _nll(model)
+    fit_gplvm(model, optimizer=functools.partial(torch.optim.Adam, lr=0.01), max_steps=150,
+              patience=200, seed=0)
+    assert model.q_mean.grad is None and model.q_sqrt.grad is None
+    assert model.latents.grad is not None
+    assert not torch.allclose(model.q_mean, q_start, atol=1e-3)
+    assert _nll(model) < before
+    # One training_nll call = one step of rho on its batch: replay it by hand.
+    replay = StochasticSparseGPLVM(Y, 2, num_inducing=20, batch_size=25,
+                                   natural_gradient_lr=0.2)
+    replay.load_state_dict(model.state_dict())
+    torch.manual_seed(7)
+    model.training_nll()
+    torch.manual_seed(7)
+    replay.natural_gradient_step_(torch.randperm(100)[:25])
+    torch.testing.assert_close(model.q_mean, replay.q_mean, rtol=1e-10, atol=1e-12)
+
+
+def test_natural_gradient_options_round_trip_and_bad_values_raise(tmp_path):
+    model = StochasticSparseGPLVM(cylinder(6), 2, num_inducing=8, batch_size=10,
+                                  natural_gradient_lr=0.25, q_update_every=4)
+    torch.manual_seed(0)
+    for _ in range(3):
+        model.training_nll()
+    path = export_latent_space(model, tmp_path / "natural.pt")
+    loaded = load_latent_space(path)
+    assert type(loaded) is StochasticSparseGPLVM
+    assert loaded.sparse_options == model.sparse_options
+    assert loaded.natural_gradient_lr == 0.25 and not loaded.q_sqrt.requires_grad
+    torch.testing.assert_close(loaded.q_mean, model.q_mean, rtol=0, atol=0)
+    Z_new = torch.linspace(-1, 1, 10, dtype=torch.float64).reshape(5, 2)
+    for got, want in zip(loaded.predict(Z_new), model.predict(Z_new), strict=True):
+        assert torch.equal(got, want)
+    Y = cylinder(4)
+    for bad in (-0.1, 1.5, True, "0.1", float("nan")):
+        with pytest.raises(ValueError, match="natural_gradient_lr"):
+            StochasticSparseGPLVM(Y, 2, num_inducing=4, natural_gradient_lr=bad)
+    adam_q = StochasticSparseGPLVM(Y, 2, num_inducing=4)
+    with pytest.raises(ValueError, match=r"lr \(natural_gradient_lr if None\) must be in"):
+        adam_q.natural_gradient_step_()  # its natural_gradient_lr is 0: no step size
+
+
 @pytest.mark.parametrize("approximation", ["vfe", "dtc"])
 def test_closed_form_gradient_matches_autograd(approximation):
     """The fused Psi-statistics bound against the same bound written with autograd."""
