@@ -20,7 +20,8 @@ one thread:
   (``--natural-gradient-lr``, default 0.1 here) followed by Adam's step on the rest: which
   parameter's first step ruins the coarse start.
 
-``--freeze-inducing`` keeps a stochastic model's inducing inputs where they start (the
+``--coarse-budget`` ends the coarse fit of ``coarse_stochastic`` after that many seconds,
+leaving the rest of the budget to the stochastic phase. ``--freeze-inducing`` keeps a stochastic model's inducing inputs where they start (the
 coarse fit's, for ``coarse_stochastic``). ``--natural-gradient-lr rho`` trains ``q(u)`` of the stochastic methods by natural-gradient
 steps of size ``rho`` (``StochasticSparseGPLVM(natural_gradient_lr=rho)``; Adam then has
 only the latents, inducing inputs and hyperparameters); ``--q-update-every`` (default
@@ -252,6 +253,9 @@ def main() -> None:
     parser.add_argument("--natural-gradient-lr", type=float, default=None,
                         help="natural-gradient steps of this size on q(u) (stochastic "
                         "methods; default 0: Adam on q(u), the preset; first_step: 0.1)")
+    parser.add_argument("--coarse-budget", type=float, default=None,
+                        help="coarse_stochastic / first_step: stop the coarse fit after this "
+                        "many seconds of the budget (default: the whole budget)")
     parser.add_argument("--freeze-inducing", action="store_true",
                         help="stochastic methods: keep the inducing inputs where they start "
                         "(learn_inducing=False)")
@@ -289,6 +293,7 @@ def main() -> None:
         "num_inducing": args.num_inducing, "budget_s": args.budget,
         "budget_clock": "cpu" if args.cpu_budget else "wall",
         "coarse_stride": args.coarse_stride, "min_rel_delta": args.min_rel_delta,
+        "coarse_budget_s": args.coarse_budget,
         "load_average_start": os.getloadavg(),
     }
     budget = Budget(args.budget, [float(c) for c in args.checkpoints.split(",") if c],
@@ -315,7 +320,9 @@ def main() -> None:
     else:
         source = SparseGPLVM(Y, 2, **options)
         coarse, index = coarse_copy(source, args.coarse_stride)
+        budget.seconds = args.coarse_budget or args.budget  # the coarse fit's share
         result["coarse_fit"] = lbfgs_fit(coarse, budget, None, args.min_rel_delta, "coarse")
+        budget.seconds = args.budget
         torch.manual_seed(0)
         model = stochastic()
         initialise_from_coarse(model, coarse, index)
