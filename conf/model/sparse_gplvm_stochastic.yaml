@@ -5,12 +5,12 @@ _partial_: true
 latent_dim: 2
 num_inducing: 100
 batch_size: 1000
-# q(u) reset to its optimum once per pass over the data: at N = 10^5 (3000 Adam steps) the
-# reconstruction nMSE went 0.186 -> 0.098 for 30 % more time (scripts/benchmarks/NOTES.md).
-q_update_every: epoch
-# > 0: q(u) by natural-gradient steps of this size on each batch, Adam on the rest
-# (StochasticSparseGPLVM(natural_gradient_lr=...); scripts/benchmarks/NOTES.md, issue 15).
-natural_gradient_lr: 0.0
+# q(u) by natural-gradient steps of 0.1 on each batch, Adam on the latents, inducing inputs
+# and hyperparameters: at N = 10^5 and 300 s of CPU the reconstruction nMSE was 0.034 against
+# 0.041 for Adam on q(u) with an analytic reset once per epoch, which this replaces
+# (q_update_every: epoch; scripts/benchmarks/NOTES.md, issue 15: natural gradients).
+q_update_every: 0
+natural_gradient_lr: 0.1
 inducing_init:
   _target_: motionlatent.gplvm.inducing_kmeans
   _partial_: true

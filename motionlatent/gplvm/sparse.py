@@ -643,8 +643,11 @@ class StochasticSparseGPLVM(SparseGPLVM):
             call first takes a natural-gradient step of this size on ``q(u)`` from its
             batch (:meth:`natural_gradient_step_`, Hensman et al. 2013) and ``q_mean`` /
             ``q_sqrt`` are frozen to the optimiser (``requires_grad=False``): Adam then
-            moves only the latents, inducing inputs and hyperparameters. ``0`` (default):
-            ``q(u)`` is one more Adam parameter.
+            moves only the latents, inducing inputs and hyperparameters (at N = 10^5 and
+            300 s of CPU, rho = 0.1 reached nMSE 0.034 where Adam on ``q(u)`` with
+            ``q_update_every="epoch"`` reached 0.041; the ``sparse_gplvm_stochastic``
+            preset's setting, ``scripts/benchmarks/NOTES.md``). ``0`` (default): ``q(u)``
+            is one more Adam parameter.
         **options: the keyword arguments of :class:`SparseGPLVM` (``approximation`` must
             stay ``"vfe"``: the uncollapsed bound is the variational one).
     """

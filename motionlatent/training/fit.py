@@ -123,7 +123,8 @@ def fit_gplvm(
             N = 10^5 of the same data the coarse fit alone (stopped by a 300 s CPU budget)
             copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
             ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
-            (``scripts/benchmarks/bench_sparse_budget.py``).
+            (``scripts/benchmarks/bench_sparse_budget.py``; with natural-gradient steps
+            for ``q(u)``, 0.034 and -1.82e6).
         coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at

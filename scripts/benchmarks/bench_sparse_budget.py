@@ -5,9 +5,11 @@ budget on the same data (``bench_sparse.skeleton_movements``, D = 74, unit-varia
 channels), the same start (PCA latents, k-means inducing inputs, M = ``--num-inducing``),
 one thread:
 
-- ``stochastic``: ``StochasticSparseGPLVM`` as ``model=sparse_gplvm_stochastic
-  trainer=adam_stochastic`` run it (batches of 1000, ``q_update_every="epoch"``, Adam lr
-  0.01, the preset's plateau test) until the budget;
+- ``stochastic``: ``StochasticSparseGPLVM`` with batches of 1000, Adam lr 0.01 and the
+  ``trainer=adam_stochastic`` plateau test until the budget; ``q(u)`` by Adam with
+  ``q_update_every="epoch"`` unless ``--natural-gradient-lr`` (the flags' defaults are the
+  preset before issue 15's natural gradients; ``--natural-gradient-lr 0.1 --q-update-every
+  0`` is ``model=sparse_gplvm_stochastic`` since);
 - ``coarse``: the collapsed ``SparseGPLVM`` by ``fit_gplvm(coarse_stride=k)`` (L-BFGS on
   every ``k``-th frame, then on all) until the budget;
 - ``coarse_stochastic``: the coarse collapsed fit, then ``StochasticSparseGPLVM`` started
