@@ -76,7 +76,7 @@ def fit_gplvm(
     default_root_dir: str | Path = ".",
     name: str = "GPLVM fit",
     device: str | torch.device | None = None,
-    coarse_stride: int | None = None,
+    coarse_stride: int | Sequence[int] | None = None,
     coarse_min_rel_delta: float | None = None,
     max_time_s: float | None = None,
 ) -> GPLVM:
@@ -123,8 +123,11 @@ def fit_gplvm(
             N = 10^5 of the same data the coarse fit alone (stopped by a 300 s CPU budget)
             copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
             ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
-            (``scripts/benchmarks/bench_sparse_budget.py``).
-        coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
+            (``scripts/benchmarks/bench_sparse_budget.py``). A sequence ``(k_1, ...,
+            k_L)``, decreasing, each a multiple of the next (e.g. ``(100, 10)``): several
+            levels, the coarsest first, each fitted from the one before (the ``k_L`` copy
+            is fitted with ``coarse_stride=(k_1 / k_L, ...)``), the full model last.
+        coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
             -3.82e5 where the 1e-7 start went on to -4.05e5.
@@ -136,18 +139,22 @@ def fit_gplvm(
 
     Raises:
         ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
-            ``coarse_stride``, or one given with ``ckpt_path`` (a resumed fit has its start);
+            ``coarse_stride`` (see :func:`_coarse_levels`), or one given with ``ckpt_path`` (a resumed fit has its start);
             a ``max_time_s`` that is not a positive number.
     """
     target = devices.requested(device)
     timer = None if max_time_s is None else Timer(max_time_s)
     started = time.monotonic()
     if coarse_stride is not None:
-        stride = check_count(coarse_stride, "coarse_stride", 2)
+        strides = _coarse_levels(coarse_stride)
         if ckpt_path is not None:
             raise ValueError("coarse_stride and ckpt_path exclude each other: a resumed fit "
                              "continues from its checkpoint, not from a coarse fit")
+        stride = strides[-1]
         coarse, index = coarse_copy(model, stride)
+        # The coarser levels, as strides of the coarse copy: its every (s / stride)-th point
+        # is the model's every s-th (_coarse_levels checked that stride divides s).
+        inner = tuple(s // stride for s in strides[:-1]) or None
         fit_gplvm(coarse, optimizer=optimizer, max_steps=max_steps,
                   min_rel_delta=min_rel_delta if coarse_min_rel_delta is None
                   else coarse_min_rel_delta, patience=patience,
@@ -155,6 +162,7 @@ def fit_gplvm(
                   hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
                   default_root_dir=default_root_dir,
                   name=f"{name} (coarse: 1 point in {stride})", device=device,
+                  coarse_stride=inner, coarse_min_rel_delta=coarse_min_rel_delta,
                   max_time_s=max_time_s)
         initialise_from_coarse(model, coarse, index)
         if timer is not None:  # what the coarse fit left of the budget (one step at least)
@@ -217,6 +225,32 @@ def fit_gplvm(
             UserWarning, stacklevel=2,
         )
     return model
+
+
+def _coarse_levels(coarse_stride: int | Sequence[int]) -> tuple[int, ...]:
+    """The strides of a ``fit_gplvm(coarse_stride=...)`` option, coarsest first.
+
+    ``k`` is the one level ``(k,)``; a sequence ``(k_1, ..., k_L)`` must decrease strictly,
+    each ``k_i >= 2`` a multiple of ``k_(i+1)``, so that every level's points are a subset
+    of the next level's (every ``k_i``-th point of a sequence is every ``k_i / k_(i+1)``-th
+    of the ``k_(i+1)``-level's points of it: :func:`coarse_copy` of a coarse copy).
+
+    Raises:
+        ValueError: an empty sequence, a stride that is not an integer >= 2, or levels that
+            do not decrease or do not divide each other.
+    """
+    if isinstance(coarse_stride, (str, bytes)) or not isinstance(coarse_stride, Iterable):
+        return (check_count(coarse_stride, "coarse_stride", 2),)
+    strides = tuple(check_count(k, "coarse_stride", 2) for k in coarse_stride)
+    if not strides:
+        raise ValueError("coarse_stride must be an integer >= 2 or a non-empty sequence of them")
+    for coarser, finer in zip(strides, strides[1:]):
+        if coarser <= finer or coarser % finer:
+            raise ValueError(
+                f"coarse_stride levels must decrease, each a multiple of the next (so each "
+                f"level's points are among the next one's), got {list(strides)}"
+            )
+    return strides
 
 
 def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:

@@ -152,18 +152,20 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 
 
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
-               history: int | None = None, coarse_stride: int | None = None,
-               coarse_min_rel_delta: float | None = None) -> dict:
+               history: int | None = None, coarse_stride: int | list[int] | None = None,
+               coarse_min_rel_delta: float | None = None, cpu_budget: bool = False) -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
-    ``coarse_stride``: ``fit_gplvm``'s coarse-to-fine option; the coarse fit's evaluations
-    are counted apart (``coarse``) and its time is in every later trace entry. ``cpu_trace``
-    holds the process's CPU seconds at the same evaluations as ``trace``.
+    ``coarse_stride``: ``fit_gplvm``'s coarse-to-fine option (one stride or several levels);
+    the coarse fits' evaluations are counted apart (``coarse``, and per level by its number
+    of points in ``coarse["levels"]``) and their time is in every later trace entry.
+    ``cpu_trace`` holds the process's CPU seconds at the same evaluations as ``trace``.
+    ``cpu_budget``: ``budget_s`` is in the process's CPU seconds (else wall seconds).
     """
     trace: list[tuple[float, float]] = []
     cpu_trace: list[float] = []
-    coarse: dict = {"evaluations": 0}
+    coarse: dict = {"evaluations": 0, "levels": {}}
     cls = type(model)
     evaluate = cls.nll_and_gradient
     optimizer = (default_optimizer if history is None
@@ -175,13 +177,16 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     def recorded(self):
         value, gradients = evaluate(self)
         now = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
         if self is model:
             trace.append((now, float(value)))
-            cpu_trace.append(time.process_time() - cpu_start)
-        else:  # the coarse copy
-            coarse.update(evaluations=coarse["evaluations"] + 1, final_nll=float(value),
-                          wall_s=now, cpu_s=time.process_time() - cpu_start)
-        if now > budget_s:  # out of time: a zero gradient ends L-BFGS's step
+            cpu_trace.append(cpu)
+        else:  # a coarse copy
+            figures = dict(final_nll=float(value), wall_s=now, cpu_s=cpu)
+            coarse.update(evaluations=coarse["evaluations"] + 1, **figures)
+            level = coarse["levels"].setdefault(str(self.num_data), {"evaluations": 0})
+            level.update(evaluations=level["evaluations"] + 1, **figures)
+        if (cpu if cpu_budget else now) > budget_s:  # out of time: a zero gradient ends the step
             gradients = {p: torch.zeros_like(g) for p, g in gradients.items()}
         return value, gradients
 
@@ -203,6 +208,7 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     return {
         "wall_s": wall,
         "cpu_s": cpu,
+        "budget": {"seconds": budget_s, "clock": "cpu" if cpu_budget else "wall"},
         "load_average": [load_start, os.getloadavg()],
         "history": history,
         "coarse_stride": coarse_stride,
@@ -213,7 +219,7 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         "first_nll": trace[0][1],
         "final_nll": trace[-1][1],
         "recon_nmse": float(recon),
-        "converged": trace[-1][0] <= budget_s,
+        "converged": (cpu_trace[-1] if cpu_budget else trace[-1][0]) <= budget_s,
         "noise_variance": float(model.noise_variance.detach()),
         "trace": trace[::step] + [trace[-1]],
         "cpu_trace": cpu_trace[::step] + [cpu_trace[-1]],
@@ -297,11 +303,14 @@ def main() -> None:
     parser.add_argument("--eval-inducing", default="50,100,200")
     parser.add_argument("--repeats", type=int, default=5, help="evaluations per timing")
     parser.add_argument("--fit-budget", type=float, default=300.0, help="seconds per fit")
+    parser.add_argument("--cpu-budget", action="store_true",
+                        help="--fit-budget in the process's CPU seconds (else wall seconds)")
     parser.add_argument("--min-rel-delta", type=float, default=1e-7)
     parser.add_argument("--history", type=int, default=None,
                         help="L-BFGS pairs of the fits (default: the library's)")
-    parser.add_argument("--coarse-stride", type=int, default=None,
-                        help="fit_gplvm(coarse_stride=...) for the sparse fits")
+    parser.add_argument("--coarse-stride", default=None,
+                        help="fit_gplvm(coarse_stride=...) for the sparse fits: a stride, or "
+                             "comma-separated levels, coarsest first (100,10)")
     parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
                         help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
@@ -335,6 +344,10 @@ def main() -> None:
     torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
     sizes = [1000, 2000] if args.quick else [int(n) for n in args.sizes.split(",")]
     eval_inducing = [int(m) for m in args.eval_inducing.split(",")]
+    coarse_stride = (None if args.coarse_stride is None
+                     else [int(k) for k in args.coarse_stride.split(",")])
+    if coarse_stride is not None and len(coarse_stride) == 1:
+        coarse_stride = coarse_stride[0]
     peer_sizes = {int(n) for n in args.peer_sizes.split(",")}
     bvh = Path(args.bvh) if args.bvh else Path(
         os.environ.get("MOTIONLATENT_MOCAP_DIR", "")) / "cmu_14_03_excerpt.bvh"
@@ -384,8 +397,8 @@ def main() -> None:
                 start_model = SparseGPLVM(Y, 2, num_inducing=args.num_inducing,
                                           scale_data=scale_data)
                 figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
-                                            args.history, args.coarse_stride,
-                                            args.coarse_min_rel_delta)
+                                            args.history, coarse_stride,
+                                            args.coarse_min_rel_delta, args.cpu_budget)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
                                               if k not in ("trace", "cpu_trace")})
                 if args.peers and N in peer_sizes:

@@ -203,3 +203,62 @@ def test_coarse_min_rel_delta_sets_the_coarse_fits_plateau_test(caplog) -> None:
                               if r.getMessage().startswith("GPLVM (N=")]
     assert coarse_line.startswith("GPLVM (N=80,") and "after 4 steps" in coarse_line
     assert full_line.startswith("GPLVM (N=240,") and "after 4 steps" not in full_line
+
+
+def test_a_coarse_copy_of_a_coarse_copy_is_the_coarse_copy_of_the_product_stride() -> None:
+    """What multi-level ``coarse_stride`` relies on: every 3rd point of the stride-2 copy's
+    sequences are the model's every 6th, with the same latents and data."""
+    Y = _sequences(num_sequences=5, length=31)
+    model = SparseGPLVM(Y, 2, num_inducing=10, sequence_lengths=[31] * 5)
+    middle, index2 = coarse_copy(model, 2)
+    inner, index3 = coarse_copy(middle, 3)
+    direct, index6 = coarse_copy(model, 6)
+    assert index2[index3].tolist() == index6.tolist()
+    assert inner.sequence_lengths == direct.sequence_lengths == [6] * 5
+    with torch.no_grad():
+        torch.testing.assert_close(inner.Y, direct.Y, rtol=0, atol=0)
+        torch.testing.assert_close(inner.Z, direct.Z, rtol=0, atol=0)
+
+
+def test_multi_level_coarse_stride_is_single_levels_repeated(caplog) -> None:
+    """``coarse_stride=(6, 2)`` fits every 6th point, then every 2nd from it, then all:
+    the same as a stride-2 copy fitted with ``coarse_stride=3`` and the full model started
+    from it (L-BFGS is deterministic, so the results agree to rounding)."""
+    Y = _sequences(num_sequences=8, length=30)
+    options = dict(max_steps=300, min_rel_delta=1e-7, num_threads=1, enable_progress_bar=False)
+
+    def model() -> SparseGPLVM:
+        return SparseGPLVM(Y, 2, num_inducing=15, sequence_lengths=[30] * 8)
+
+    with caplog.at_level("INFO", logger="motionlatent.training.fit"):
+        staged = fit_gplvm(model(), coarse_stride=(6, 2), **options)
+    fits = [r.getMessage() for r in caplog.records if r.getMessage().startswith("GPLVM (N=")]
+    assert [line.split(",")[0] for line in fits] == ["GPLVM (N=40", "GPLVM (N=120",
+                                                     "GPLVM (N=240"]
+    manual = model()
+    middle, index = coarse_copy(manual, 2)
+    fit_gplvm(middle, coarse_stride=3, **options)
+    fit_gplvm(initialise_from_coarse(manual, middle, index), **options)
+    with torch.no_grad():
+        torch.testing.assert_close(staged.Z, manual.Z, rtol=1e-6, atol=1e-8)
+        assert float(staged.nll()) == pytest.approx(float(manual.nll()), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "levels, match",
+    [
+        ((), "non-empty sequence"),
+        ((10, 3), "each a multiple of the next"),
+        ((2, 10), "levels must decrease"),
+        ((4, 4), "levels must decrease"),
+        ((10, 1), "coarse_stride must be an integer >= 2, got 1"),
+        ((10, 2.5), "coarse_stride must be an integer >= 2, got 2.5"),
+        ("10", "coarse_stride must be an integer >= 2, got '10'"),
+    ],
+)
+def test_bad_coarse_levels_are_rejected_before_any_fit(levels, match) -> None:
+    model = SparseGPLVM(_sequences(), 2, num_inducing=15)
+    start = model.Z.detach().clone()
+    with pytest.raises(ValueError, match=match):
+        fit_gplvm(model, coarse_stride=levels, enable_progress_bar=False)
+    torch.testing.assert_close(model.Z.detach(), start, rtol=0, atol=0)
