@@ -111,6 +111,7 @@ def inducing_kmeans(Z: torch.Tensor, num_inducing: int, iterations: int = 25) ->
 
 
 _TRSM = {torch.float64: blas.dtrsm, torch.float32: blas.strsm}
+_SYRK = {torch.float64: blas.dsyrk, torch.float32: blas.ssyrk}
 
 
 def _solve_lower_(L: torch.Tensor, B: torch.Tensor, transpose: bool = False) -> torch.Tensor:
@@ -133,6 +134,39 @@ def _solve_lower_(L: torch.Tensor, B: torch.Tensor, transpose: bool = False) -> 
     if not out.flags.f_contiguous or out.ctypes.data != B.data_ptr():
         B.copy_(torch.from_numpy(out.T))  # scipy had to copy: write the result back
     return B
+
+
+def _cross_kernel(inducing: torch.Tensor, Z: torch.Tensor, b1: float, b2: float) -> torch.Tensor:
+    """``k(Z_u, Z) (M, n)`` as :func:`~motionlatent.gplvm.kernels.rbf_kernel` gives it, in
+    one product and one ``exp`` in place.
+
+    The exponent ``log b1 - |z_u - z|^2 / (2 b2^2)`` is the product of ``[Z_u / b2^2,
+    log b1 - |z_u|^2 / (2 b2^2), 1]`` and ``[Z, 1, -|z|^2 / (2 b2^2)]^T``, clamped at
+    ``log b1`` against round-off (the distance clamped at 0): two passes over the ``(M,
+    n)`` result where ``rbf_kernel`` makes six (at ``N = 10^4``, ``M = 100``: 11 ms of a
+    67 ms evaluation before, on a loaded machine).
+    """
+    scale = 1.0 / b2**2
+    log_b1 = math.log(b1)
+    ones = torch.ones_like(Z[:, :1])
+    left = torch.cat([inducing * scale,
+                      log_b1 - 0.5 * scale * inducing.pow(2).sum(1, keepdim=True),
+                      torch.ones_like(inducing[:, :1])], dim=1)
+    right = torch.cat([Z, ones, -0.5 * scale * Z.pow(2).sum(1, keepdim=True)], dim=1)
+    return (left @ right.T).clamp_max_(log_b1).exp_()
+
+
+def _gram_add_(V: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """``out += V V^T`` for ``V (M, n)`` and ``out (M, M)``; returns ``out``.
+
+    On the CPU this is BLAS ``syrk`` (half the multiplications of ``V @ V.T``) on the
+    column-major view ``V^T``, whose triangle is then mirrored; elsewhere ``addmm``.
+    """
+    syrk = _SYRK.get(V.dtype) if V.device.type == "cpu" and V.is_contiguous() else None
+    if syrk is None:
+        return out.addmm_(V, V.T)
+    upper = torch.from_numpy(syrk(1.0, V.numpy().T, trans=1))  # the upper triangle holds V V^T
+    return out.add_(upper.triu()).add_(upper.triu(1).T)
 
 
 def _cross_kernel_gradient(
@@ -171,7 +205,7 @@ def sparse_rbf_nll_and_gradient(
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
     r"""The VFE (``trace_term=True``) or DTC negative log-likelihood and its gradient, closed form.
 
-    With ``V = L_uu^-1 K_uf``, ``T = V V^T``, ``V_y = V Y`` (one product ``V [V^T | Y]``),
+    With ``V = L_uu^-1 K_uf``, ``T = V V^T`` (BLAS ``syrk``), ``V_y = V Y``,
     ``B = I + T / b3 = L_B L_B^T`` and ``c = L_B^-1 V_y / b3``:
 
         nll = N D / 2 log(2 pi b3) + D sum log diag L_B + |Y|^2 / (2 b3) - |c|^2 / 2
@@ -181,13 +215,17 @@ def sparse_rbf_nll_and_gradient(
     ``G_V = dnll/dV = 2 G_T V + G_y Y^T`` (``G_T = (D B^-1 + w w^T [- D I]) / (2 b3)``,
     ``G_y = -w / b3``, ``w = B^-1 V_y / b3``): ``dnll/dK_uf = L_uu^-T G_V`` and ``dnll/dK_uu =
     -L_uu^-T (G_V V^T) L_uu^-1 / 2``, where ``G_V V^T = 2 G_T T + G_y V_y^T`` is ``M x M``.
-    Per evaluation: two triangular solves with ``N`` right-hand sides and two ``M x (M + D)
-    x N`` products, a few elementwise passes over ``(M, N)``, ``O(M^3)``; no autograd graph.
-    The solves are BLAS ``trsm`` in place (:func:`_solve_lower_`): at ``N = 10^4``, ``D = 74``,
-    ``M = 100`` an evaluation took 0.052 s of CPU against 0.062 s through
-    ``torch.linalg.solve_triangular`` (0.64 against 0.78 s at ``N = 10^5``); its two
-    triangular solves and two products alone take 0.6 of that (the rest: the kernel's
-    ``exp``, the elementwise passes, the thin products with ``[Z | 1]``).
+    Per evaluation: two triangular solves with ``N`` right-hand sides, ``M x M x N`` and
+    ``M x D x N`` products for the statistics and one ``M x (M + D) x N`` for ``G_V``
+    (``Y`` used in place, never copied transposed), the kernel in one thin product and an
+    ``exp`` (:func:`_cross_kernel`), a few elementwise passes over ``(M, N)``, ``O(M^3)``;
+    no autograd graph. The solves are BLAS ``trsm`` in place (:func:`_solve_lower_`): at
+    ``N = 10^4``, ``D = 74``, ``M = 100`` an evaluation took 0.052 s of CPU against 0.062 s
+    through ``torch.linalg.solve_triangular`` (0.64 against 0.78 s at ``N = 10^5``); the
+    fused kernel, ``syrk`` and the untransposed ``Y`` then took 11 % off
+    (scripts/benchmarks/NOTES.md, fifth pass). ``dnll/dK_uf`` is not formed as ``(L_uu^-T
+    2 G_T L_uu^-1) K_uf + ...``, which saves the second solve but lost three digits of the
+    inducing inputs' gradient (a badly conditioned ``K_uu`` enters twice).
     Large problems are taken in chunks of points, in two passes (the statistics ``T``,
     ``V_y``, then the gradient, recomputing the chunk's ``K_uf`` and ``V``), so the ``(M,
     chunk)`` temporaries stay in cache: at ``N = 10^5``, ``M = 100`` whole ``(M, N)``
@@ -225,22 +263,20 @@ def sparse_rbf_nll_and_gradient(
         chunk_size = N if M * N <= 2**21 else CHUNK_SIZE
     chunks = [slice(start, min(start + chunk_size, N)) for start in range(0, N, chunk_size)]
 
-    def v_and_y(rows: slice) -> tuple[torch.Tensor, torch.Tensor]:
-        """``K_uf`` of the chunk and ``[V; Y^T]`` of the chunk (one buffer)."""
-        K_uf = rbf_kernel(inducing, Z[rows], b1, b2)
-        VY = torch.empty(M + D, K_uf.shape[1], dtype=Z.dtype, device=Z.device)
-        _solve_lower_(L_uu, VY[:M].copy_(K_uf))
-        VY[M:] = Y[rows].T
-        return K_uf, VY
+    def kernel_and_v(rows: slice) -> tuple[torch.Tensor, torch.Tensor]:
+        """``K_uf`` of the chunk and ``V = L_uu^-1 K_uf`` (a second buffer)."""
+        K_uf = _cross_kernel(inducing, Z[rows], b1, b2)
+        return K_uf, _solve_lower_(L_uu, K_uf.clone())
 
-    # Pass 1: [T | V_y] = sum over chunks of V [V^T | Y].
-    TVy = torch.zeros(M, M + D, dtype=Z.dtype, device=Z.device)
+    # Pass 1: T = sum over chunks of V V^T, V_y of V Y.
+    T = torch.zeros(M, M, dtype=Z.dtype, device=Z.device)
+    Vy = torch.zeros(M, D, dtype=Z.dtype, device=Z.device)
     saved = None
     for rows in chunks:
-        K_uf, VY = v_and_y(rows)
-        TVy.addmm_(VY[:M], VY.T)
-        saved = (K_uf, VY) if len(chunks) == 1 else None  # one chunk: pass 2 reuses it
-    T, Vy = TVy[:, :M], TVy[:, M:]
+        K_uf, V = kernel_and_v(rows)
+        _gram_add_(V, T)
+        Vy.addmm_(V, Y[rows])
+        saved = (K_uf, V) if len(chunks) == 1 else None  # one chunk: pass 2 reuses it
     L_B, _ = robust_cholesky(eye + T / b3)
     c = torch.linalg.solve_triangular(L_B, Vy, upper=False) / b3
     B_inv = torch.cholesky_inverse(L_B)
@@ -269,14 +305,15 @@ def sparse_rbf_nll_and_gradient(
         grad_b3 -= 0.5 * D * (N * b1 - trace_T) / b3**2
         grad_b1 += 0.5 * D * N / b3
     G_y = -w / b3
-    # Pass 2, per chunk: G_V = [2 G_T | G_y] [V; Y^T], dnll/dK_uf = L_uu^-T G_V, E = that * K_uf.
-    G_TY = torch.cat([2.0 * G_T, G_y], dim=1)
+    # Pass 2, per chunk: G_V = 2 G_T V + G_y Y^T, dnll/dK_uf = L_uu^-T G_V, E = that * K_uf.
+    G_T2 = 2.0 * G_T
     grad_Z = torch.empty_like(Z)
     grad_inducing = torch.zeros_like(inducing)
     grad_b2 = 0.0
     for rows in chunks:
-        K_uf, VY = saved if saved is not None else v_and_y(rows)
-        E = _solve_lower_(L_uu, G_TY @ VY, transpose=True).mul_(K_uf)
+        K_uf, V = saved if saved is not None else kernel_and_v(rows)
+        G_V = torch.mm(G_T2, V).addmm_(G_y, Y[rows].T)
+        E = _solve_lower_(L_uu, G_V, transpose=True).mul_(K_uf)
         grad_Z[rows], grad_chunk, grad_b2_chunk = _cross_kernel_gradient(
             E, inducing, Z[rows], b2
         )

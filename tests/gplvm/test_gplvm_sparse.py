@@ -24,7 +24,13 @@ from motionlatent.gplvm import (
     inducing_kmeans,
     inducing_subset,
 )
-from motionlatent.gplvm.sparse import _solve_lower_, sparse_rbf_nll_and_gradient
+from motionlatent.gplvm.kernels import rbf_kernel
+from motionlatent.gplvm.sparse import (
+    _cross_kernel,
+    _gram_add_,
+    _solve_lower_,
+    sparse_rbf_nll_and_gradient,
+)
 from motionlatent.training import fit_gplvm
 from motionlatent.training.fit import LatentSpaceFitter
 
@@ -211,6 +217,38 @@ def test_in_place_triangular_solve_is_torchs(transpose, dtype):
     torch.testing.assert_close(_solve_lower_(L, wide[:, 1:12], transpose), want,
                                rtol=tolerance, atol=tolerance)
     assert bool((wide[:, 0] == 0).all()) and bool((wide[:, 12] == 0).all())
+
+
+def test_fused_cross_kernel_is_the_rbf_kernel():
+    """One product of augmented inputs and an ``exp``: ``rbf_kernel``'s values, including a
+    point on an inducing input (distance 0, where the exponent is clamped at ``log b1``)."""
+    g = torch.Generator().manual_seed(2)
+    inducing = torch.randn(7, 2, generator=g, dtype=torch.float64)
+    Z = torch.cat([3 * torch.randn(40, 2, generator=g, dtype=torch.float64), inducing[:1]])
+    for b1, b2 in [(1.0, 1.0), (0.3, 0.2), (5.0, 3.0)]:
+        got = _cross_kernel(inducing, Z, b1, b2)
+        want = b1 * torch.exp(-torch.cdist(inducing, Z).pow(2) / (2 * b2**2))
+        torch.testing.assert_close(got, want, rtol=1e-12, atol=1e-300)
+        torch.testing.assert_close(got, rbf_kernel(inducing, Z, b1, b2), rtol=1e-12, atol=0)
+        assert float(got[0, -1]) <= b1
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_gram_add_accumulates_v_times_its_transpose(dtype):
+    """BLAS syrk fills one triangle; the sum must be the whole symmetric ``V V^T``, added
+    to what ``out`` held; a non-contiguous ``V`` takes ``addmm`` with the same result."""
+    g = torch.Generator().manual_seed(3)
+    V = torch.randn(5, 9, generator=g, dtype=torch.float64).to(dtype)
+    start = torch.randn(5, 5, generator=g, dtype=torch.float64).to(dtype)
+    want = start + V @ V.T
+    tolerance = 1e-12 if dtype == torch.float64 else 1e-5
+    out = start.clone()
+    assert _gram_add_(V, out) is out
+    torch.testing.assert_close(out, want, rtol=tolerance, atol=tolerance)
+    wide = torch.zeros(5, 11, dtype=dtype)
+    wide[:, 1:10] = V
+    torch.testing.assert_close(_gram_add_(wide[:, 1:10], start.clone()), want,
+                               rtol=tolerance, atol=tolerance)
 
 
 def test_chunked_evaluation_is_the_same_sum():
