@@ -139,8 +139,10 @@ def fit_gplvm(
 
     Raises:
         ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
-            ``coarse_stride`` (see :func:`_coarse_levels`), or one given with ``ckpt_path`` (a resumed fit has its start);
-            a ``max_time_s`` that is not a positive number.
+            ``coarse_stride`` (see :func:`_coarse_levels`; a level that would keep fewer
+            points than a sparse model's inducing inputs, before any fit), or one given with
+            ``ckpt_path`` (a resumed fit has its start); a ``max_time_s`` that is not a
+            positive number.
     """
     target = devices.requested(device)
     timer = None if max_time_s is None else Timer(max_time_s)
@@ -150,6 +152,7 @@ def fit_gplvm(
         if ckpt_path is not None:
             raise ValueError("coarse_stride and ckpt_path exclude each other: a resumed fit "
                              "continues from its checkpoint, not from a coarse fit")
+        _coarse_rows(model, strides[0])  # the fewest points: fail before any fit
         stride = strides[-1]
         coarse, index = coarse_copy(model, stride)
         # The coarser levels, as strides of the coarse copy: its every (s / stride)-th point
@@ -253,6 +256,28 @@ def _coarse_levels(coarse_stride: int | Sequence[int]) -> tuple[int, ...]:
     return strides
 
 
+def _coarse_rows(model: GPLVM, stride: int) -> list[torch.Tensor]:
+    """The rows of each sequence of ``model`` that :func:`coarse_copy` keeps (CPU indices),
+    after checking that a copy on them can be made (its ``Raises``)."""
+    stride = check_count(stride, "stride", 2)
+    if type(model) not in (GPLVM, SparseGPLVM):
+        raise ValueError(f"coarse-to-fine fits a GPLVM or SparseGPLVM, got {type(model).__name__}")
+    if model.back_constraint is not None:
+        raise ValueError("coarse-to-fine needs free latents, and this model is back-constrained")
+    slices = sequence_slices(model.num_data, model.sequence_lengths)
+    rows = [torch.arange(part.start, part.stop, stride) for part in slices]
+    kept = sum(len(r) for r in rows)
+    if isinstance(model, SparseGPLVM) and model.num_inducing > kept:
+        raise ValueError(
+            f"coarse_stride = {stride} keeps {kept} of {model.num_data} points, "
+            f"fewer than the {model.num_inducing} inducing inputs: use a smaller stride"
+        )
+    if not 1 <= model.latent_dim < kept:
+        raise ValueError(f"coarse_stride = {stride} keeps {kept} points, too few for "
+                         f"latent_dim = {model.latent_dim}: use a smaller stride")
+    return rows
+
+
 def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
     """A copy of ``model`` on every ``stride``-th point of each of its sequences.
 
@@ -278,25 +303,11 @@ def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
             back-constraint, or a subset with fewer points than the latent dimension
             allows or than a sparse model's inducing inputs.
     """
-    stride = check_count(stride, "stride", 2)
-    if type(model) not in (GPLVM, SparseGPLVM):
-        raise ValueError(f"coarse-to-fine fits a GPLVM or SparseGPLVM, got {type(model).__name__}")
-    if model.back_constraint is not None:
-        raise ValueError("coarse-to-fine needs free latents, and this model is back-constrained")
-    slices = sequence_slices(model.num_data, model.sequence_lengths)
-    rows = [torch.arange(part.start, part.stop, stride) for part in slices]
+    rows = _coarse_rows(model, stride)
     index = torch.cat(rows).to(model.Y.device)
     options: dict[str, Any] = {}
     if isinstance(model, SparseGPLVM):
-        if model.num_inducing > index.numel():
-            raise ValueError(
-                f"coarse_stride = {stride} keeps {index.numel()} of {model.num_data} points, "
-                f"fewer than the {model.num_inducing} inducing inputs: use a smaller stride"
-            )
         options = {**model.sparse_options, "inducing_init": model.inducing.detach()}
-    if not 1 <= model.latent_dim < index.numel():
-        raise ValueError(f"coarse_stride = {stride} keeps {index.numel()} points, too few for "
-                         f"latent_dim = {model.latent_dim}: use a smaller stride")
     with torch.no_grad():
         Y = model.Y[index]
         coarse = type(model)(

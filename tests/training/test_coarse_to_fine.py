@@ -254,6 +254,9 @@ def test_multi_level_coarse_stride_is_single_levels_repeated(caplog) -> None:
         ((10, 1), "coarse_stride must be an integer >= 2, got 1"),
         ((10, 2.5), "coarse_stride must be an integer >= 2, got 2.5"),
         ("10", "coarse_stride must be an integer >= 2, got '10'"),
+        # 480 points as one sequence: every 40th is 12, fewer than the 15 inducing inputs;
+        # named as given, not as the stride-2 copy's stride 20.
+        ((40, 2), "coarse_stride = 40 keeps 12 of 480 points, fewer than the 15 inducing"),
     ],
 )
 def test_bad_coarse_levels_are_rejected_before_any_fit(levels, match) -> None:
