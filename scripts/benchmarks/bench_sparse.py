@@ -29,7 +29,10 @@ For each data set and N (PCA init, float64, one thread):
   costs about 0.8 of an evaluation, from 50 about 0.08); ``--coarse-stride k`` fits by
   ``fit_gplvm(coarse_stride=k)`` (every ``k``-th point first; the data are 100-frame
   movements, so every ``k``-th row is every ``k``-th frame of each for ``k`` dividing 100),
-  the coarse fit's evaluations counted apart, its time in the trace's;
+  ``--coarse-stride 50,10`` by several levels, coarsest first; the coarse fits' evaluations
+  counted apart (per level too), their time in the trace's; ``--cpu-budget`` makes
+  ``--fit-budget`` the process's CPU seconds (on a shared machine its wall seconds buy
+  less and less as the load grows);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
