@@ -115,7 +115,28 @@ def test_default_pipeline_is_the_benchmarks_winner_and_paper_is_the_papers_metho
 def test_coarse_to_fine_trainer_is_the_default_trainer_with_a_coarse_stride(compose_app):
     default = dict(compose_app([]).trainer)
     coarse = dict(compose_app(["trainer=coarse_to_fine"]).trainer)
-    assert coarse.pop("coarse_stride") == 10
+    assert list(coarse.pop("coarse_stride")) == [50, 10]
     assert coarse == default
     # An override of a shared key reaches the preset (it inherits, not copies, the default).
     assert compose_app(["trainer=coarse_to_fine", "trainer.max_steps=7"]).trainer.max_steps == 7
+
+
+def test_coarse_to_fine_trainer_fits_its_levels_coarsest_first(compose_app, caplog):
+    """The preset's list reaches fit_gplvm as Hydra builds it: on 4 sequences of 100 frames
+    the fits are of every 50th point (8), every 10th (40), then all 400."""
+    import torch
+
+    from motionlatent.gplvm import SparseGPLVM
+    from motionlatent.training import fit_gplvm, fit_options
+
+    options = fit_options(instantiate(compose_app(["trainer=coarse_to_fine"]).trainer))
+    t = torch.linspace(0, 3, 100, dtype=torch.float64)
+    Y = torch.cat([torch.stack([(t + s).sin(), (t * s).cos(), t], 1) for s in range(4)])
+    model = SparseGPLVM(Y, 2, num_inducing=6, sequence_lengths=[100] * 4)
+    options.update(max_steps=2, enable_progress_bar=False, num_threads=1)
+    with caplog.at_level("INFO", logger="motionlatent.training.fit"), \
+            pytest.warns(UserWarning, match="max_steps"):
+        fit_gplvm(model, **options)
+    sizes = [r.getMessage().split(",")[0] for r in caplog.records
+             if r.getMessage().startswith("GPLVM (N=")]
+    assert sizes == ["GPLVM (N=8", "GPLVM (N=40", "GPLVM (N=400"]

@@ -126,7 +126,12 @@ def fit_gplvm(
             (``scripts/benchmarks/bench_sparse_budget.py``). A sequence ``(k_1, ...,
             k_L)``, decreasing, each a multiple of the next (e.g. ``(100, 10)``): several
             levels, the coarsest first, each fitted from the one before (the ``k_L`` copy
-            is fitted with ``coarse_stride=(k_1 / k_L, ...)``), the full model last.
+            is fitted with ``coarse_stride=(k_1 / k_L, ...)``), the full model last. On
+            the benchmark above ``(50, 10)`` (the ``trainer=coarse_to_fine`` preset) found
+            a better basin than ``10``: -4.41e5 against -3.94e5 after 150 s of CPU, nMSE
+            0.0153 against 0.0173, with both coarse levels converged (1e-7) in 32 s of CPU
+            against 40 for the single one (``(100, 10)``: -4.31e5; ``(20, 10)``: -4.04e5;
+            ``(10, 2)`` spent 150 s in its stride-2 level; scripts/benchmarks/NOTES.md).
         coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
