@@ -2,7 +2,8 @@
 
 - ``fit_gplvm(model, ...)``: train an existing GPLVM (L-BFGS until the NLL plateaus);
   ``coarse_stride=k`` first fits a copy on every ``k``-th point of each sequence and starts
-  from it (``coarse_copy``, ``initialise_from_coarse``).
+  from it (``coarse_copy``, ``initialise_from_coarse``); ``coarse_stride=(50, 10)`` does so
+  over several levels, coarsest first.
 - ``fit_latent_space(Y, latent_dim, ...)``: build a GPLVM (PCA init) and fit it.
 - ``fit_staged(Y, subset_dims, ...)``: eigenmap on a subset of the data dimensions ->
   GPLVM on that subset -> GPLVM on all dimensions initialised from it (optionally with the
@@ -124,14 +125,16 @@ def fit_gplvm(
             copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
             ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
             (``scripts/benchmarks/bench_sparse_budget.py``). A sequence ``(k_1, ...,
-            k_L)``, decreasing, each a multiple of the next (e.g. ``(100, 10)``): several
+            k_L)``, decreasing, each a multiple of the next (e.g. ``(50, 10)``): several
             levels, the coarsest first, each fitted from the one before (the ``k_L`` copy
             is fitted with ``coarse_stride=(k_1 / k_L, ...)``), the full model last. On
             the benchmark above ``(50, 10)`` (the ``trainer=coarse_to_fine`` preset) found
             a better basin than ``10``: -4.41e5 against -3.94e5 after 150 s of CPU, nMSE
             0.0153 against 0.0173, with both coarse levels converged (1e-7) in 32 s of CPU
             against 40 for the single one (``(100, 10)``: -4.31e5; ``(20, 10)``: -4.04e5;
-            ``(10, 2)`` spent 150 s in its stride-2 level; scripts/benchmarks/NOTES.md).
+            ``(10, 2)`` spent 150 s in its stride-2 level). On two other draws of the
+            data the stride-10 level again ended lower from the stride-50 one, but took
+            1.4-1.8x the CPU (scripts/benchmarks/NOTES.md, fifth pass).
         coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
