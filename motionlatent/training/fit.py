@@ -2,7 +2,8 @@
 
 - ``fit_gplvm(model, ...)``: train an existing GPLVM (L-BFGS until the NLL plateaus);
   ``coarse_stride=k`` first fits a copy on every ``k``-th point of each sequence and starts
-  from it (``coarse_copy``, ``initialise_from_coarse``).
+  from it (``coarse_copy``, ``initialise_from_coarse``); ``coarse_stride=(50, 10)`` does so
+  over several levels, coarsest first.
 - ``fit_latent_space(Y, latent_dim, ...)``: build a GPLVM (PCA init) and fit it.
 - ``fit_staged(Y, subset_dims, ...)``: eigenmap on a subset of the data dimensions ->
   GPLVM on that subset -> GPLVM on all dimensions initialised from it (optionally with the
@@ -76,7 +77,7 @@ def fit_gplvm(
     default_root_dir: str | Path = ".",
     name: str = "GPLVM fit",
     device: str | torch.device | None = None,
-    coarse_stride: int | None = None,
+    coarse_stride: int | Sequence[int] | None = None,
     coarse_min_rel_delta: float | None = None,
     max_time_s: float | None = None,
 ) -> GPLVM:
@@ -124,8 +125,18 @@ def fit_gplvm(
             copied to all points gave nMSE 0.019 and a bound of -3.96e6 where
             ``StochasticSparseGPLVM`` with Adam reached 0.036 and -1.55e6 in as much CPU
             (``scripts/benchmarks/bench_sparse_budget.py``; with natural-gradient steps
-            for ``q(u)``, 0.034 and -1.82e6).
-        coarse_min_rel_delta: the coarse fit's plateau test (``None``: ``min_rel_delta``).
+            for ``q(u)``, 0.034 and -1.82e6). A sequence ``(k_1, ...,
+            k_L)``, decreasing, each a multiple of the next (e.g. ``(50, 10)``): several
+            levels, the coarsest first, each fitted from the one before (the ``k_L`` copy
+            is fitted with ``coarse_stride=(k_1 / k_L, ...)``), the full model last. On
+            the benchmark above ``(50, 10)`` (the ``trainer=coarse_to_fine`` preset) found
+            a better basin than ``10``: -4.41e5 against -3.94e5 after 150 s of CPU, nMSE
+            0.0153 against 0.0173, with both coarse levels converged (1e-7) in 32 s of CPU
+            against 40 for the single one (``(100, 10)``: -4.31e5; ``(20, 10)``: -4.04e5;
+            ``(10, 2)`` spent 150 s in its stride-2 level). On two other draws of the
+            data the stride-10 level again ended lower from the stride-50 one, but took
+            1.4-1.8x the CPU (scripts/benchmarks/NOTES.md, fifth pass).
+        coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
             -3.82e5 where the 1e-7 start went on to -4.05e5.
@@ -137,18 +148,25 @@ def fit_gplvm(
 
     Raises:
         ValueError: a bad ``device``, or one this machine lacks (before any work); a bad
-            ``coarse_stride``, or one given with ``ckpt_path`` (a resumed fit has its start);
-            a ``max_time_s`` that is not a positive number.
+            ``coarse_stride`` (see :func:`_coarse_levels`; a level that would keep fewer
+            points than a sparse model's inducing inputs, before any fit), or one given with
+            ``ckpt_path`` (a resumed fit has its start); a ``max_time_s`` that is not a
+            positive number.
     """
     target = devices.requested(device)
     timer = None if max_time_s is None else Timer(max_time_s)
     started = time.monotonic()
     if coarse_stride is not None:
-        stride = check_count(coarse_stride, "coarse_stride", 2)
+        strides = _coarse_levels(coarse_stride)
         if ckpt_path is not None:
             raise ValueError("coarse_stride and ckpt_path exclude each other: a resumed fit "
                              "continues from its checkpoint, not from a coarse fit")
+        _coarse_rows(model, strides[0])  # the fewest points: fail before any fit
+        stride = strides[-1]
         coarse, index = coarse_copy(model, stride)
+        # The coarser levels, as strides of the coarse copy: its every (s / stride)-th point
+        # is the model's every s-th (_coarse_levels checked that stride divides s).
+        inner = tuple(s // stride for s in strides[:-1]) or None
         fit_gplvm(coarse, optimizer=optimizer, max_steps=max_steps,
                   min_rel_delta=min_rel_delta if coarse_min_rel_delta is None
                   else coarse_min_rel_delta, patience=patience,
@@ -156,6 +174,7 @@ def fit_gplvm(
                   hyperparameter_scale=hyperparameter_scale, num_threads=num_threads,
                   default_root_dir=default_root_dir,
                   name=f"{name} (coarse: 1 point in {stride})", device=device,
+                  coarse_stride=inner, coarse_min_rel_delta=coarse_min_rel_delta,
                   max_time_s=max_time_s)
         initialise_from_coarse(model, coarse, index)
         if timer is not None:  # what the coarse fit left of the budget (one step at least)
@@ -220,6 +239,54 @@ def fit_gplvm(
     return model
 
 
+def _coarse_levels(coarse_stride: int | Sequence[int]) -> tuple[int, ...]:
+    """The strides of a ``fit_gplvm(coarse_stride=...)`` option, coarsest first.
+
+    ``k`` is the one level ``(k,)``; a sequence ``(k_1, ..., k_L)`` must decrease strictly,
+    each ``k_i >= 2`` a multiple of ``k_(i+1)``, so that every level's points are a subset
+    of the next level's (every ``k_i``-th point of a sequence is every ``k_i / k_(i+1)``-th
+    of the ``k_(i+1)``-level's points of it: :func:`coarse_copy` of a coarse copy).
+
+    Raises:
+        ValueError: an empty sequence, a stride that is not an integer >= 2, or levels that
+            do not decrease or do not divide each other.
+    """
+    if isinstance(coarse_stride, (str, bytes)) or not isinstance(coarse_stride, Iterable):
+        return (check_count(coarse_stride, "coarse_stride", 2),)
+    strides = tuple(check_count(k, "coarse_stride", 2) for k in coarse_stride)
+    if not strides:
+        raise ValueError("coarse_stride must be an integer >= 2 or a non-empty sequence of them")
+    for coarser, finer in zip(strides, strides[1:]):
+        if coarser <= finer or coarser % finer:
+            raise ValueError(
+                f"coarse_stride levels must decrease, each a multiple of the next (so each "
+                f"level's points are among the next one's), got {list(strides)}"
+            )
+    return strides
+
+
+def _coarse_rows(model: GPLVM, stride: int) -> list[torch.Tensor]:
+    """The rows of each sequence of ``model`` that :func:`coarse_copy` keeps (CPU indices),
+    after checking that a copy on them can be made (its ``Raises``)."""
+    stride = check_count(stride, "stride", 2)
+    if type(model) not in (GPLVM, SparseGPLVM):
+        raise ValueError(f"coarse-to-fine fits a GPLVM or SparseGPLVM, got {type(model).__name__}")
+    if model.back_constraint is not None:
+        raise ValueError("coarse-to-fine needs free latents, and this model is back-constrained")
+    slices = sequence_slices(model.num_data, model.sequence_lengths)
+    rows = [torch.arange(part.start, part.stop, stride) for part in slices]
+    kept = sum(len(r) for r in rows)
+    if isinstance(model, SparseGPLVM) and model.num_inducing > kept:
+        raise ValueError(
+            f"coarse_stride = {stride} keeps {kept} of {model.num_data} points, "
+            f"fewer than the {model.num_inducing} inducing inputs: use a smaller stride"
+        )
+    if not 1 <= model.latent_dim < kept:
+        raise ValueError(f"coarse_stride = {stride} keeps {kept} points, too few for "
+                         f"latent_dim = {model.latent_dim}: use a smaller stride")
+    return rows
+
+
 def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
     """A copy of ``model`` on every ``stride``-th point of each of its sequences.
 
@@ -245,25 +312,11 @@ def coarse_copy(model: GPLVM, stride: int) -> tuple[GPLVM, torch.Tensor]:
             back-constraint, or a subset with fewer points than the latent dimension
             allows or than a sparse model's inducing inputs.
     """
-    stride = check_count(stride, "stride", 2)
-    if type(model) not in (GPLVM, SparseGPLVM):
-        raise ValueError(f"coarse-to-fine fits a GPLVM or SparseGPLVM, got {type(model).__name__}")
-    if model.back_constraint is not None:
-        raise ValueError("coarse-to-fine needs free latents, and this model is back-constrained")
-    slices = sequence_slices(model.num_data, model.sequence_lengths)
-    rows = [torch.arange(part.start, part.stop, stride) for part in slices]
+    rows = _coarse_rows(model, stride)
     index = torch.cat(rows).to(model.Y.device)
     options: dict[str, Any] = {}
     if isinstance(model, SparseGPLVM):
-        if model.num_inducing > index.numel():
-            raise ValueError(
-                f"coarse_stride = {stride} keeps {index.numel()} of {model.num_data} points, "
-                f"fewer than the {model.num_inducing} inducing inputs: use a smaller stride"
-            )
         options = {**model.sparse_options, "inducing_init": model.inducing.detach()}
-    if not 1 <= model.latent_dim < index.numel():
-        raise ValueError(f"coarse_stride = {stride} keeps {index.numel()} points, too few for "
-                         f"latent_dim = {model.latent_dim}: use a smaller stride")
     with torch.no_grad():
         Y = model.Y[index]
         coarse = type(model)(
