@@ -24,6 +24,19 @@ How the new movement is made (``interpolation``; issue 12's generalisation bench
 - ``"representative"`` (the paper's method): the representative's policy, modulated with
   the neighbours' CP parameters averaged.
 
+How the other training movements are reproduced (``modulation``, the ``modulated`` column):
+
+- ``"representative"`` (default; the paper's): the representative's policy modulated to
+  each one's own CP parameters (latent start/goal, or amplitude/baseline);
+- ``"conditioned"``: the interpolation's conditioned reading applied to each training
+  movement ``m`` as if it were new: a fresh policy fitted to the blend of its two
+  *conditioning neighbours* (:func:`conditioning_neighbours`: the two other training
+  movements whose task-space start and goal lie nearest to ``m``'s; the blend weight from
+  where ``m``'s endpoints lie between theirs, so at the edge of the set all on the nearest
+  one), then modulated to ``m``'s own CP parameters. ``m`` itself is never seen by its
+  policy, so the column measures generalisation within the training set rather than how
+  well one movement's shape carries to all others.
+
 ``register_time`` (``motionlatent.registration``) first replays every training reach along
 the common phase, the mean of the reaches' task-space progress; the latent space and the
 policies are fitted to the registered joint paths, the reproduced training movements are
@@ -68,16 +81,19 @@ from motionlatent.registration import TimeRegistration, register_time as time_re
 
 __all__ = [
     "INTERPOLATIONS",
+    "MODULATIONS",
     "PERIODIC_NUM_BASIS",
     "GridResult",
     "PipelineResult",
     "decode",
+    "conditioning_neighbours",
     "default_policy",
     "grid_topology",
     "run_grid",
     "run_latent_pipeline",
     "require_ik",
     "run_pipeline",
+    "segment_weight",
     "solve_ik",
 ]
 
@@ -86,6 +102,10 @@ log = logging.getLogger(__name__)
 #: How the new movement between two neighbours is made (module docstring); the first is
 #: the default.
 INTERPOLATIONS = ("conditioned", "representative")
+
+#: How the other training movements are reproduced (the ``modulated`` column; module
+#: docstring); the first is the default.
+MODULATIONS = ("conditioned", "representative")
 
 #: Below this mean mapping confidence (``GPLVM.confidence``, 1 - predictive variance / prior)
 #: along the interpolated latents, ``run_latent_pipeline`` warns: the new movement lies where
@@ -115,6 +135,45 @@ def default_policy(periodic: bool) -> DiscreteDMP | PeriodicDMP:
     axis-free."""
     return (PeriodicDMP(num_basis=PERIODIC_NUM_BASIS) if periodic
             else DiscreteDMP(scale_forcing="similarity"))
+
+
+def segment_weight(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> float:
+    """Where ``p`` lies on the segment ``a -> b`` (least squares over every entry), clamped
+    to [0, 1]: 0 at ``a``, 1 at ``b`` (``a == b``: 0)."""
+    d = (b - a).reshape(-1)
+    length2 = d @ d
+    if float(length2) == 0.0:
+        return 0.0
+    return float(((p - a).reshape(-1) @ d / length2).clamp(0.0, 1.0))
+
+
+def conditioning_neighbours(ends: dict[int, torch.Tensor], m: int
+                            ) -> tuple[tuple[int, int], float]:
+    """The two movements a conditioned policy for movement ``m`` is fitted to, and where
+    ``m`` lies between them.
+
+    Args:
+        ends: task parameters per movement, e.g. ``{k: (2, 3)}`` task-space start and goal,
+            of ``m`` and the candidates (every other key).
+
+    Returns:
+        ``((a, b), weight)``: ``a`` and ``b`` the two candidates nearest ``m`` (Euclidean
+        distance of the flattened task parameters; ties by the smaller index), ``a`` the
+        nearer; ``weight`` = :func:`segment_weight` of ``m``'s parameters on ``a -> b``, so
+        ``(1 - weight) a + weight b`` is the blend (``m`` beyond ``a``, at the edge of the
+        set: 0, all on ``a``). With one candidate, ``((a, a), 0.0)``.
+
+    Raises:
+        ValueError: if ``m`` is not in ``ends`` or has no candidate.
+    """
+    if m not in ends or len(ends) < 2:
+        raise ValueError(f"movement {m} needs its own and at least one other movement's task "
+                         f"parameters, got those of {sorted(ends)}")
+    own = ends[m].reshape(-1)
+    others = sorted((float((ends[k].reshape(-1) - own).norm()), k) for k in ends if k != m)
+    a = others[0][1]
+    b = others[1][1] if len(others) > 1 else a
+    return (a, b), segment_weight(ends[m], ends[a], ends[b])
 
 
 def require_ik(
@@ -193,6 +252,11 @@ class PipelineResult:
     Z: list[torch.Tensor]  # (T_m, q) training latents; a held-out movement's are projected
     policy: DiscreteDMP | PeriodicDMP  # fitted to Z[representative]
     interpolation: str  # an INTERPOLATIONS entry: how Z_interpolated was made
+    modulation: str  # a MODULATIONS entry: how Z_modulated were made
+    #: ``"conditioned"`` modulation: per modulated movement (its order), the
+    #: ``((a, b), weight)`` of :func:`conditioning_neighbours` its policy was fitted to;
+    #: empty for ``"representative"``.
+    modulation_sources: list[tuple[tuple[int, int], float]]
     Z_fitted: torch.Tensor
     Z_modulated: list[torch.Tensor]
     Z_interpolated: torch.Tensor
@@ -232,6 +296,7 @@ class PipelineResult:
             else ""
         )
         out["interpolation"] = self.interpolation
+        out["modulation"] = self.modulation
         out["register_time"] = self.registration is not None
         out["interpolated_confidence"] = self.interpolated_confidence
         out["noise_variance"] = float(self.model.noise_variance.detach())
@@ -247,6 +312,7 @@ def run_pipeline(
     representative: int,
     held_out: int,
     interpolation: str = "conditioned",
+    modulation: str = MODULATIONS[0],
     register_time: bool | str = "auto",
     period: float | None = None,
     interpolate_in_task_space: bool = True,
@@ -270,6 +336,7 @@ def run_pipeline(
         held_out: the movement left out of training; it is interpolated between its
             neighbours ``held_out - 1`` and ``held_out + 1``.
         interpolation: ``"conditioned"`` or ``"representative"`` (``run_latent_pipeline``).
+        modulation: a :data:`MODULATIONS` entry (``run_latent_pipeline``).
         register_time: ``True``: register the training reaches' timing to their common phase
             (task-space progress along each reach's chord; discrete movements only),
             ``False``: fit them as recorded, ``"auto"``: register discrete reaches, not
@@ -289,7 +356,8 @@ def run_pipeline(
 
     Raises:
         ValueError: a bad ``device`` or one this machine lacks, a policy of the wrong form,
-            an unknown ``interpolation``, a ``register_time`` other than True, False and
+            an unknown ``interpolation`` or ``modulation``, a ``register_time`` other than
+            True, False and
             ``"auto"`` (or True for periodic movements), or bad movement roles (all before
             IK runs).
     """
@@ -305,8 +373,9 @@ def run_pipeline(
     with threads.num_threads(num_threads), devices.using(target):
         result = _run_pipeline(robot, dataset, fit_model=fit_model, policy=policy,
                                representative=representative, held_out=held_out,
-                               interpolation=interpolation, register_time=register_time,
-                               period=period, interpolate_in_task_space=interpolate_in_task_space,
+                               interpolation=interpolation, modulation=modulation,
+                               register_time=register_time, period=period,
+                               interpolate_in_task_space=interpolate_in_task_space,
                                ik_options=ik_options, device=target)
     return result
 
@@ -320,6 +389,7 @@ def _run_pipeline(
     representative: int,
     held_out: int,
     interpolation: str,
+    modulation: str,
     register_time: bool,
     period: float | None,
     interpolate_in_task_space: bool,
@@ -331,7 +401,7 @@ def _run_pipeline(
             f"policy {type(policy).__name__} does not match the data set {dataset.name!r} "
             f"({'periodic' if dataset.periodic else 'discrete'} movements)"
         )
-    _check_options(interpolation, register_time, policy)
+    _check_options(interpolation, register_time, policy, modulation)
     if not 0 < held_out < dataset.x.shape[0] - 1:
         raise ValueError(
             "held_out must be an interior movement (it is interpolated between its two "
@@ -351,17 +421,21 @@ def _run_pipeline(
     return run_latent_pipeline(
         list(q), list(x), dt=dataset.dt, to_task=robot.fk, fit_model=fit_model,
         policy=policy, representative=representative, held_out=held_out,
-        neighbours=neighbours, interpolation=interpolation, register_time=register_time,
-        period=period, interpolation_ends=interpolation_ends, name=dataset.name,
+        neighbours=neighbours, interpolation=interpolation, modulation=modulation,
+        register_time=register_time, period=period, interpolation_ends=interpolation_ends,
+        name=dataset.name,
         device=device,
     )
 
 
-def _check_options(interpolation: Any, register_time: Any, policy: Any) -> None:
-    """The checks of the interpolation options, with the bad value named."""
+def _check_options(interpolation: Any, register_time: Any, policy: Any,
+                   modulation: Any) -> None:
+    """The checks of the interpolation and modulation options, with the bad value named."""
     if interpolation not in INTERPOLATIONS:
         raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got "
                          f"{interpolation!r}")
+    if modulation not in MODULATIONS:
+        raise ValueError(f"modulation must be one of {MODULATIONS}, got {modulation!r}")
     if not isinstance(register_time, bool):
         raise ValueError(f"register_time must be True or False, got {register_time!r}")
     if register_time and isinstance(policy, PeriodicDMP):
@@ -382,6 +456,7 @@ def run_latent_pipeline(
     held_out: int | None,
     neighbours: tuple[int, int],
     interpolation: str = "conditioned",
+    modulation: str = MODULATIONS[0],
     weight: float = 0.5,
     register_time: bool = False,
     period: float | None = None,
@@ -415,6 +490,14 @@ def run_latent_pipeline(
             ``interpolation_ends``) modulated to the projected start and goal, else rolled
             out as fitted; ``"representative"``: the representative's policy modulated with
             the neighbours' CP parameters weighted the same way (the paper's method).
+        modulation: how the other training movements (``modulated``) are reproduced:
+            ``"representative"``: the representative's policy modulated to each one's CP
+            parameters (``policy.estimate_modulation``; the paper's method);
+            ``"conditioned"``: for each training movement ``m``, a fresh policy fitted to
+            the time-normalised blend of its :func:`conditioning_neighbours` among the other
+            training movements (by the task-space start and goal of ``x``; ``m`` itself
+            never seen), resampled to ``m``'s length, then modulated to ``m``'s CP
+            parameters the same way.
         weight: where the new movement lies between its neighbours, in [0, 1] (0: the
             first, 1: the second; 0.5: midway, the paper's average).
         register_time: discrete policies only: replay the training movements along their
@@ -436,11 +519,12 @@ def run_latent_pipeline(
             the ``devices.using`` block's, else where the inputs are.
 
     Raises:
-        ValueError: an unknown ``interpolation``, a ``weight`` outside [0, 1], a
+        ValueError: an unknown ``interpolation`` or ``modulation``, a ``weight`` outside
+            [0, 1], a
             non-bool ``register_time`` (or True with a periodic policy), a ``period`` with
             a discrete policy, bad movement roles, or a ``model`` fitted to other data.
     """
-    _check_options(interpolation, register_time, policy)
+    _check_options(interpolation, register_time, policy, modulation)
     if period is not None and not isinstance(policy, PeriodicDMP):
         raise ValueError(f"period={period!r} needs a PeriodicDMP policy, got "
                          f"{type(policy).__name__}")
@@ -448,7 +532,7 @@ def run_latent_pipeline(
         raise ValueError(f"weight must be a number in [0, 1], got {weight!r}")
     options = dict(dt=dt, to_task=to_task, fit_model=fit_model, policy=policy,
                    representative=representative, held_out=held_out, neighbours=neighbours,
-                   interpolation=interpolation, weight=float(weight),
+                   interpolation=interpolation, modulation=modulation, weight=float(weight),
                    register_time=register_time, period=period, name=name)
     target = devices.requested(device)
     if target is None:
@@ -474,6 +558,7 @@ def _run_latent_pipeline(
     held_out: int | None,
     neighbours: tuple[int, int],
     interpolation: str,
+    modulation: str,
     weight: float,
     register_time: bool,
     period: float | None,
@@ -535,8 +620,19 @@ def _run_latent_pipeline(
         return source.modulate(**parameters).rollout(num_steps=num_steps)[0][0].detach()
 
     modulated = [m for m in train if m != representative]
-    Z_modulated = [imitate(policy.estimate_modulation(Z[m][None]), len(Z[m]))
-                   for m in modulated]
+    sources: list[tuple[tuple[int, int], float]] = []
+    if modulation == "representative":
+        Z_modulated = [imitate(policy.estimate_modulation(Z[m][None]), len(Z[m]))
+                       for m in modulated]
+    else:
+        ends = {m: torch.stack([x[m][0], x[m][-1]]) for m in train}
+        Z_modulated = []
+        for m in modulated:
+            (a, b), w = conditioning_neighbours(ends, m)
+            sources.append(((a, b), w))
+            demo = blend([Z[a], Z[b]], [1 - w, w], len(Z[m]))
+            own = type(policy)(**policy.hparams).fit(demo[None], dt=dt, **known)
+            Z_modulated.append(imitate(own.estimate_modulation(Z[m][None]), len(Z[m]), own))
     num_new = len(q[held_out]) if held_out is not None else round(
         (len(q[neighbours[0]]) + len(q[neighbours[1]])) / 2)
     if interpolation == "representative":
@@ -573,7 +669,8 @@ def _run_latent_pipeline(
         result = PipelineResult(
             name=name, q=q, x=x, train=train, representative=representative,
             held_out=held_out, neighbours=tuple(neighbours), modulated=modulated, model=model,
-            Z=Z, policy=policy, interpolation=interpolation, Z_fitted=Z_fitted,
+            Z=Z, policy=policy, interpolation=interpolation, modulation=modulation,
+            modulation_sources=sources, Z_fitted=Z_fitted,
             Z_modulated=Z_modulated, Z_interpolated=Z_interpolated,
             q_reconstructed=q_reconstructed, q_fitted=q_fitted,
             q_modulated=q_modulated, q_interpolated=q_interpolated,
