@@ -26,24 +26,24 @@ How the new movement is made (``interpolation``; issue 12's generalisation bench
 
 How the other training movements are reproduced (``modulation``, the ``modulated`` column):
 
-- ``"representative"`` (default; the paper's): the representative's policy modulated to
-  each one's own CP parameters (latent start/goal, or amplitude/baseline);
-- ``"conditioned"``: the interpolation's conditioned reading applied to each training
-  movement ``m`` as if it were new: a fresh policy fitted to the blend of its two
+- ``"conditioned"`` (default): the interpolation's conditioned reading applied to each
+  training movement ``m`` as if it were new: a fresh policy fitted to the blend of its two
   *conditioning neighbours* (:func:`conditioning_neighbours`: the two other training
   movements whose task-space start and goal lie nearest to ``m``'s; the blend weight from
   where ``m``'s endpoints lie between theirs, so at the edge of the set all on the nearest
   one), then modulated to ``m``'s own CP parameters. ``m`` itself is never seen by its
-  policy, so the column measures generalisation within the training set rather than how
-  well one movement's shape carries to all others.
+  policy. Issue 12's benchmark, parallel_radial/clean (seeds 0-9): modulated joint nMSE
+  mean 0.050 / max 0.066 (1e-3), against 1.67 / 1.97 with the representative's shape;
+- ``"representative"`` (the paper's): the representative's policy modulated to each one's
+  own CP parameters (latent start/goal, or amplitude/baseline).
 
 ``register_time`` (``motionlatent.registration``) first replays every training reach along
 the common phase, the mean of the reaches' task-space progress; the latent space and the
 policies are fitted to the registered joint paths, the reproduced training movements are
 replayed back along their own progress, and the new movement comes out along the common
 phase. The paper's method (Table 2) is ``interpolation="representative",
-register_time=False`` with ``DiscreteDMP()`` (the scaled forcing), the app's
-``pipeline=paper``.
+modulation="representative", register_time=False`` with ``DiscreteDMP()`` (the scaled
+forcing), the app's ``pipeline=paper``.
 
 Devices: given a ``device`` (or inside a ``devices.using`` block), the runners move their
 inputs there, run IK, the fit, the DMPs, decoding, FK and the evaluation on it, and return
@@ -324,7 +324,8 @@ def run_pipeline(
 
     The defaults are the method issue 12's generalisation benchmark found best (module
     docstring, with :func:`default_policy`); ``interpolation="representative",
-    register_time=False`` with ``policy=DiscreteDMP()`` is the paper's method.
+    modulation="representative", register_time=False`` with ``policy=DiscreteDMP()`` is
+    the paper's method.
 
     Args:
         robot: the robot whose IK/FK connect task and joint space.

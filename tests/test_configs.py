@@ -86,26 +86,31 @@ def test_config_mistakes_fail_fast_naming_them(compose_app, overrides, match):
 def test_default_pipeline_is_the_benchmarks_winner_and_paper_is_the_papers_method(compose_app):
     cfg = compose_app([])
     assert (cfg.pipeline.interpolation, cfg.pipeline.register_time) == ("conditioned", "auto")
+    assert cfg.pipeline.modulation == "conditioned"
     assert cfg.policy.scale_forcing == "similarity"
     runner = instantiate(cfg.runner)
     assert (runner.keywords["interpolation"], runner.keywords["register_time"]) == (
         "conditioned", "auto")
+    assert runner.keywords["modulation"] == "conditioned"
     # pipeline=paper: the representative's scaled CP, no registration (the old default).
     paper = compose_app(["pipeline=paper"])
     assert (paper.pipeline.interpolation, paper.pipeline.register_time) == (
         "representative", False)
+    assert paper.pipeline.modulation == "representative"
     assert paper.pipeline.interpolate_in_task_space is True
     assert paper.policy.scale_forcing is True
     assert (paper.pipeline.representative, paper.pipeline.held_out) == (0, 2)
     runner = instantiate(paper.runner)
     assert (runner.keywords["interpolation"], runner.keywords["register_time"]) == (
         "representative", False)
+    assert runner.keywords["modulation"] == "representative"
     # The Table 2 presets run the paper's method; a preset's own policy wins.
     for preset, target, roles in (("puma_parallel", "DiscreteDMP", (0, 2)),
                                   ("puma_star", "DiscreteDMP", (0, 5)),
                                   ("puma_figure8", "PeriodicDMP", (2, 1))):
         table = compose_app([f"experiment={preset}"])
         assert table.pipeline.interpolation == "representative", preset
+        assert table.pipeline.modulation == "representative", preset
         assert table.pipeline.register_time is False, preset
         assert table.policy._target_.endswith(target), preset
         assert table.policy.get("scale_forcing", True) is True, preset

@@ -14,6 +14,7 @@ from motionlatent.gplvm import GPLVM
 from motionlatent.kinematics import Robot
 from motionlatent.pipeline import (
     PERIODIC_NUM_BASIS,
+    conditioning_neighbours,
     default_policy,
     grid_topology,
     run_grid,
@@ -112,15 +113,20 @@ def test_grid_topology_detects_folds_and_tears():
     assert math.isfinite(topo["distance_rank_correlation"])
 
 
-def _stub_space(offsets, num_steps=30):
-    """Four movements whose latents (an unfitted GPLVM's, set by ``Z_init``) are one curved
-    path translated by ``offsets``; the data ``(Z, z1 z2)``, the task map the identity."""
+def _stub_space(offsets, num_steps=30, bulges=None):
+    """Movements whose latents (an unfitted GPLVM's, set by ``Z_init``) are one curved path
+    translated by ``offsets`` (with ``bulges``: movement ``m``'s bowed by an extra
+    ``bulges[m] sin(pi s)`` along the second axis, its endpoints kept); the data
+    ``(Z, z1 z2)``, the task map the identity."""
     s = torch.linspace(0.0, 1.0, num_steps, dtype=torch.float64)
     base = torch.stack([s, 0.3 * torch.sin(math.pi * s) + 0.2 * s], dim=-1)
-    Z = [base + torch.tensor(o, dtype=torch.float64) for o in offsets]
+    bulges = bulges or [0.0] * len(offsets)
+    bow = torch.stack([0 * s, torch.sin(math.pi * s)], dim=-1)
+    Z = [base + k * bow + torch.tensor(o, dtype=torch.float64)
+         for o, k in zip(offsets, bulges)]
     q = [torch.cat([z, z[:, :1] * z[:, 1:]], dim=-1) for z in Z]
-    model = GPLVM(torch.cat(q), 2, Z_init=torch.cat(Z), sequence_lengths=[num_steps] * 4,
-                  noise_variance=1e-4)
+    model = GPLVM(torch.cat(q), 2, Z_init=torch.cat(Z),
+                  sequence_lengths=[num_steps] * len(offsets), noise_variance=1e-4)
     return q, base, model
 
 
@@ -150,6 +156,58 @@ def test_conditioned_interpolation_of_identical_shape_neighbours_is_their_simila
     extent = float((g - z0).norm())
     error = float((result.Z_interpolated - (z0 + (base - base[0]) @ A.T)).norm(dim=-1).max())
     assert error < 0.01 * extent
+
+
+def test_conditioned_modulation_of_translates_is_the_shape_carried_by_its_similarity():
+    # Movements 1-4 are translates of one shape along the second latent axis (offsets 0,
+    # 0.4, 0.9, 1.5); the representative 0, far below, is bowed by 0.3 more. Task space is
+    # the data (z1, z2, z1 z2): at the start (z1 = 0) and goal (z1 = 1) two translates by
+    # (0, d) differ by (0, d, 0) and (0, d, d), so the task-space distance is |d| sqrt(3)
+    # and the conditioning neighbours follow the offsets.
+    offsets = [(0.0, -3.0), (0.0, 0.0), (0.0, 0.4), (0.0, 0.9), (0.0, 1.5)]
+    q, base, model = _stub_space(offsets, bulges=[0.3, 0.0, 0.0, 0.0, 0.0])
+    options = dict(dt=0.02, to_task=lambda v: v, model=model, representative=0,
+                   held_out=None, neighbours=(1, 3),
+                   policy=DiscreteDMP(scale_forcing="similarity"))
+    result = run_latent_pipeline(q, q, modulation="conditioned", **options)
+    assert result.modulated == [1, 2, 3, 4] and result.metrics()["modulation"] == "conditioned"
+    # Nearest two others by |offset difference|; the weight is where the movement's
+    # offset lies between theirs (0 beyond the nearer one, at the edge of the set).
+    expected = [((2, 3), 0.0), ((1, 3), 0.4 / 0.9), ((2, 4), 0.5 / 1.1), ((3, 2), 0.0)]
+    for ((a, b), w), ((a_e, b_e), w_e) in zip(result.modulation_sources, expected):
+        assert (a, b) == (a_e, b_e) and w == pytest.approx(w_e, abs=1e-12)
+    # Every blend of translates is a translate; the similarity taking its displacement to
+    # the movement's own is the identity, so each modulated path is the DMP's reproduction
+    # of the shape placed at the movement's start (the DMP is translation equivariant) ...
+    own = DiscreteDMP(scale_forcing="similarity").fit(base[None], dt=0.02).rollout()[0][0]
+    Z = model.Z.detach().split(30)
+    extent = float((base[-1] - base[0]).norm())
+    for m, Z_m in zip(result.modulated, result.Z_modulated):
+        torch.testing.assert_close(Z_m, Z[m][0] + own - own[0], rtol=0, atol=1e-9)
+        # ... the movement itself to the reproduction error ...
+        assert float((Z_m - Z[m]).norm(dim=-1).max()) < 0.01 * extent
+    # ... while the representative's bowed shape misses every one of them by its bow.
+    paper = run_latent_pipeline(q, q, modulation="representative", **options)
+    assert paper.modulation_sources == []
+    for m, Z_m in zip(paper.modulated, paper.Z_modulated):
+        assert float((Z_m - Z[m]).norm(dim=-1).max()) > 0.2
+    assert (result.metrics()["modulated"]["joint"]["mean"]
+            < 0.01 * paper.metrics()["modulated"]["joint"]["mean"])
+    # The new movement does not depend on how the training ones are reproduced.
+    torch.testing.assert_close(result.Z_interpolated, paper.Z_interpolated, rtol=0, atol=0)
+
+
+def test_conditioning_neighbours_rule_and_its_errors():
+    ends = {k: torch.tensor(v, dtype=torch.float64)
+            for k, v in ((0, [0.0, 0.0]), (1, [1.0, 0.0]), (2, [3.0, 1.0]))}
+    # 1's nearest are 0 (distance 1) and 2 (sqrt 5); on 0 -> 2 it lies at (3 + 0) / 10.
+    assert conditioning_neighbours(ends, 1) == ((0, 2), pytest.approx(0.3, abs=1e-12))
+    # With one other movement, the blend is that movement.
+    assert conditioning_neighbours({0: ends[0], 4: ends[2]}, 4) == ((0, 0), 0.0)
+    with pytest.raises(ValueError, match="movement 5"):
+        conditioning_neighbours(ends, 5)
+    with pytest.raises(ValueError, match="movement 0"):
+        conditioning_neighbours({0: ends[0]}, 0)
 
 
 def test_representative_interpolation_is_the_papers_average_of_cp_parameters():
@@ -195,6 +253,7 @@ def test_registered_pipeline_learns_the_common_phase_and_replays_own_timings(pum
     ({"interpolation": "blend"}, "'blend'"),
     ({"register_time": "yes"}, "'yes'"),
     ({"register_time": 1}, "1"),
+    ({"modulation": "nearest"}, "modulation .*'nearest'"),
 ])
 def test_bad_interpolation_options_raise_naming_the_value(puma, options, message):
     data = parallel_reaches(num_reaches=3, num_steps=20)
@@ -212,6 +271,8 @@ def test_bad_latent_pipeline_options_raise_naming_the_value():
         run_latent_pipeline(q, q, policy=PeriodicDMP(), register_time=True, **common)
     with pytest.raises(ValueError, match="'nearest'"):
         run_latent_pipeline(q, q, policy=DiscreteDMP(), interpolation="nearest", **common)
+    with pytest.raises(ValueError, match="modulation .*'blend'"):
+        run_latent_pipeline(q, q, policy=DiscreteDMP(), modulation="blend", **common)
     with pytest.raises(ValueError, match="period=2.0"):
         run_latent_pipeline(q, q, policy=DiscreteDMP(), period=2.0, **common)
 

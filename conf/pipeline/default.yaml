@@ -9,6 +9,11 @@ held_out: 2
 # conditioned (blend of the neighbours' latent paths) or representative (the paper's:
 # the representative's policy with the neighbours' CP parameters averaged).
 interpolation: conditioned
+# How the other training movements are reproduced (the modulated column): conditioned (each
+# from a policy fitted to the blend of its two nearest other training movements by
+# task-space start/goal, itself never seen) or representative (the paper's: the
+# representative's policy modulated to each one's start/goal).
+modulation: conditioned
 # true, false or auto (register discrete reaches, not periodic movements).
 register_time: auto
 # Discrete CPs: start and goal from the task-space endpoints (IK + GPLVM.project) instead of

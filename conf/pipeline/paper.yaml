@@ -10,4 +10,5 @@ defaults:
   - _self_
 pipeline:
   interpolation: representative
+  modulation: representative
   register_time: false

@@ -6,6 +6,7 @@ _partial_: true
 representative: ${pipeline.representative}
 held_out: ${pipeline.held_out}
 interpolation: ${pipeline.interpolation}
+modulation: ${pipeline.modulation}
 register_time: ${pipeline.register_time}
 interpolate_in_task_space: ${pipeline.interpolate_in_task_space}
 period: ${pipeline.period}

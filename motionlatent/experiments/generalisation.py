@@ -54,8 +54,11 @@ and ``task_plane``: task error over the two in-plane coordinates the task varies
 ``modulated`` the other training movements reproduced from the representative's CP
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
 ``paper`` and ``task_ends`` share the scaled forcing's, ``similarity`` and ``conditioned``
-the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` and
-``default`` in their registered GPLVM, each movement replayed along its own progress). Noise cells
+the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` in its
+registered GPLVM, each movement replayed along its own progress), except ``default``'s:
+``run_latent_pipeline``'s default ``modulation="conditioned"``, each training movement from
+a CP fitted to the blend of its two nearest other training movements (by task-space start
+and goal; the movement itself never seen), in its registered GPLVM. Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, the neighbours' blended progress, or
@@ -103,7 +106,13 @@ from motionlatent.evaluation.baselines import (
 from motionlatent.evaluation.errors import NMSE_NORMALISER, NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.gplvm import PCA
 from motionlatent.kinematics import Robot
-from motionlatent.pipeline import decode, default_policy, require_ik, run_latent_pipeline
+from motionlatent.pipeline import (
+    decode,
+    default_policy,
+    require_ik,
+    run_latent_pipeline,
+    segment_weight,
+)
 from motionlatent.registration import (
     TimeRegistration,
     common_phase,
@@ -294,7 +303,8 @@ CANDIDATES = ("default", "task_ends", "similarity", "conditioned", "registered")
 TIMINGS = {"default": "mean_timing", "conditioned": "neighbour_timing",
            "registered": "mean_timing"}
 #: Methods with a modulated column: the representative's CP modulated to the other training
-#: movements (the latent ones share it within one latent space).
+#: movements (the latent ones share it within one latent space; ``default``: each one's
+#: own neighbour-conditioned CP, ``run_latent_pipeline``'s ``modulation``).
 MODULATED_METHODS = ("paper", "default", "task_ends", "similarity", "conditioned", "registered",
                      "pca", "joint_dmp")
 
@@ -365,12 +375,6 @@ def _draw(generator: torch.Generator, bounds: tuple[float, float], num: int) -> 
             ).tolist()
 
 
-def _weight(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> float:
-    """Where ``p`` lies on the segment ``a -> b`` (least squares), in [0, 1]."""
-    d = (b - a).reshape(-1)
-    return float(((p - a).reshape(-1) @ d / (d @ d)).clamp(0.0, 1.0))
-
-
 def make_case(family: Family | str, variation: Variation | str, seed: int, robot: Robot,
               ik_options: dict[str, Any] | None = None,
               ik_cache: dict[bytes, list[torch.Tensor]] | None = None) -> Case:
@@ -430,12 +434,12 @@ def make_case(family: Family | str, variation: Variation | str, seed: int, robot
     a, b = h - 1, h + 1
     if family.periodic:
         amps = clean.params["amplitude"]
-        weight = _weight(amps[h:h + 1], amps[a:a + 1], amps[b:b + 1])
+        weight = segment_weight(amps[h:h + 1], amps[a:a + 1], amps[b:b + 1])
         target = {"amplitude": amps[h] / amps[family.representative],
                   "centre": clean.params["centre"][h]}
     else:
         ends = torch.stack([clean.params["target_start"], clean.params["target_goal"]], 1)
-        weight = _weight(ends[h], ends[a], ends[b])
+        weight = segment_weight(ends[h], ends[a], ends[b])
         q_guess = (1 - weight) * torch.stack([q[a][0], q[a][-1]]) + weight * torch.stack(
             [q[b][0], q[b][-1]])
         q_ends = require_ik(robot, ends[h], trajectory=False, q0=q_guess, **ik_options)
@@ -950,8 +954,10 @@ class GeneralisationReport:
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
             "CP, carried to each one's latent endpoints by the scaled forcing (paper, "
-            "task_ends) or the similarity (default, similarity, conditioned, registered, "
-            "pca). GPLVM fits: "
+            "task_ends) or the similarity (similarity, conditioned, registered, pca); "
+            "default: each from a CP fitted to the blend of its two nearest other training "
+            "movements (run_latent_pipeline's modulation='conditioned'; the movement itself "
+            "never seen), carried by the similarity. GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",

@@ -81,6 +81,7 @@ def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool =
 
 def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, representative: int,
                       held_out: int, interpolation: str = "conditioned",
+                      modulation: str = "conditioned",
                       register_time: bool | str = "auto", interpolate_in_task_space: bool = True,
                       period: float | None = None, plots: bool = True, title: str | None = None, plot_format: str = "png"
                       ) -> tuple[PipelineResult, Robot]:
@@ -90,6 +91,7 @@ def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, represe
     result = run_pipeline(
         setup.robot, setup.dataset, fit_model=setup.fitter, policy=setup.policy,
         representative=representative, held_out=held_out, interpolation=interpolation,
+        modulation=modulation,
         register_time=register_time, interpolate_in_task_space=interpolate_in_task_space,
         period=period, ik_options=setup.ik_options,
         num_threads=None,
