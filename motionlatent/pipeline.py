@@ -26,16 +26,20 @@ How the new movement is made (``interpolation``; issue 12's generalisation bench
 
 How the other training movements are reproduced (``modulation``, the ``modulated`` column):
 
-- ``"conditioned"`` (default): the interpolation's conditioned reading applied to each
+- ``"representative"`` (default, the paper's): the representative's policy modulated to each
+  one's own CP parameters (latent start/goal, or amplitude/baseline);
+- ``"conditioned"``: the interpolation's conditioned reading applied to each
   training movement ``m`` as if it were new: a fresh policy fitted to the blend of its two
   *conditioning neighbours* (:func:`conditioning_neighbours`: the two other training
   movements whose task-space start and goal lie nearest to ``m``'s; the blend weight from
   where ``m``'s endpoints lie between theirs, so at the edge of the set all on the nearest
   one), then modulated to ``m``'s own CP parameters. ``m`` itself is never seen by its
   policy. Issue 12's benchmark, parallel_radial/clean (seeds 0-9): modulated joint nMSE
-  mean 0.050 / max 0.066 (1e-3), against 1.67 / 1.97 with the representative's shape;
-- ``"representative"`` (the paper's): the representative's policy modulated to each one's
-  own CP parameters (latent start/goal, or amplitude/baseline).
+  mean 0.050 / max 0.066 (1e-3), against 1.67 / 1.97 with the representative's shape, and
+  lower on all 24 reach cells of both seed sets; but worse on every cell of the bowed
+  ``parallel_curved`` family (joint 9.4 -> 14.5), whose edge reach the blend cannot
+  extrapolate. The rule fixed before the runs asked for no worse cell on every discrete
+  family, so it is not the default (scripts/benchmarks/NOTES.md).
 
 ``register_time`` (``motionlatent.registration``) first replays every training reach along
 the common phase, the mean of the reaches' task-space progress; the latent space and the
@@ -105,7 +109,7 @@ INTERPOLATIONS = ("conditioned", "representative")
 
 #: How the other training movements are reproduced (the ``modulated`` column; module
 #: docstring); the first is the default.
-MODULATIONS = ("conditioned", "representative")
+MODULATIONS = ("representative", "conditioned")
 
 #: Below this mean mapping confidence (``GPLVM.confidence``, 1 - predictive variance / prior)
 #: along the interpolated latents, ``run_latent_pipeline`` warns: the new movement lies where

@@ -86,12 +86,14 @@ def test_config_mistakes_fail_fast_naming_them(compose_app, overrides, match):
 def test_default_pipeline_is_the_benchmarks_winner_and_paper_is_the_papers_method(compose_app):
     cfg = compose_app([])
     assert (cfg.pipeline.interpolation, cfg.pipeline.register_time) == ("conditioned", "auto")
-    assert cfg.pipeline.modulation == "conditioned"
+    assert cfg.pipeline.modulation == "representative"  # conditioned lost parallel_curved
     assert cfg.policy.scale_forcing == "similarity"
     runner = instantiate(cfg.runner)
     assert (runner.keywords["interpolation"], runner.keywords["register_time"]) == (
         "conditioned", "auto")
-    assert runner.keywords["modulation"] == "conditioned"
+    assert runner.keywords["modulation"] == "representative"
+    conditioned = instantiate(compose_app(["pipeline.modulation=conditioned"]).runner)
+    assert conditioned.keywords["modulation"] == "conditioned"
     # pipeline=paper: the representative's scaled CP, no registration (the old default).
     paper = compose_app(["pipeline=paper"])
     assert (paper.pipeline.interpolation, paper.pipeline.register_time) == (

@@ -388,9 +388,6 @@ def test_benchmark_default_is_the_pipeline_and_agrees_with_the_registered_readin
     # Two implementations of one method: ``default`` runs run_latent_pipeline (its own fit,
     # registration, conditioned interpolation, similarity policy); ``registered`` composes
     # the benchmark's own pieces. Same data, same fit seed: the same movements.
-    from motionlatent.evaluation.baselines import blend
-    from motionlatent.experiments.generalisation import _Runner, _score
-
     ik = {"orientation": robot.default_rotation}
     case = make_case("parallel_vertical", "velocity_profiles", 1, robot, ik)
     records = {r["method"]: r for r in evaluate_case(case, robot, ["default", "registered"],
@@ -398,24 +395,11 @@ def test_benchmark_default_is_the_pipeline_and_agrees_with_the_registered_readin
     for space in ("joint", "task"):
         assert records["default"]["interpolated"][space] == pytest.approx(
             records["registered"]["interpolated"][space], rel=1e-6)
-    # The default's modulated column (modulation="conditioned"), composed from the
-    # benchmark's pieces: each training reach (1, 3, 4; 2 is held out) from the blend of its
-    # adjacent other training reaches, weighted by offset (the edge reach: its nearest), the
-    # similarity to its own latent ends, replayed along its own progress. On parallel reaches
-    # the offsets order the reaches, so this is the endpoint-distance rule's choice.
-    runner = _Runner(case, robot, ik, 10)
-    space, reg, train = runner.space("registered"), runner.registration(), case.train
-    sources = {1: ((0, 3), 1 / 3), 3: ((1, 4), 2 / 3), 4: ((3, 3), 0.0)}
-    scores = []
-    for m, ((a, b), w) in sources.items():
-        Z_m = space.Z[m]
-        demo = blend([space.Z[a], space.Z[b]], [1 - w, w], len(Z_m))
-        q_m = reg.unregister(train.index(m), space.decode(
-            similarity_transfer(demo, case.dt, Z_m[0], Z_m[-1], len(Z_m))))
-        scores.append(_score(case, q_m, m, robot, case.normalisers(), extra=False))
+    # The default's modulated column is run_latent_pipeline's default modulation, the
+    # representative's similarity CP in the registered GPLVM: registered's.
     for space_name in ("joint", "task"):
         assert records["default"]["modulated"][space_name] == pytest.approx(
-            np.mean([s[space_name] for s in scores]), rel=1e-6)
+            records["registered"]["modulated"][space_name], rel=1e-6)
 
 
 def test_each_candidate_is_held_to_the_timing_floor_its_movement_comes_out_with():

@@ -12,8 +12,10 @@ interpolation: conditioned
 # How the other training movements are reproduced (the modulated column): conditioned (each
 # from a policy fitted to the blend of its two nearest other training movements by
 # task-space start/goal, itself never seen) or representative (the paper's: the
-# representative's policy modulated to each one's start/goal).
-modulation: conditioned
+# representative's policy modulated to each one's start/goal). representative: conditioned
+# is better on all 24 reach cells of the benchmark but worse on the bowed parallel_curved
+# family, and the keep rule asked for no worse cell (scripts/benchmarks/NOTES.md).
+modulation: representative
 # true, false or auto (register discrete reaches, not periodic movements).
 register_time: auto
 # Discrete CPs: start and goal from the task-space endpoints (IK + GPLVM.project) instead of

@@ -23,7 +23,7 @@ class PipelineSchema:
     representative: int = 0
     held_out: int = 2
     interpolation: str = "conditioned"
-    modulation: str = "conditioned"
+    modulation: str = "representative"
     # True, False or "auto" (a union OmegaConf cannot type): run_pipeline checks it.
     register_time: Any = "auto"
     interpolate_in_task_space: bool = True

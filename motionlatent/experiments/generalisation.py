@@ -55,10 +55,8 @@ and ``task_plane``: task error over the two in-plane coordinates the task varies
 (:data:`MODULATED_METHODS`; the latent methods share it within one latent space, so
 ``paper`` and ``task_ends`` share the scaled forcing's, ``similarity`` and ``conditioned``
 the similarity's; ``pca`` is the similarity's in its PCA space, ``registered`` in its
-registered GPLVM, each movement replayed along its own progress), except ``default``'s:
-``run_latent_pipeline``'s default ``modulation="conditioned"``, each training movement from
-a CP fitted to the blend of its two nearest other training movements (by task-space start
-and goal; the movement itself never seen), in its registered GPLVM. Noise cells
+registered GPLVM, each movement replayed along its own progress; ``default``'s is
+``run_latent_pipeline``'s default ``modulation``, the same as ``registered``'s). Noise cells
 also score against the noise-free movement
 (``*_clean``); velocity-profile cells add the *timing floor* (the true path replayed with
 the timing a method can know: the representative's, the neighbours' blended progress, or
@@ -303,8 +301,8 @@ CANDIDATES = ("default", "task_ends", "similarity", "conditioned", "registered")
 TIMINGS = {"default": "mean_timing", "conditioned": "neighbour_timing",
            "registered": "mean_timing"}
 #: Methods with a modulated column: the representative's CP modulated to the other training
-#: movements (the latent ones share it within one latent space; ``default``: each one's
-#: own neighbour-conditioned CP, ``run_latent_pipeline``'s ``modulation``).
+#: movements (the latent ones share it within one latent space; ``default``:
+#: ``run_latent_pipeline``'s default ``modulation``).
 MODULATED_METHODS = ("paper", "default", "task_ends", "similarity", "conditioned", "registered",
                      "pca", "joint_dmp")
 
@@ -954,10 +952,8 @@ class GeneralisationReport:
             "parameters; *task (plane)*: task error over the two coordinates the task "
             "varies in; *modulated*: the other training movements from the representative's "
             "CP, carried to each one's latent endpoints by the scaled forcing (paper, "
-            "task_ends) or the similarity (similarity, conditioned, registered, pca); "
-            "default: each from a CP fitted to the blend of its two nearest other training "
-            "movements (run_latent_pipeline's modulation='conditioned'; the movement itself "
-            "never seen), carried by the similarity. GPLVM fits: "
+            "task_ends) or the similarity (similarity, conditioned, registered, default, "
+            "pca). GPLVM fits: "
             "L-BFGS, at most "
             f"{self.settings['max_steps']} steps.",
             "",

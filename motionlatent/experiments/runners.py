@@ -81,7 +81,7 @@ def grid_runner(setup: ExperimentSetup, output_dir: str | Path, *, plots: bool =
 
 def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, representative: int,
                       held_out: int, interpolation: str = "conditioned",
-                      modulation: str = "conditioned",
+                      modulation: str = "representative",
                       register_time: bool | str = "auto", interpolate_in_task_space: bool = True,
                       period: float | None = None, plots: bool = True, title: str | None = None, plot_format: str = "png"
                       ) -> tuple[PipelineResult, Robot]:
