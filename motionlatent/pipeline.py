@@ -658,9 +658,9 @@ def _run_latent_pipeline(
         warnings.warn(
             f"{name}: the interpolated movement's latents are far from the training latents "
             f"(mean mapping confidence {confidence:.3g} < {LOW_CONFIDENCE}; GPLVM "
-            f"length-scale {float(model.lengthscale.detach()):.3g}): the decoder pulls the new movement "
-            "towards its prior mean, the data mean (a constant pose where the confidence is "
-            "0). The latent space does not connect the two neighbours.",
+            f"length-scale {float(model.lengthscale.detach()):.3g}): the decoder pulls the new "
+            "movement towards its prior mean, the data mean (a constant pose where the "
+            "confidence is 0). The latent space does not connect the two neighbours.",
             stacklevel=3)
 
     # 6.-7. Back to joint space (GPLVM mean), each movement's own timing, and task space

@@ -83,7 +83,8 @@ def trajectory_runner(setup: ExperimentSetup, output_dir: str | Path, *, represe
                       held_out: int, interpolation: str = "conditioned",
                       modulation: str = "representative",
                       register_time: bool | str = "auto", interpolate_in_task_space: bool = True,
-                      period: float | None = None, plots: bool = True, title: str | None = None, plot_format: str = "png"
+                      period: float | None = None, plots: bool = True, title: str | None = None,
+                      plot_format: str = "png"
                       ) -> tuple[PipelineResult, Robot]:
     """The seven steps on task-space movements (``run_pipeline``, its arguments); plots
     ``trajectories.<format>``."""
