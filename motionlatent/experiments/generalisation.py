@@ -867,16 +867,14 @@ class GeneralisationReport:
             family, variation = key.split("/")
             mine = cell["methods"].get(candidate, {}).get("interpolated", {})
             for space in ("joint", "task"):
-                base = {b: cell["methods"][b]["interpolated"][space]["mean"]
-                        for b in BASELINES if b in cell["methods"]
-                        and space in cell["methods"][b]["interpolated"]}
-                if space not in mine or not base:
+                won = _won(cell, candidate, space)
+                if won is None:
                     continue
-                best = min(base, key=base.get)
+                ours, best, theirs = won
                 checks.append({
                     "target": f"{key}: mean {space} nMSE <= best baseline's",
-                    "value": f"{mine[space]['mean']:.3g} vs {best} {base[best]:.3g}",
-                    "passed": mine[space]["mean"] <= base[best]})
+                    "value": f"{ours:.3g} vs {best} {theirs:.3g}",
+                    "passed": ours <= theirs})
             if family in ("parallel_radial", "parallel_long") and variation == "clean":
                 for column in ("modulated", "interpolated"):
                     for space in ("joint", "task"):
@@ -930,9 +928,7 @@ class GeneralisationReport:
                 if "joint" not in cols:
                     return "n/a"
                 return f"{cols['joint']['mean']:.3g} / {cols['task']['mean']:.3g}"
-            base = {b: cell["methods"][b]["interpolated"]["joint"]["mean"] for b in BASELINES
-                    if b in cell["methods"] and "joint" in cell["methods"][b]["interpolated"]}
-            best = min(base, key=base.get) if base else None
+            best = (_best_baseline(cell, "joint") or (None,))[0]
             lines.append(f"| {key} | " + " | ".join(pair(m) for m in shown) + " | "
                          f"{'n/a' if best is None else best + ' ' + pair(best)} | "
                          f"{cell['winner']['joint']} / {cell['winner']['task']} |")
@@ -1115,16 +1111,25 @@ def _seed_range(report: GeneralisationReport) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if contiguous else ", ".join(map(str, seeds))
 
 
+def _best_baseline(cell: dict[str, Any], space: str) -> tuple[str, float] | None:
+    """``(name, mean)`` of the baseline with the lowest mean interpolated nMSE in ``space``
+    of one summary cell (the first on ties), or ``None`` where no baseline ran."""
+    base = {b: cell["methods"][b]["interpolated"][space]["mean"] for b in BASELINES
+            if b in cell["methods"] and space in cell["methods"][b]["interpolated"]}
+    if not base:
+        return None
+    best = min(base, key=base.get)
+    return best, base[best]
+
+
 def _won(cell: dict[str, Any], candidate: str, space: str) -> tuple[float, str, float] | None:
     """``(candidate's mean, best baseline, its mean)`` of one cell's interpolated nMSE in
     ``space``, or ``None`` where either is missing."""
     mine = cell["methods"].get(candidate, {}).get("interpolated", {}).get(space)
-    base = {b: cell["methods"][b]["interpolated"][space]["mean"] for b in BASELINES
-            if b in cell["methods"] and space in cell["methods"][b]["interpolated"]}
-    if mine is None or not base:
+    best = _best_baseline(cell, space)
+    if mine is None or best is None:
         return None
-    best = min(base, key=base.get)
-    return mine["mean"], best, base[best]
+    return mine["mean"], *best
 
 
 def compare_reports(reference: GeneralisationReport, other: GeneralisationReport,
