@@ -41,7 +41,13 @@ from torch.optim.lbfgs import _strong_wolfe  # torch's line search, reused uncha
 
 from motionlatent import devices
 
-__all__ = ["CompactLBFGS"]
+__all__ = ["CompactLBFGS", "DENSE_MAX_PARAMETERS_PER_PAIR", "INVERSE_HESSIAN_FORMS"]
+
+#: ``CompactLBFGS(inverse_hessian=...)``: the forms of the inverse-Hessian product.
+INVERSE_HESSIAN_FORMS = ("auto", "compact", "dense", "bfgs")
+#: ``inverse_hessian="auto"`` keeps the product dense up to this many parameters per
+#: history pair (module docstring; measured in ``scripts/benchmarks/NOTES.md``).
+DENSE_MAX_PARAMETERS_PER_PAIR = 1.0
 
 
 class CompactLBFGS(torch.optim.LBFGS):
@@ -56,7 +62,34 @@ class CompactLBFGS(torch.optim.LBFGS):
         tolerance_change: stop when the step or the loss change is below this.
         history_size: stored curvature pairs.
         line_search_fn: ``"strong_wolfe"`` or ``None`` (fixed step ``lr``).
+        inverse_hessian: how the inverse-Hessian product is formed (module docstring):
+            ``"compact"`` (L-BFGS, the newest ``history_size`` pairs), ``"dense"`` (the
+            same product kept as two ``n x n`` matrices: torch's iterates while at most
+            ``history_size`` pairs are stored, every pair kept after that), ``"bfgs"``
+            (dense BFGS) or ``"auto"`` (default): ``"dense"`` when the ``n`` flat
+            parameters number at most ``DENSE_MAX_PARAMETERS_PER_PAIR * history_size``,
+            else ``"compact"``. The form is fixed at a step's first iteration of a fresh
+            history and saved in the state, so a loaded state continues in its own form.
     """
+
+    def __init__(self, params, lr: float = 1, max_iter: int = 20, max_eval: int | None = None,
+                 tolerance_grad: float = 1e-7, tolerance_change: float = 1e-9,
+                 history_size: int = 100, line_search_fn: str | None = None,
+                 inverse_hessian: str = "auto") -> None:
+        if inverse_hessian not in INVERSE_HESSIAN_FORMS:
+            raise ValueError(f"inverse_hessian must be one of {INVERSE_HESSIAN_FORMS}, "
+                             f"got {inverse_hessian!r}")
+        super().__init__(params, lr=lr, max_iter=max_iter, max_eval=max_eval,
+                         tolerance_grad=tolerance_grad, tolerance_change=tolerance_change,
+                         history_size=history_size, line_search_fn=line_search_fn)
+        self.inverse_hessian = inverse_hessian
+
+    def _form(self, num_parameters: int, history: int) -> str:
+        """The product's form for a fresh history (``"auto"`` resolved by size)."""
+        if self.inverse_hessian != "auto":
+            return self.inverse_hessian
+        dense = num_parameters <= DENSE_MAX_PARAMETERS_PER_PAIR * history
+        return "dense" if dense else "compact"
 
     _scale: torch.Tensor | None = None  # (n,) per-entry scales of the flat parameters
     # (parameter versions, loss, flat gradient, flat parameters) where the last step ended;
@@ -152,6 +185,60 @@ class CompactLBFGS(torch.optim.LBFGS):
         p = R_inv.T @ rhs
         coefficients = torch.stack((p, u.mul_(-gamma)), dim=1).reshape(-1)  # p_i, -gamma u_i
         return torch.addmv(g, pairs.T, coefficients, beta=gamma)
+
+    @staticmethod
+    def _dense_inverse_hessian_times(
+        state: dict,
+        g: torch.Tensor,
+        gamma: float,
+        form: str,
+        pair: tuple[torch.Tensor, torch.Tensor, float] | None = None,
+    ) -> torch.Tensor:
+        """``H g`` from dense matrices (module docstring), after absorbing ``pair = (s, y, s^T y)``.
+
+        ``state["dense"] (k, n, n)`` holds ``[A, B]`` (``form="dense"``, ``H = gamma A + B``)
+        or ``[H]`` (``"bfgs"``, started at ``gamma I`` from the first pair). A pair updates
+        each matrix ``X`` to ``V^T X V (+ rho s s^T for B and H)``, ``V = I - rho y s^T``,
+        ``rho = 1 / s^T y``: with ``x = X y`` that is the symmetric rank-two update
+        ``X + s w^T + w s^T``, ``w = (c / 2) s - rho x``, ``c = rho^2 y^T x (+ rho)``. One
+        pass over the matrices gives ``X y`` and ``X g`` (the new product follows from
+        them), one more updates them in place.
+        """
+        if pair is None:
+            X = state["dense"]
+            k, n, _ = X.shape
+            products = (X.view(k * n, n) @ g).view(k, n)
+        else:
+            s, y, sy = pair
+            n = s.numel()
+            if state.get("dense") is None:
+                if form == "dense":  # A_0 = I, B_0 = 0
+                    X = s.new_zeros(2, n, n)
+                    X[0].diagonal().fill_(1.0)
+                else:  # Nocedal & Wright (6.20): H_0 = (s^T y / y^T y) I
+                    X = s.new_zeros(1, n, n)
+                    X[0].diagonal().fill_(gamma)
+                state["dense"] = X
+            X = state["dense"]
+            k = X.shape[0]
+            rho = 1.0 / sy
+            Xyg = (X.view(k * n, n) @ torch.stack((y, g), dim=1)).view(k, n, 2)
+            Xy, Xg = Xyg[..., 0], Xyg[..., 1]
+            yXy_Xyg = Xy @ torch.stack((y, g), dim=1)  # (k, 2): y^T X y, y^T X g
+            c = yXy_Xyg[:, 0] * rho * rho
+            c[-1] += rho  # the rho s s^T term: B's, or H's
+            sg = s.dot(g)
+            # V^T X V g = Xg - rho s (y^T X g) - rho (X y)(s^T g) + c (s^T g) s
+            products = Xg.sub(Xy * (rho * sg)).add_(
+                s * (c * sg - rho * yXy_Xyg[:, 1]).unsqueeze(1))
+            w = (s * (0.5 * c).unsqueeze(1)).sub_(Xy, alpha=rho)  # (k, n)
+            left = torch.stack((s.expand(k, n), w), dim=2)  # (k, n, 2)
+            right = torch.stack((w, s.expand(k, n)), dim=1)  # (k, 2, n)
+            X.baddbmm_(left, right)
+            state["num_pairs"] = state.get("num_pairs", 0) + 1
+        if k == 1:
+            return products[0]
+        return products[1].add_(products[0], alpha=gamma)
 
     @staticmethod
     def _live_copies(state: dict, first: int, m: int) -> dict[str, torch.Tensor]:
@@ -272,7 +359,8 @@ class CompactLBFGS(torch.optim.LBFGS):
             g_scaled = flat_grad if scale is None else flat_grad * scale
             if state["n_iter"] == 1:
                 d_scaled = g_scaled.neg()
-                state.update(first=0, num_pairs=0)
+                state.update(first=0, num_pairs=0, dense=None,
+                             inverse_hessian=self._form(g_scaled.numel(), history))
                 gamma = 1.0
             else:
                 y = flat_grad.sub(prev_flat_grad)
@@ -284,7 +372,12 @@ class CompactLBFGS(torch.optim.LBFGS):
                 if ys > 1e-10:  # torch's curvature condition for storing a pair
                     pair = (s, y)
                     gamma = ys / yy
-                if pair is not None or state.get("num_pairs", 0):
+                form = state.get("inverse_hessian", "compact")  # older states: compact
+                if form != "compact" and (pair is not None or state.get("num_pairs", 0)):
+                    d_scaled = self._dense_inverse_hessian_times(
+                        state, g_scaled, gamma, form, None if pair is None else (s, y, ys)
+                    ).neg_()
+                elif pair is not None or state.get("num_pairs", 0):
                     d_scaled = self._inverse_hessian_times(
                         state, g_scaled, gamma, history, pair
                     ).neg_()
