@@ -222,19 +222,21 @@ class CompactLBFGS(torch.optim.LBFGS):
             X = state["dense"]
             k = X.shape[0]
             rho = 1.0 / sy
-            Xyg = (X.view(k * n, n) @ torch.stack((y, g), dim=1)).view(k, n, 2)
-            Xy, Xg = Xyg[..., 0], Xyg[..., 1]
-            yXy_Xyg = Xy @ torch.stack((y, g), dim=1)  # (k, 2): y^T X y, y^T X g
-            c = yXy_Xyg[:, 0] * rho * rho
+            # Two matrix-vector products, not one product with (y, g) as columns: torch's
+            # (MKL's) (k n, n) x (n, 2) product took twice as long as two (0.93 ms against
+            # 0.49 at n = 515, k = 2).
+            flat = X.view(k * n, n)
+            Xy, Xg = (flat @ y).view(k, n), (flat @ g).view(k, n)
+            yXy, yXg = Xy @ y, Xy @ g  # (k,) each; y^T X g = (X y)^T g: X is symmetric
+            c = yXy.mul_(rho * rho)
             c[-1] += rho  # the rho s s^T term: B's, or H's
             sg = s.dot(g)
-            # V^T X V g = Xg - rho s (y^T X g) - rho (X y)(s^T g) + c (s^T g) s
-            products = Xg.sub(Xy * (rho * sg)).add_(
-                s * (c * sg - rho * yXy_Xyg[:, 1]).unsqueeze(1))
-            w = (s * (0.5 * c).unsqueeze(1)).sub_(Xy, alpha=rho)  # (k, n)
-            left = torch.stack((s.expand(k, n), w), dim=2)  # (k, n, 2)
-            right = torch.stack((w, s.expand(k, n)), dim=1)  # (k, 2, n)
-            X.baddbmm_(left, right)
+            # V^T X V g = X g - rho (s^T g) X y + (c s^T g - rho y^T X g) s
+            products = Xg.addcmul_(Xy, sg.mul(-rho)).addcmul_(
+                (c * sg).sub_(yXg, alpha=rho).unsqueeze(1), s)
+            w = torch.addcmul(Xy.mul(-rho), c.mul_(0.5).unsqueeze(1), s)  # (k, n)
+            s_k = s.expand(k, n)
+            X.baddbmm_(torch.stack((s_k, w), dim=2), torch.stack((w, s_k), dim=1))
             state["num_pairs"] = state.get("num_pairs", 0) + 1
         if k == 1:
             return products[0]
@@ -277,6 +279,17 @@ class CompactLBFGS(torch.optim.LBFGS):
                 # A new dict: the optimizer's own state is left alone.
                 state_dict["state"][key] = {**param_state, **live, "first": 0}
         return state_dict
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        """torch's ``load_state_dict``, keeping the saved form's name a string.
+
+        torch casts a state's values by type and rebuilds any iterable, a string included,
+        as a generator; the form (``"compact"``, ``"dense"``, ``"bfgs"``) is put back.
+        """
+        super().load_state_dict(state_dict)
+        for key, saved in state_dict["state"].items():
+            if "inverse_hessian" in saved:
+                self.state[self._params[key]]["inverse_hessian"] = saved["inverse_hessian"]
 
     def _versions(self) -> tuple[tuple[int, int], ...]:
         """Identity and in-place version of every parameter: equal means untouched."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 
 import pytest
 import torch
@@ -211,3 +212,134 @@ def test_scale_parameters_rejects_foreign_tensors_and_bad_scales() -> None:
         optimizer.scale_parameters({torch.zeros(2, requires_grad=True): 2.0})
     with pytest.raises(ValueError, match="positive and finite"):
         optimizer.scale_parameters({x: 0.0})
+
+
+def _bfgs(S: list[torch.Tensor], Y: list[torch.Tensor], g: torch.Tensor) -> torch.Tensor:
+    """H g by textbook BFGS (Nocedal & Wright eq. 6.17, H_0 by eq. 6.20), explicit matrices."""
+    n = g.numel()
+    H = S[0].dot(Y[0]) / Y[0].dot(Y[0]) * torch.eye(n, dtype=g.dtype)
+    for s, y in zip(S, Y):
+        rho = 1.0 / y.dot(s)
+        V = torch.eye(n, dtype=g.dtype) - rho * torch.outer(y, s)
+        H = V.T @ H @ V + rho * torch.outer(s, s)
+    return H @ g
+
+
+@pytest.mark.parametrize("form", ["dense", "bfgs"])
+def test_dense_products_equal_the_textbook_ones(form: str) -> None:
+    """``"dense"`` gives the two-loop recursion over every pair (gamma of the newest pair),
+    ``"bfgs"`` explicit BFGS; a step that stores no pair multiplies with those already in."""
+    g = torch.Generator().manual_seed(4)
+    n = 9
+    A = torch.randn(n, n, generator=g, dtype=F64)
+    hessian = A @ A.T + torch.eye(n, dtype=F64)
+    state: dict = {}
+    S, Y = [], []
+    for step in range(14):
+        gradient = torch.randn(n, generator=g, dtype=F64)
+        pair = None
+        if step % 4 != 3:
+            s = torch.randn(n, generator=g, dtype=F64)
+            y = hessian @ s + 0.1 * torch.randn(n, generator=g, dtype=F64)
+            pair = (s, y, float(s.dot(y)))
+            S, Y = S + [s], Y + [y]
+        gamma = float(S[-1].dot(Y[-1]) / Y[-1].dot(Y[-1]))
+        product = CompactLBFGS._dense_inverse_hessian_times(state, gradient, gamma, form, pair)
+        expected = two_loop(S, Y, gradient) if form == "dense" else _bfgs(S, Y, gradient)
+        torch.testing.assert_close(product, expected, rtol=1e-10, atol=1e-12)
+    assert state["num_pairs"] == len(S) == 11
+    assert state["dense"].shape == ((2 if form == "dense" else 1), n, n)
+
+
+def _fit(form: str, history: int, steps: int = 4, seed: int = 1,
+         cls: type = CompactLBFGS) -> tuple[torch.Tensor, torch.optim.Optimizer, torch.Tensor]:
+    """``steps`` steps of 5 iterations on ``_objective``: final x, optimizer, x per step."""
+    x, f = _problem(seed)
+    kwargs = {} if cls is torch.optim.LBFGS else {"inverse_hessian": form}
+    optimizer = cls([x], max_iter=5, history_size=history, line_search_fn="strong_wolfe",
+                    **kwargs)
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad()
+        loss = f()
+        loss.backward()
+        return loss
+
+    path = []
+    for _ in range(steps):
+        optimizer.step(closure)
+        path.append(x.detach().clone())
+    return x, optimizer, torch.stack(path)
+
+
+def test_dense_form_follows_torch_lbfgs_until_the_history_is_full() -> None:
+    """While no pair is dropped (history 40 > 20 iterations) ``"dense"`` is torch's L-BFGS;
+    with a history of 3 torch drops pairs and ``"dense"`` (which keeps them) departs."""
+    x, optimizer, dense = _fit("dense", history=40)
+    _, reference, torch_path = _fit("dense", history=40, cls=torch.optim.LBFGS)
+    torch.testing.assert_close(dense, torch_path, rtol=1e-9, atol=1e-11)
+    assert optimizer.state[x]["inverse_hessian"] == "dense"
+    assert optimizer.state[x]["n_iter"] == reference.state[reference._params[0]]["n_iter"] > 15
+    _, _, short_torch = _fit("dense", history=3, cls=torch.optim.LBFGS)
+    _, _, short_dense = _fit("dense", history=3)
+    assert (short_dense[-1] - short_torch[-1]).abs().max() > 1e-6
+    # BFGS is another method: same start, a different path, a comparable minimum.
+    _, _, bfgs = _fit("bfgs", history=40)
+    assert (bfgs[1] - dense[1]).abs().max() > 1e-6
+    assert float(_objective(bfgs[-1], 1)) == pytest.approx(float(_objective(dense[-1], 1)),
+                                                           rel=1e-6)
+
+
+def test_auto_form_is_dense_up_to_the_documented_size() -> None:
+    """``"auto"``: dense iff n <= DENSE_MAX_PARAMETERS_PER_PAIR * history (n = 12 here)."""
+    from motionlatent.training.lbfgs import DENSE_MAX_PARAMETERS_PER_PAIR
+
+    smallest_dense = math.ceil(12 / DENSE_MAX_PARAMETERS_PER_PAIR)
+    for history, expected in ((smallest_dense, "dense"), (smallest_dense - 1, "compact")):
+        x, optimizer, _ = _fit("auto", history=history, steps=1)
+        assert optimizer.state[x]["inverse_hessian"] == expected, history
+    for form in ("compact", "dense", "bfgs"):  # forced, whatever the size
+        x, optimizer, _ = _fit(form, history=2, steps=1)
+        assert optimizer.state[x]["inverse_hessian"] == form
+    with pytest.raises(ValueError, match="inverse_hessian"):
+        CompactLBFGS([x], inverse_hessian="full")
+
+
+@pytest.mark.parametrize("form", ["dense", "bfgs"])
+def test_dense_resume_from_state_dict_continues_the_same_iterates(form: str) -> None:
+    """A state saved on a dense form resumes in that form with the same matrices, even where
+    the new optimizer's own choice would differ, and continues the same iterates."""
+    def run(split: bool) -> torch.Tensor:
+        x, f = _problem(seed=2)
+        optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe",
+                                 inverse_hessian=form)
+
+        def closure() -> torch.Tensor:
+            optimizer.zero_grad()
+            loss = f()
+            loss.backward()
+            return loss
+
+        for step in range(5):
+            if split and step == 2:
+                buffer = io.BytesIO()
+                torch.save({"x": x.detach(), "opt": optimizer.state_dict()}, buffer)
+                buffer.seek(0)
+                saved = torch.load(buffer, weights_only=True)
+                x, f = _problem(seed=2)
+                with torch.no_grad():
+                    x.copy_(saved["x"])
+                # "auto" would pick compact for 12 parameters and 5 pairs: the state decides.
+                optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
+                                         line_search_fn="strong_wolfe")
+                optimizer.load_state_dict(saved["opt"])
+                loaded = optimizer.state[x]
+                assert loaded["inverse_hessian"] == form
+                assert torch.equal(loaded["dense"], saved["opt"]["state"][0]["dense"])
+            optimizer.step(closure)
+        assert optimizer.state[x]["inverse_hessian"] == form
+        return x.detach()
+
+    resumed, straight = run(True), run(False)
+    torch.testing.assert_close(resumed, straight, rtol=1e-9, atol=1e-11)
+    assert not torch.equal(straight, torch.zeros(12, dtype=F64))
