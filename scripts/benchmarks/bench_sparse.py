@@ -32,7 +32,9 @@ For each data set and N (PCA init, float64, one thread):
   ``--coarse-stride 50,10`` by several levels, coarsest first; the coarse fits' evaluations
   counted apart (per level too), their time in the trace's; ``--cpu-budget`` makes
   ``--fit-budget`` the process's CPU seconds (on a shared machine its wall seconds buy
-  less and less as the load grows);
+  less and less as the load grows); each level's CPU inside its evaluations and inside
+  the L-BFGS directions is recorded; ``--dense-per-pair`` sets ``CompactLBFGS``'s size
+  threshold for the dense inverse Hessian (``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR``);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
@@ -82,7 +84,8 @@ from motionlatent.data import read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.threads import set_num_threads
-from motionlatent.training import default_optimizer, fit_gplvm
+from motionlatent.training import CompactLBFGS, default_optimizer, fit_gplvm
+from motionlatent.training import lbfgs
 
 HERE = Path(__file__).resolve().parent
 PUMA_PLACEMENT = {"centre": (0.62, 0.0, -0.05), "plane_axes": ((0, 1, 0), (0, 0, 1))}
@@ -165,6 +168,10 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     of points in ``coarse["levels"]``) and their time is in every later trace entry.
     ``cpu_trace`` holds the process's CPU seconds at the same evaluations as ``trace``.
     ``cpu_budget``: ``budget_s`` is in the process's CPU seconds (else wall seconds).
+    Each level (and the full fit, ``evaluation_cpu_s`` / ``direction_cpu_s`` at the top)
+    also gets the CPU seconds inside its evaluations and inside ``CompactLBFGS``'s
+    inverse-Hessian products (by form: ``compact``, ``dense``), the products counted to
+    the model evaluated last.
     """
     trace: list[tuple[float, float]] = []
     cpu_trace: list[float] = []
@@ -173,27 +180,51 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     evaluate = cls.nll_and_gradient
     optimizer = (default_optimizer if history is None
                  else functools.partial(default_optimizer, history_size=history))
+    full = {"evaluation_cpu_s": 0.0, "direction_cpu_s": {}}
+    current = [full]  # the figures of the model evaluated last
+    products = {name: getattr(CompactLBFGS, name)
+                for name in ("_inverse_hessian_times", "_dense_inverse_hessian_times")}
+
+    def timed_product(name: str, form: str):
+        def product(*args, **kwargs):
+            began = time.process_time()
+            try:
+                return products[name](*args, **kwargs)
+            finally:
+                spent = current[0].setdefault("direction_cpu_s", {})
+                spent[form] = spent.get(form, 0.0) + time.process_time() - began
+        return staticmethod(product)
+
     load_start = os.getloadavg()
     cpu_start = time.process_time()
     start = time.perf_counter()
 
     def recorded(self):
+        began = time.process_time()
         value, gradients = evaluate(self)
+        spent = time.process_time() - began
         now = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
         if self is model:
             trace.append((now, float(value)))
             cpu_trace.append(cpu)
+            current[0] = full
         else:  # a coarse copy
             figures = dict(final_nll=float(value), wall_s=now, cpu_s=cpu)
             coarse.update(evaluations=coarse["evaluations"] + 1, **figures)
-            level = coarse["levels"].setdefault(str(self.num_data), {"evaluations": 0})
+            level = coarse["levels"].setdefault(
+                str(self.num_data), {"evaluations": 0, "evaluation_cpu_s": 0.0})
             level.update(evaluations=level["evaluations"] + 1, **figures)
+            current[0] = level
+        current[0]["evaluation_cpu_s"] += spent
         if (cpu if cpu_budget else now) > budget_s:  # out of time: a zero gradient ends the step
             gradients = {p: torch.zeros_like(g) for p, g in gradients.items()}
         return value, gradients
 
     cls.nll_and_gradient = recorded
+    CompactLBFGS._inverse_hessian_times = timed_product("_inverse_hessian_times", "compact")
+    CompactLBFGS._dense_inverse_hessian_times = timed_product("_dense_inverse_hessian_times",
+                                                              "dense")
     try:
         # One thread as everywhere in this benchmark: fit_gplvm's "auto" would give a model of
         # N >= 4096 points every core, and with two threads on the shared 2-core machine an
@@ -203,6 +234,8 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
                   coarse_min_rel_delta=coarse_min_rel_delta)
     finally:
         cls.nll_and_gradient = evaluate
+        for name, product in products.items():
+            setattr(CompactLBFGS, name, staticmethod(product))
     wall = time.perf_counter() - start
     cpu = time.process_time() - cpu_start
     with torch.no_grad():
@@ -217,6 +250,8 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         "coarse_stride": coarse_stride,
         "coarse": coarse if coarse_stride else None,
         "coarse_min_rel_delta": coarse_min_rel_delta,
+        "dense_max_parameters_per_pair": lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR,
+        **full,
         "evaluations": len(trace),
         "s_per_evaluation": wall / len(trace),
         "first_nll": trace[0][1],
@@ -314,6 +349,9 @@ def main() -> None:
     parser.add_argument("--coarse-stride", default=None,
                         help="fit_gplvm(coarse_stride=...) for the sparse fits: a stride, or "
                              "comma-separated levels, coarsest first (100,10)")
+    parser.add_argument("--dense-per-pair", type=float, default=None,
+                        help="CompactLBFGS's 'auto' threshold for the dense inverse Hessian "
+                             "(lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR; default the library's)")
     parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
                         help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
@@ -343,6 +381,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="N = 1000, 2000 only, short fits")
     parser.add_argument("--output", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
+    if args.dense_per_pair is not None:
+        lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR = args.dense_per_pair
     set_num_threads(1)
     torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
     sizes = [1000, 2000] if args.quick else [int(n) for n in args.sizes.split(",")]

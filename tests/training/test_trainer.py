@@ -10,14 +10,19 @@ from torch import nn
 
 from motionlatent.gplvm import GaussianPrior
 from motionlatent.training import (
+    CompactLBFGS,
     EarlyStopping,
     GPLVMLitModule,
     LitModule,
     ModelCheckpoint,
     Trainer,
+    default_optimizer,
 )
 
 adam = functools.partial(torch.optim.Adam, lr=0.05)
+#: The default L-BFGS with the compact product forced (the default picks the dense one for
+#: these 30-point models: 63 parameters, 600 pairs).
+compact_lbfgs = functools.partial(default_optimizer, inverse_hessian="compact")
 
 
 def test_lbfgs_fit_lowers_the_nll_and_counts_evaluations(make_model) -> None:
@@ -102,10 +107,12 @@ def test_seed_makes_fits_reproducible() -> None:
     assert fit(3) != fit(4)
 
 
-@pytest.mark.parametrize("optimizer", [None, adam], ids=["lbfgs", "adam"])
+@pytest.mark.parametrize("optimizer", [None, compact_lbfgs, adam],
+                         ids=["lbfgs", "compact_lbfgs", "adam"])
 def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     straight = make_model()
-    Trainer(max_steps=6, enable_progress_bar=False).fit(GPLVMLitModule(straight, optimizer))
+    straight_trainer = Trainer(max_steps=6, enable_progress_bar=False)
+    straight_trainer.fit(GPLVMLitModule(straight, optimizer))
 
     interrupted = make_model()
     first = Trainer(
@@ -118,10 +125,15 @@ def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     second = Trainer(max_steps=6, enable_progress_bar=False)
     second.fit(GPLVMLitModule(resumed, optimizer), ckpt_path=tmp_path / "last.ckpt")
     assert second.global_step == 6
-    if optimizer is None:
-        # L-BFGS resumes with compacted curvature buffers (other strides and alignments for
-        # the same products), so BLAS may round differently: same iterates to ~1e-13, as
-        # in test_lbfgs.test_resume_from_state_dict_continues_the_same_iterates.
+    if optimizer is not adam:
+        # L-BFGS resumes in the saved form (the default's automatic choice, or compact).
+        # The compact form resumes with compacted curvature buffers (other strides and
+        # alignments for the same products), so BLAS may round differently: same iterates
+        # to ~1e-13, as in test_lbfgs.test_resume_from_state_dict_continues_the_same_iterates.
+        forms = [trainer.optimizers[0].state[trainer.optimizers[0]._params[0]]["inverse_hessian"]
+                 for trainer in (straight_trainer, second)]
+        assert forms[0] == forms[1] == ("compact" if optimizer is compact_lbfgs
+                                        else CompactLBFGS([straight.Z])._form(63, 600))
         torch.testing.assert_close(resumed.Z, straight.Z, rtol=1e-9, atol=1e-11)
         assert resumed.nll().item() == pytest.approx(straight.nll().item(), rel=1e-11)
     else:  # Adam's state and update are elementwise: the same operations on the same bits
