@@ -46,8 +46,9 @@ __all__ = ["CompactLBFGS", "DENSE_MAX_PARAMETERS_PER_PAIR", "INVERSE_HESSIAN_FOR
 #: ``CompactLBFGS(inverse_hessian=...)``: the forms of the inverse-Hessian product.
 INVERSE_HESSIAN_FORMS = ("auto", "compact", "dense", "bfgs")
 #: ``inverse_hessian="auto"`` keeps the product dense up to this many parameters per
-#: history pair (module docstring; measured in ``scripts/benchmarks/NOTES.md``).
-DENSE_MAX_PARAMETERS_PER_PAIR = 1.0
+#: history pair: where one dense direction costs no more CPU than a compact one from a full
+#: history (measured at 600 pairs: level at n = 900; ``scripts/benchmarks/NOTES.md``).
+DENSE_MAX_PARAMETERS_PER_PAIR = 1.5
 
 
 class CompactLBFGS(torch.optim.LBFGS):
@@ -63,19 +64,20 @@ class CompactLBFGS(torch.optim.LBFGS):
         history_size: stored curvature pairs.
         line_search_fn: ``"strong_wolfe"`` or ``None`` (fixed step ``lr``).
         inverse_hessian: how the inverse-Hessian product is formed (module docstring):
-            ``"compact"`` (L-BFGS, the newest ``history_size`` pairs), ``"dense"`` (the
-            same product kept as two ``n x n`` matrices: torch's iterates while at most
-            ``history_size`` pairs are stored, every pair kept after that), ``"bfgs"``
-            (dense BFGS) or ``"auto"`` (default): ``"dense"`` when the ``n`` flat
-            parameters number at most ``DENSE_MAX_PARAMETERS_PER_PAIR * history_size``,
-            else ``"compact"``. The form is fixed at a step's first iteration of a fresh
-            history and saved in the state, so a loaded state continues in its own form.
+            ``"compact"`` (default: L-BFGS, the newest ``history_size`` pairs),
+            ``"dense"`` (the same product kept as two ``n x n`` matrices: torch's iterates
+            while at most ``history_size`` pairs are stored, every pair kept after that),
+            ``"bfgs"`` (dense BFGS) or ``"auto"``: ``"dense"`` when the ``n`` flat
+            parameters number at most ``DENSE_MAX_PARAMETERS_PER_PAIR * history_size``
+            (where its direction is the cheaper), else ``"compact"``. The form is fixed
+            at the first iteration of a fresh history and saved in the state, so a loaded
+            state continues in its own form whatever this argument says.
     """
 
     def __init__(self, params, lr: float = 1, max_iter: int = 20, max_eval: int | None = None,
                  tolerance_grad: float = 1e-7, tolerance_change: float = 1e-9,
                  history_size: int = 100, line_search_fn: str | None = None,
-                 inverse_hessian: str = "auto") -> None:
+                 inverse_hessian: str = "compact") -> None:
         if inverse_hessian not in INVERSE_HESSIAN_FORMS:
             raise ValueError(f"inverse_hessian must be one of {INVERSE_HESSIAN_FORMS}, "
                              f"got {inverse_hessian!r}")

@@ -33,8 +33,9 @@ For each data set and N (PCA init, float64, one thread):
   counted apart (per level too), their time in the trace's; ``--cpu-budget`` makes
   ``--fit-budget`` the process's CPU seconds (on a shared machine its wall seconds buy
   less and less as the load grows); each level's CPU inside its evaluations and inside
-  the L-BFGS directions is recorded; ``--dense-per-pair`` sets ``CompactLBFGS``'s size
-  threshold for the dense inverse Hessian (``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR``);
+  the L-BFGS directions is recorded; ``--inverse-hessian`` sets ``CompactLBFGS``'s
+  direction form (``auto``: dense on the levels of at most
+  ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per pair);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
@@ -159,7 +160,8 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
                history: int | None = None, coarse_stride: int | list[int] | None = None,
-               coarse_min_rel_delta: float | None = None, cpu_budget: bool = False) -> dict:
+               coarse_min_rel_delta: float | None = None, cpu_budget: bool = False,
+               inverse_hessian: str = "compact") -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
@@ -168,6 +170,7 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     of points in ``coarse["levels"]``) and their time is in every later trace entry.
     ``cpu_trace`` holds the process's CPU seconds at the same evaluations as ``trace``.
     ``cpu_budget``: ``budget_s`` is in the process's CPU seconds (else wall seconds).
+    ``inverse_hessian``: ``CompactLBFGS``'s direction form.
     Each level (and the full fit, ``evaluation_cpu_s`` / ``direction_cpu_s`` at the top)
     also gets the CPU seconds inside its evaluations and inside ``CompactLBFGS``'s
     inverse-Hessian products (by form: ``compact``, ``dense``), the products counted to
@@ -178,8 +181,8 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     coarse: dict = {"evaluations": 0, "levels": {}}
     cls = type(model)
     evaluate = cls.nll_and_gradient
-    optimizer = (default_optimizer if history is None
-                 else functools.partial(default_optimizer, history_size=history))
+    optimizer = functools.partial(default_optimizer, inverse_hessian=inverse_hessian,
+                                  **({} if history is None else {"history_size": history}))
     full = {"evaluation_cpu_s": 0.0, "direction_cpu_s": {}}
     current = [full]  # the figures of the model evaluated last
     products = {name: getattr(CompactLBFGS, name)
@@ -250,6 +253,7 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         "coarse_stride": coarse_stride,
         "coarse": coarse if coarse_stride else None,
         "coarse_min_rel_delta": coarse_min_rel_delta,
+        "inverse_hessian": inverse_hessian,
         "dense_max_parameters_per_pair": lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR,
         **full,
         "evaluations": len(trace),
@@ -349,9 +353,11 @@ def main() -> None:
     parser.add_argument("--coarse-stride", default=None,
                         help="fit_gplvm(coarse_stride=...) for the sparse fits: a stride, or "
                              "comma-separated levels, coarsest first (100,10)")
-    parser.add_argument("--dense-per-pair", type=float, default=None,
-                        help="CompactLBFGS's 'auto' threshold for the dense inverse Hessian "
-                             "(lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR; default the library's)")
+    parser.add_argument("--inverse-hessian", default="compact",
+                        choices=("compact", "auto", "dense", "bfgs"),
+                        help="CompactLBFGS(inverse_hessian=...) for the L-BFGS fits ('auto': "
+                             "dense on the levels small enough, lbfgs.DENSE_MAX_PARAMETERS_"
+                             "PER_PAIR)")
     parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
                         help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
@@ -381,8 +387,6 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="N = 1000, 2000 only, short fits")
     parser.add_argument("--output", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
-    if args.dense_per_pair is not None:
-        lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR = args.dense_per_pair
     set_num_threads(1)
     torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
     sizes = [1000, 2000] if args.quick else [int(n) for n in args.sizes.split(",")]
@@ -441,7 +445,8 @@ def main() -> None:
                                           scale_data=scale_data)
                 figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
                                             args.history, coarse_stride,
-                                            args.coarse_min_rel_delta, args.cpu_budget)
+                                            args.coarse_min_rel_delta, args.cpu_budget,
+                                            args.inverse_hessian)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
                                               if k not in ("trace", "cpu_trace")})
                 if args.peers and N in peer_sizes:

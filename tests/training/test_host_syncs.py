@@ -96,12 +96,13 @@ def test_sync_interval_defaults(make_model) -> None:
         Trainer(sync_every_n_steps=0)
 
 
-def test_lbfgs_host_reads_per_iteration_are_bounded(make_model, sync_free,
-                                                    monkeypatch) -> None:
+@pytest.mark.parametrize("form", ["compact", "dense"])
+def test_lbfgs_host_reads_per_iteration_are_bounded(make_model, sync_free, monkeypatch,
+                                                    form) -> None:
     model = make_model()
     params = list(model.parameters())
     optimizer = CompactLBFGS(params, lr=1.0, max_iter=20, history_size=100,
-                             line_search_fn="strong_wolfe")
+                             line_search_fn="strong_wolfe", inverse_hessian=form)
     read_backs = []
     original = devices.read_back
     monkeypatch.setattr(devices, "read_back",

@@ -329,7 +329,7 @@ def test_dense_resume_from_state_dict_continues_the_same_iterates(form: str) -> 
                 x, f = _problem(seed=2)
                 with torch.no_grad():
                     x.copy_(saved["x"])
-                # "auto" would pick compact for 12 parameters and 5 pairs: the state decides.
+                # The new optimizer's own form is the default, compact: the state decides.
                 optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
                                          line_search_fn="strong_wolfe")
                 optimizer.load_state_dict(saved["opt"])

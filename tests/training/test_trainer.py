@@ -10,7 +10,6 @@ from torch import nn
 
 from motionlatent.gplvm import GaussianPrior
 from motionlatent.training import (
-    CompactLBFGS,
     EarlyStopping,
     GPLVMLitModule,
     LitModule,
@@ -20,9 +19,8 @@ from motionlatent.training import (
 )
 
 adam = functools.partial(torch.optim.Adam, lr=0.05)
-#: The default L-BFGS with the compact product forced (the default picks the dense one for
-#: these 30-point models: 63 parameters, 600 pairs).
-compact_lbfgs = functools.partial(default_optimizer, inverse_hessian="compact")
+#: The default L-BFGS with the dense inverse Hessian (63 parameters, 600 pairs).
+dense_lbfgs = functools.partial(default_optimizer, inverse_hessian="dense")
 
 
 def test_lbfgs_fit_lowers_the_nll_and_counts_evaluations(make_model) -> None:
@@ -107,8 +105,8 @@ def test_seed_makes_fits_reproducible() -> None:
     assert fit(3) != fit(4)
 
 
-@pytest.mark.parametrize("optimizer", [None, compact_lbfgs, adam],
-                         ids=["lbfgs", "compact_lbfgs", "adam"])
+@pytest.mark.parametrize("optimizer", [None, dense_lbfgs, adam],
+                         ids=["lbfgs", "dense_lbfgs", "adam"])
 def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     straight = make_model()
     straight_trainer = Trainer(max_steps=6, enable_progress_bar=False)
@@ -126,14 +124,13 @@ def test_resume_continues_exactly(make_model, tmp_path, optimizer) -> None:
     second.fit(GPLVMLitModule(resumed, optimizer), ckpt_path=tmp_path / "last.ckpt")
     assert second.global_step == 6
     if optimizer is not adam:
-        # L-BFGS resumes in the saved form (the default's automatic choice, or compact).
-        # The compact form resumes with compacted curvature buffers (other strides and
+        # L-BFGS resumes in the saved form (the default compact one, or dense). The
+        # compact form resumes with compacted curvature buffers (other strides and
         # alignments for the same products), so BLAS may round differently: same iterates
         # to ~1e-13, as in test_lbfgs.test_resume_from_state_dict_continues_the_same_iterates.
         forms = [trainer.optimizers[0].state[trainer.optimizers[0]._params[0]]["inverse_hessian"]
                  for trainer in (straight_trainer, second)]
-        assert forms[0] == forms[1] == ("compact" if optimizer is compact_lbfgs
-                                        else CompactLBFGS([straight.Z])._form(63, 600))
+        assert forms[0] == forms[1] == ("dense" if optimizer is dense_lbfgs else "compact")
         torch.testing.assert_close(resumed.Z, straight.Z, rtol=1e-9, atol=1e-11)
         assert resumed.nll().item() == pytest.approx(straight.nll().item(), rel=1e-11)
     else:  # Adam's state and update are elementwise: the same operations on the same bits
