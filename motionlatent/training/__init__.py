@@ -34,6 +34,7 @@ from motionlatent.training.callbacks import (
     Timer,
 )
 from motionlatent.training.fit import (
+    COARSE_OPTIMIZER,
     LatentSpaceFitter,
     coarse_copy,
     fit_gplvm,
@@ -50,6 +51,7 @@ from motionlatent.training.seed import seed_everything
 from motionlatent.training.trainer import Trainer
 
 __all__ = [
+    "COARSE_OPTIMIZER",
     "CSVLogger",
     "Callback",
     "CompactLBFGS",

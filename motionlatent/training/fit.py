@@ -41,12 +41,17 @@ from motionlatent.training.callbacks import (
     TQDMProgressBar,
     interactive_output,
 )
-from motionlatent.training.gplvm_module import GPLVMLitModule, OptimizerFactory
+from motionlatent.training.gplvm_module import (
+    GPLVMLitModule,
+    OptimizerFactory,
+    default_optimizer,
+)
 from motionlatent.training.loggers import Logger
 from motionlatent.training.seed import seed_everything
 from motionlatent.training.trainer import Trainer
 
 __all__ = [
+    "COARSE_OPTIMIZER",
     "LatentSpaceFitter",
     "check_fitter",
     "coarse_copy",
@@ -58,6 +63,16 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: The coarse levels' optimizer under ``fit_gplvm(coarse_stride=..., optimizer=None)``: the
+#: default L-BFGS with ``inverse_hessian="auto"``, i.e. the dense inverse Hessian on levels of
+#: at most 1.5 parameters per history pair (the stride-50 level of the ``coarse_to_fine``
+#: benchmark: 603 parameters, 600 pairs), the compact one above. Measured on that benchmark
+#: in two interleaved pairs of runs: the coarse levels took 0.8 and 2.2 s less CPU (of
+#: 39-43 s; 45 fewer evaluations in the stride-50 level) and the full fit's bound at 50 s
+#: of CPU was no worse; the full fit keeps the compact default, which the dense form did
+#: not beat on the exact N = 256 fit (scripts/benchmarks/NOTES.md).
+COARSE_OPTIMIZER: OptimizerFactory = functools.partial(default_optimizer, inverse_hessian="auto")
 
 
 def fit_gplvm(
@@ -136,6 +151,8 @@ def fit_gplvm(
             ``(10, 2)`` spent 150 s in its stride-2 level). On two other draws of the
             data the stride-10 level again ended lower from the stride-50 one, but took
             1.4-1.8x the CPU (scripts/benchmarks/NOTES.md, fifth pass).
+            With ``optimizer=None`` the coarse levels are fitted by :data:`COARSE_OPTIMIZER`
+            (the default L-BFGS with the dense inverse Hessian where it is the cheaper).
         coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at
@@ -167,7 +184,8 @@ def fit_gplvm(
         # The coarser levels, as strides of the coarse copy: its every (s / stride)-th point
         # is the model's every s-th (_coarse_levels checked that stride divides s).
         inner = tuple(s // stride for s in strides[:-1]) or None
-        fit_gplvm(coarse, optimizer=optimizer, max_steps=max_steps,
+        fit_gplvm(coarse, optimizer=COARSE_OPTIMIZER if optimizer is None else optimizer,
+                  max_steps=max_steps,
                   min_rel_delta=min_rel_delta if coarse_min_rel_delta is None
                   else coarse_min_rel_delta, patience=patience,
                   enable_progress_bar=enable_progress_bar, seed=seed,

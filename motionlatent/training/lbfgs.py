@@ -1,4 +1,4 @@
-"""``CompactLBFGS``: torch's L-BFGS with the inverse-Hessian product in compact form.
+"""``CompactLBFGS``: torch's L-BFGS with the inverse-Hessian product in compact (or dense) form.
 
 ``torch.optim.LBFGS`` applies the L-BFGS inverse Hessian with the two-loop recursion: four
 small tensor operations per stored pair, run one by one from Python, about 1.2 ms per
@@ -12,7 +12,26 @@ gives the same product from the stored pairs as matrices:
 with ``S, Y (m, n)`` the last ``m`` steps and gradient changes (oldest first),
 ``R = triu(S Y^T)``, ``D = diag(S Y^T)`` and ``gamma = s^T y / y^T y`` of the newest pair:
 a dozen operations whatever ``m`` is (``_inverse_hessian_times`` keeps ``R^-1``, ``Y Y^T``
-and ``D`` up to date one pair at a time).
+and ``D`` up to date one pair at a time). Per iteration it reads about ``4 m n + 3 m^2``
+numbers (the pairs and ``R^-1`` twice, ``Y Y^T`` once).
+
+Dense forms (``inverse_hessian=``). When ``n`` is not much larger than ``m`` the same
+product is cheaper from ``n x n`` matrices. With ``V = I - rho y s^T``, ``rho = 1 / s^T y``,
+L-BFGS's ``H_k`` (started from ``gamma_k I`` afresh at every iteration) is
+
+    H_k = gamma_k A_k + B_k,   A_k = V_k^T A_{k-1} V_k,   B_k = V_k^T B_{k-1} V_k + rho_k s_k s_k^T
+
+from ``A_0 = I``, ``B_0 = 0``. ``"dense"`` keeps ``A`` and ``B`` (4 n^2 numbers read per
+iteration: one pass for ``X y`` and ``X g``, one rank-two update in place), which gives
+torch's iterates up to rounding while at most ``history_size`` pairs are stored; a matrix
+cannot forget a pair, so past that it is L-BFGS with every pair kept. ``"bfgs"`` is dense
+BFGS (Nocedal & Wright eq. 6.17, ``H_0 = (s^T y / y^T y) I`` from the first pair, eq. 6.20):
+one matrix, 2 n^2 numbers. Measured (``scripts/benchmarks/NOTES.md``, one thread, 600
+pairs): one direction costs 1.6 ms dense against 3.4 ms compact at n = 515, level at
+n = 900, hence ``"auto"``'s threshold of 1.5 parameters per pair. On the exact GPLVM at
+N = 256 (515 parameters) ``"dense"`` cut the fit's CPU by 8 % (the evaluations dominate),
+short of the 10 % asked, and on an unconverged seed ended higher; ``"bfgs"`` needed 1.6-1.8x
+the evaluations. So ``"compact"`` is the default and the dense forms are options.
 
 The iterates live in one flat vector; a closure call copies a trial point into the
 parameters first. A step whose parameters are untouched since the previous step ended

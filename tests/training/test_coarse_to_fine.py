@@ -14,7 +14,13 @@ from motionlatent.gplvm import (
     SparseGPLVM,
     StochasticSparseGPLVM,
 )
-from motionlatent.training import coarse_copy, fit_gplvm, initialise_from_coarse
+from motionlatent.training import (
+    COARSE_OPTIMIZER,
+    CompactLBFGS,
+    coarse_copy,
+    fit_gplvm,
+    initialise_from_coarse,
+)
 
 
 def _sequences(num_sequences: int = 12, length: int = 40, data_dim: int = 8) -> torch.Tensor:
@@ -237,7 +243,8 @@ def test_multi_level_coarse_stride_is_single_levels_repeated(caplog) -> None:
                                                      "GPLVM (N=240"]
     manual = model()
     middle, index = coarse_copy(manual, 2)
-    fit_gplvm(middle, coarse_stride=3, **options)
+    # A coarse level is fitted by COARSE_OPTIMIZER: the middle level too, here by hand.
+    fit_gplvm(middle, coarse_stride=3, optimizer=COARSE_OPTIMIZER, **options)
     fit_gplvm(initialise_from_coarse(manual, middle, index), **options)
     with torch.no_grad():
         torch.testing.assert_close(staged.Z, manual.Z, rtol=1e-6, atol=1e-8)
@@ -265,3 +272,34 @@ def test_bad_coarse_levels_are_rejected_before_any_fit(levels, match) -> None:
     with pytest.raises(ValueError, match=match):
         fit_gplvm(model, coarse_stride=levels, enable_progress_bar=False)
     torch.testing.assert_close(model.Z.detach(), start, rtol=0, atol=0)
+
+
+def test_coarse_levels_use_the_dense_inverse_hessian_where_it_is_the_cheaper(monkeypatch):
+    """``optimizer=None``: the coarse levels get ``COARSE_OPTIMIZER`` ("auto": dense up to
+    1.5 parameters per pair), the full fit the compact default. With a history of 80 pairs:
+    the 40-point level (40 * 2 + 15 * 2 + 3 = 113 parameters) is dense, the 120-point one
+    (273) and the full fit compact."""
+    import functools
+
+    from motionlatent.training import default_optimizer, fit
+
+    used: list = []
+    for name, form in (("_inverse_hessian_times", "compact"),
+                       ("_dense_inverse_hessian_times", "dense")):
+        original = getattr(CompactLBFGS, name)
+
+        def counted(*args, _original=original, _form=form, **kwargs):
+            used.append((_form, args[1].numel()))
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(CompactLBFGS, name, staticmethod(counted))
+    monkeypatch.setattr(fit, "COARSE_OPTIMIZER",
+                        functools.partial(default_optimizer, inverse_hessian="auto",
+                                          history_size=80))
+    model = SparseGPLVM(_sequences(num_sequences=8, length=30), 2, num_inducing=15,
+                        sequence_lengths=[30] * 8)
+    with pytest.warns(UserWarning, match="max_steps"):
+        fit_gplvm(model, coarse_stride=(6, 2), max_steps=2, num_threads=1,
+                  enable_progress_bar=False)
+    forms = {n: {form for form, size in used if size == n} for _, n in used}
+    assert forms == {113: {"dense"}, 273: {"compact"}, 513: {"compact"}}
