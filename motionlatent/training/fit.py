@@ -66,8 +66,9 @@ log = logging.getLogger(__name__)
 
 #: The coarse levels' optimizer under ``fit_gplvm(coarse_stride=..., optimizer=None)``: the
 #: default L-BFGS with ``inverse_hessian="auto"``, i.e. the dense inverse Hessian on levels of
-#: at most 1.5 parameters per history pair (the stride-50 level of the ``coarse_to_fine``
-#: benchmark: 603 parameters, 600 pairs), the compact one above. Measured on that benchmark
+#: at most ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per history pair (the stride-50
+#: level of the ``coarse_to_fine`` benchmark: 603 parameters, 600 pairs), the compact one
+#: above. Measured on that benchmark
 #: in two interleaved pairs of runs: the coarse levels took 0.8 and 2.2 s less CPU (of
 #: 39-43 s; 45 fewer evaluations in the stride-50 level) and the full fit's bound at 50 s
 #: of CPU was no worse; the full fit keeps the compact default, which the dense form did
@@ -152,7 +153,7 @@ def fit_gplvm(
             data the stride-10 level again ended lower from the stride-50 one, but took
             1.4-1.8x the CPU (scripts/benchmarks/NOTES.md, fifth pass).
             With ``optimizer=None`` the coarse levels are fitted by :data:`COARSE_OPTIMIZER`
-            (the default L-BFGS with the dense inverse Hessian where it is the cheaper).
+            (the default L-BFGS, with the dense inverse Hessian on small levels).
         coarse_min_rel_delta: the coarse fits' plateau test (``None``: ``min_rel_delta``).
             Looser is sooner but may leave a worse basin: on the benchmark above 1e-5
             (against 1e-7) reached -3.4e5 in 18 s of CPU instead of 45, then stalled at

@@ -28,7 +28,8 @@ cannot forget a pair, so past that it is L-BFGS with every pair kept. ``"bfgs"``
 BFGS (Nocedal & Wright eq. 6.17, ``H_0 = (s^T y / y^T y) I`` from the first pair, eq. 6.20):
 one matrix, 2 n^2 numbers. Measured (``scripts/benchmarks/NOTES.md``, one thread, 600
 pairs): one direction costs 1.6 ms dense against 3.4 ms compact at n = 515, level at
-n = 900, hence ``"auto"``'s threshold of 1.5 parameters per pair. On the exact GPLVM at
+n = 900; ``"auto"`` goes dense only up to the largest size where a fit measured a win
+(``DENSE_MAX_PARAMETERS_PER_PAIR``: the coarse levels of ``fit_gplvm``). On the exact GPLVM at
 N = 256 (515 parameters) ``"dense"`` cut the fit's CPU by 8 % (the evaluations dominate),
 short of the 10 % asked, and on an unconverged seed ended higher; ``"bfgs"`` needed 1.6-1.8x
 the evaluations. So ``"compact"`` is the default and the dense forms are options.
@@ -65,9 +66,11 @@ __all__ = ["CompactLBFGS", "DENSE_MAX_PARAMETERS_PER_PAIR", "INVERSE_HESSIAN_FOR
 #: ``CompactLBFGS(inverse_hessian=...)``: the forms of the inverse-Hessian product.
 INVERSE_HESSIAN_FORMS = ("auto", "compact", "dense", "bfgs")
 #: ``inverse_hessian="auto"`` keeps the product dense up to this many parameters per
-#: history pair: where one dense direction costs no more CPU than a compact one from a full
-#: history (measured at 600 pairs: level at n = 900; ``scripts/benchmarks/NOTES.md``).
-DENSE_MAX_PARAMETERS_PER_PAIR = 1.5
+#: history pair: the largest size at which a whole fit measured the dense form's win (the
+#: stride-50 level of the ``coarse_to_fine`` benchmark: 603 parameters, 600 pairs). One
+#: direction alone is cheaper dense up to 1.5 per pair (level at n = 900 with 600 pairs),
+#: but no fit between was measured (rule and figures: ``scripts/benchmarks/NOTES.md``).
+DENSE_MAX_PARAMETERS_PER_PAIR = 1.005
 
 
 class CompactLBFGS(torch.optim.LBFGS):
@@ -88,7 +91,7 @@ class CompactLBFGS(torch.optim.LBFGS):
             while at most ``history_size`` pairs are stored, every pair kept after that),
             ``"bfgs"`` (dense BFGS) or ``"auto"``: ``"dense"`` when the ``n`` flat
             parameters number at most ``DENSE_MAX_PARAMETERS_PER_PAIR * history_size``
-            (where its direction is the cheaper), else ``"compact"``. The form is fixed
+            (the sizes where a fit measured its win), else ``"compact"``. The form is fixed
             at the first iteration of a fresh history and saved in the state, so a loaded
             state continues in its own form whatever this argument says.
     """
@@ -109,7 +112,8 @@ class CompactLBFGS(torch.optim.LBFGS):
         """The product's form for a fresh history (``"auto"`` resolved by size)."""
         if self.inverse_hessian != "auto":
             return self.inverse_hessian
-        dense = num_parameters <= DENSE_MAX_PARAMETERS_PER_PAIR * history
+        # Rounded: 1.005 * 600 is 602.99999999999989 in binary.
+        dense = num_parameters <= round(DENSE_MAX_PARAMETERS_PER_PAIR * history, 6)
         return "dense" if dense else "compact"
 
     _scale: torch.Tensor | None = None  # (n,) per-entry scales of the flat parameters

@@ -276,9 +276,9 @@ def test_bad_coarse_levels_are_rejected_before_any_fit(levels, match) -> None:
 
 def test_coarse_levels_use_the_dense_inverse_hessian_where_it_is_the_cheaper(monkeypatch):
     """``optimizer=None``: the coarse levels get ``COARSE_OPTIMIZER`` ("auto": dense up to
-    1.5 parameters per pair), the full fit the compact default. With a history of 80 pairs:
-    the 40-point level (40 * 2 + 15 * 2 + 3 = 113 parameters) is dense, the 120-point one
-    (273) and the full fit compact."""
+    ``DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per pair), the full fit the compact
+    default. With a history of 113 pairs: the 40-point level (40 * 2 + 15 * 2 + 3 = 113
+    parameters) is dense, the 120-point one (273) and the full fit compact."""
     import functools
 
     from motionlatent.training import default_optimizer, fit
@@ -295,7 +295,7 @@ def test_coarse_levels_use_the_dense_inverse_hessian_where_it_is_the_cheaper(mon
         monkeypatch.setattr(CompactLBFGS, name, staticmethod(counted))
     monkeypatch.setattr(fit, "COARSE_OPTIMIZER",
                         functools.partial(default_optimizer, inverse_hessian="auto",
-                                          history_size=80))
+                                          history_size=113))
     model = SparseGPLVM(_sequences(num_sequences=8, length=30), 2, num_inducing=15,
                         sequence_lengths=[30] * 8)
     with pytest.warns(UserWarning, match="max_steps"):

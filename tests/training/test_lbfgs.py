@@ -298,6 +298,9 @@ def test_auto_form_is_dense_up_to_the_documented_size() -> None:
     for history, expected in ((smallest_dense, "dense"), (smallest_dense - 1, "compact")):
         x, optimizer, _ = _fit("auto", history=history, steps=1)
         assert optimizer.state[x]["inverse_hessian"] == expected, history
+    optimizer = CompactLBFGS([x], inverse_hessian="auto")
+    # The coarse_to_fine benchmark's stride-50 level, on the threshold: dense.
+    assert optimizer._form(603, 600) == "dense" and optimizer._form(604, 600) == "compact"
     for form in ("compact", "dense", "bfgs"):  # forced, whatever the size
         x, optimizer, _ = _fit(form, history=2, steps=1)
         assert optimizer.state[x]["inverse_hessian"] == form
