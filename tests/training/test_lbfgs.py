@@ -170,20 +170,22 @@ def test_bad_line_search_is_rejected() -> None:
 
 
 
-def test_scaled_parameters_follow_the_rescaled_problem() -> None:
-    """``scale_parameters({p: c})`` gives the iterates of plain L-BFGS on ``p' = p / c``."""
+@pytest.mark.parametrize("form", ["compact", "dense"])
+def test_scaled_parameters_follow_the_rescaled_problem(form: str) -> None:
+    """``scale_parameters({p: c})`` gives the iterates of plain L-BFGS on ``p' = p / c``
+    (either form of the product works in the scaled variables)."""
     scale = torch.tensor([4.0] * 6 + [1.0] * 6, dtype=F64)
     x = torch.full((12,), 0.1, dtype=F64, requires_grad=True)
     head, tail = x[:6], x[6:]  # one parameter, two scales: split it into two leaves
     head = head.detach().clone().requires_grad_(True)
     tail = tail.detach().clone().requires_grad_(True)
     optimizer = CompactLBFGS([head, tail], max_iter=6, history_size=4,
-                             line_search_fn="strong_wolfe")
+                             line_search_fn="strong_wolfe", inverse_hessian=form)
     optimizer.scale_parameters({head: 4.0})
 
     x_scaled = (torch.full((12,), 0.1, dtype=F64) / scale).requires_grad_(True)
     reference = CompactLBFGS([x_scaled], max_iter=6, history_size=4,
-                             line_search_fn="strong_wolfe")
+                             line_search_fn="strong_wolfe", inverse_hessian=form)
 
     def closure() -> torch.Tensor:
         optimizer.zero_grad()
