@@ -68,11 +68,11 @@ log = logging.getLogger(__name__)
 #: default L-BFGS with ``inverse_hessian="auto"``, i.e. the dense inverse Hessian on levels of
 #: at most ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per history pair (the stride-50
 #: level of the ``coarse_to_fine`` benchmark: 603 parameters, 600 pairs), the compact one
-#: above. Measured on that benchmark
-#: in two interleaved pairs of runs: the coarse levels took 0.8 and 2.2 s less CPU (of
-#: 39-43 s; 45 fewer evaluations in the stride-50 level) and the full fit's bound at 50 s
-#: of CPU was no worse; the full fit keeps the compact default, which the dense form did
-#: not beat on the exact N = 256 fit (scripts/benchmarks/NOTES.md).
+#: above. Measured on that benchmark in three interleaved pairs of runs: the coarse levels
+#: took 0.7, 2.2 and 4.0 s less CPU (of 38-44 s; 45 fewer evaluations in the stride-50
+#: level) and the full fit's bound at 50 s of CPU was better; the full fit keeps the compact
+#: default, which the dense form did not beat on the exact N = 256 fit
+#: (scripts/benchmarks/NOTES.md).
 COARSE_OPTIMIZER: OptimizerFactory = functools.partial(default_optimizer, inverse_hessian="auto")
 
 

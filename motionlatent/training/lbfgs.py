@@ -28,11 +28,13 @@ cannot forget a pair, so past that it is L-BFGS with every pair kept. ``"bfgs"``
 BFGS (Nocedal & Wright eq. 6.17, ``H_0 = (s^T y / y^T y) I`` from the first pair, eq. 6.20):
 one matrix, 2 n^2 numbers. Measured (``scripts/benchmarks/NOTES.md``, one thread, 600
 pairs): one direction costs 1.6 ms dense against 3.4 ms compact at n = 515, level at
-n = 900; ``"auto"`` goes dense only up to the largest size where a fit measured a win
-(``DENSE_MAX_PARAMETERS_PER_PAIR``: the coarse levels of ``fit_gplvm``). On the exact GPLVM at
-N = 256 (515 parameters) ``"dense"`` cut the fit's CPU by 8 % (the evaluations dominate),
-short of the 10 % asked, and on an unconverged seed ended higher; ``"bfgs"`` needed 1.6-1.8x
-the evaluations. So ``"compact"`` is the default and the dense forms are options.
+n = 900. On the exact GPLVM at N = 256 (515 parameters) ``"dense"`` cut the fit's CPU by
+8 % (the evaluations dominate), short of the 10 % asked, and on an unconverged seed ended
+higher; ``"bfgs"`` needed 1.6-1.8x the evaluations. So ``"compact"`` is the default. On
+the coarse levels of ``fit_gplvm(coarse_stride=...)`` the dense form won (fewer evaluations
+and less CPU), so they use ``"auto"`` (``training.fit.COARSE_OPTIMIZER``), which goes dense
+only up to the largest size where a fit measured that win
+(``DENSE_MAX_PARAMETERS_PER_PAIR``).
 
 The iterates live in one flat vector; a closure call copies a trial point into the
 parameters first. A step whose parameters are untouched since the previous step ended
