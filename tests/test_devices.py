@@ -106,8 +106,8 @@ def test_pipeline_tensors_follow_the_requested_device(puma, monkeypatch, device,
     assert {t.device.type for t in _tensors(result)} == {"cpu"}
     # The sync-free likelihood path gives the CPU path's numbers up to rounding, which the
     # unconverged 4-step L-BFGS fit may grow: after CompactLBFGS's products were reordered
-    # (training.lbfgs, issue 15) the reaches' task errors differed by up to 1.8e-5 relative (2.9e-7
-    # absolute), 1e-12 before; a wrong path differs by far more than 1e-4.
+    # (training.lbfgs, issue 15) the reaches' task errors differed by up to 1.8e-5 relative
+    # (2.9e-7 absolute; 1e-12 before); a wrong path differs by far more than 1e-4.
     for column in ("fitted", "modulated", "interpolated"):
         torch.testing.assert_close(result.errors[column]["task"],
                                    reference.errors[column]["task"], rtol=1e-4, atol=1e-12)
