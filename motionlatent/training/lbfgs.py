@@ -1,4 +1,4 @@
-"""``CompactLBFGS``: torch's L-BFGS with the inverse-Hessian product in compact form.
+"""``CompactLBFGS``: torch's L-BFGS with the inverse-Hessian product in compact (or dense) form.
 
 ``torch.optim.LBFGS`` applies the L-BFGS inverse Hessian with the two-loop recursion: four
 small tensor operations per stored pair, run one by one from Python, about 1.2 ms per
@@ -12,7 +12,29 @@ gives the same product from the stored pairs as matrices:
 with ``S, Y (m, n)`` the last ``m`` steps and gradient changes (oldest first),
 ``R = triu(S Y^T)``, ``D = diag(S Y^T)`` and ``gamma = s^T y / y^T y`` of the newest pair:
 a dozen operations whatever ``m`` is (``_inverse_hessian_times`` keeps ``R^-1``, ``Y Y^T``
-and ``D`` up to date one pair at a time).
+and ``D`` up to date one pair at a time). Per iteration it reads about ``4 m n + 3 m^2``
+numbers (the pairs and ``R^-1`` twice, ``Y Y^T`` once).
+
+Dense forms (``inverse_hessian=``). When ``n`` is not much larger than ``m`` the same
+product is cheaper from ``n x n`` matrices. With ``V = I - rho y s^T``, ``rho = 1 / s^T y``,
+L-BFGS's ``H_k`` (started from ``gamma_k I`` afresh at every iteration) is
+
+    H_k = gamma_k A_k + B_k,   A_k = V_k^T A_{k-1} V_k,   B_k = V_k^T B_{k-1} V_k + rho_k s_k s_k^T
+
+from ``A_0 = I``, ``B_0 = 0``. ``"dense"`` keeps ``A`` and ``B`` (4 n^2 numbers read per
+iteration: one pass for ``X y`` and ``X g``, one rank-two update in place), which gives
+torch's iterates up to rounding while at most ``history_size`` pairs are stored; a matrix
+cannot forget a pair, so past that it is L-BFGS with every pair kept. ``"bfgs"`` is dense
+BFGS (Nocedal & Wright eq. 6.17, ``H_0 = (s^T y / y^T y) I`` from the first pair, eq. 6.20):
+one matrix, 2 n^2 numbers. Measured (``scripts/benchmarks/NOTES.md``, one thread, 600
+pairs): one direction costs 1.6 ms dense against 3.4 ms compact at n = 515, level at
+n = 900. On the exact GPLVM at N = 256 (515 parameters) ``"dense"`` cut the fit's CPU by
+8 % (the evaluations dominate), short of the 10 % asked, and on an unconverged seed ended
+higher; ``"bfgs"`` needed 1.6-1.8x the evaluations. So ``"compact"`` is the default. On
+the coarse levels of ``fit_gplvm(coarse_stride=...)`` the dense form won (fewer evaluations
+and less CPU), so they use ``"auto"`` (``training.fit.COARSE_OPTIMIZER``), which goes dense
+only up to the largest size where a fit measured that win
+(``DENSE_MAX_PARAMETERS_PER_PAIR``).
 
 The iterates live in one flat vector; a closure call copies a trial point into the
 parameters first. A step whose parameters are untouched since the previous step ended
@@ -41,7 +63,16 @@ from torch.optim.lbfgs import _strong_wolfe  # torch's line search, reused uncha
 
 from motionlatent import devices
 
-__all__ = ["CompactLBFGS"]
+__all__ = ["CompactLBFGS", "DENSE_MAX_PARAMETERS_PER_PAIR", "INVERSE_HESSIAN_FORMS"]
+
+#: ``CompactLBFGS(inverse_hessian=...)``: the forms of the inverse-Hessian product.
+INVERSE_HESSIAN_FORMS = ("auto", "compact", "dense", "bfgs")
+#: ``inverse_hessian="auto"`` keeps the product dense up to this many parameters per
+#: history pair: the largest size at which a whole fit measured the dense form's win (the
+#: stride-50 level of the ``coarse_to_fine`` benchmark: 603 parameters, 600 pairs). One
+#: direction alone is cheaper dense up to 1.5 per pair (level at n = 900 with 600 pairs),
+#: but no fit between was measured (rule and figures: ``scripts/benchmarks/NOTES.md``).
+DENSE_MAX_PARAMETERS_PER_PAIR = 1.005
 
 
 class CompactLBFGS(torch.optim.LBFGS):
@@ -56,7 +87,36 @@ class CompactLBFGS(torch.optim.LBFGS):
         tolerance_change: stop when the step or the loss change is below this.
         history_size: stored curvature pairs.
         line_search_fn: ``"strong_wolfe"`` or ``None`` (fixed step ``lr``).
+        inverse_hessian: how the inverse-Hessian product is formed (module docstring):
+            ``"compact"`` (default: L-BFGS, the newest ``history_size`` pairs),
+            ``"dense"`` (the same product kept as two ``n x n`` matrices: torch's iterates
+            while at most ``history_size`` pairs are stored, every pair kept after that),
+            ``"bfgs"`` (dense BFGS) or ``"auto"``: ``"dense"`` when the ``n`` flat
+            parameters number at most ``DENSE_MAX_PARAMETERS_PER_PAIR * history_size``
+            (the sizes where a fit measured its win), else ``"compact"``. The form is fixed
+            at the first iteration of a fresh history and saved in the state, so a loaded
+            state continues in its own form whatever this argument says.
     """
+
+    def __init__(self, params, lr: float = 1, max_iter: int = 20, max_eval: int | None = None,
+                 tolerance_grad: float = 1e-7, tolerance_change: float = 1e-9,
+                 history_size: int = 100, line_search_fn: str | None = None,
+                 inverse_hessian: str = "compact") -> None:
+        if inverse_hessian not in INVERSE_HESSIAN_FORMS:
+            raise ValueError(f"inverse_hessian must be one of {INVERSE_HESSIAN_FORMS}, "
+                             f"got {inverse_hessian!r}")
+        super().__init__(params, lr=lr, max_iter=max_iter, max_eval=max_eval,
+                         tolerance_grad=tolerance_grad, tolerance_change=tolerance_change,
+                         history_size=history_size, line_search_fn=line_search_fn)
+        self.inverse_hessian = inverse_hessian
+
+    def _form(self, num_parameters: int, history: int) -> str:
+        """The product's form for a fresh history (``"auto"`` resolved by size)."""
+        if self.inverse_hessian != "auto":
+            return self.inverse_hessian
+        # Rounded: 1.005 * 600 is 602.99999999999989 in binary.
+        dense = num_parameters <= round(DENSE_MAX_PARAMETERS_PER_PAIR * history, 6)
+        return "dense" if dense else "compact"
 
     _scale: torch.Tensor | None = None  # (n,) per-entry scales of the flat parameters
     # (parameter versions, loss, flat gradient, flat parameters) where the last step ended;
@@ -132,26 +192,85 @@ class CompactLBFGS(torch.optim.LBFGS):
             pairs, R_inv, YY = state["pairs"], state["R_inv"], state["YY"]
             pairs[2 * end], pairs[2 * end + 1] = s, y
             pairs = pairs[2 * first:2 * end + 2]
-            products = pairs @ torch.stack((y, g), dim=1)  # (s_i, y_i) . (y, g)
-            YY[end, live] = YY[live, end] = products[1::2, 0]
+            # (y, g) . (s_i, y_i). The products with two vectors are written as (2, n) x
+            # (n, m): torch's (MKL's) (m, n) x (n, 2) took 2.5 times as long (1.2 against
+            # 0.49 ms at 1200 x 515, 46 against 28 ms at 1200 x 20,203; one thread).
+            products = torch.stack((y, g)) @ pairs.T
+            YY[end, live] = YY[live, end] = products[0, 1::2]
             # One host read for both scalars: s^T y and the newest s_i . g.
-            sy, sg_newest = devices.read_back([products[-2, 0], products[-2, 1]])
+            sy, sg_newest = devices.read_back([products[0, -2], products[1, -2]])
             state["D"][end] = sy
-            Sg, Yg = products[0::2, 1], products[1::2, 1]
+            Sg, Yg = products[1, 0::2], products[1, 1::2]
             # [[R, c], [0, sy]]^-1 = [[R^-1, w], [0, 1 / sy]],  w = -R^-1 c / sy
-            old = R_inv[first:end, first:end] @ torch.stack((products[0:-2:2, 0], Sg[:-1]), 1)
-            w = old[:, 0].div_(-sy)
+            old = torch.stack((products[0, 0:-2:2], Sg[:-1])) @ R_inv[first:end, first:end].T
+            w = old[0].div_(-sy)
             R_inv[first:end, end] = w
             R_inv[end, first:end] = 0.0
             R_inv[end, end] = 1.0 / sy
             R_inv = R_inv[live, live]
-            u = torch.cat((old[:, 1].add_(w, alpha=sg_newest), Sg[-1:] / sy))
+            u = torch.cat((old[1].add_(w, alpha=sg_newest), Sg[-1:] / sy))
             state["first"], state["num_pairs"] = first, m + 1
         YY, D = state["YY"][live, live], state["D"][live]
         rhs = (D * u).addmv_(YY, u, alpha=gamma).sub_(Yg, alpha=gamma)
         p = R_inv.T @ rhs
         coefficients = torch.stack((p, u.mul_(-gamma)), dim=1).reshape(-1)  # p_i, -gamma u_i
         return torch.addmv(g, pairs.T, coefficients, beta=gamma)
+
+    @staticmethod
+    def _dense_inverse_hessian_times(
+        state: dict,
+        g: torch.Tensor,
+        gamma: float,
+        form: str,
+        pair: tuple[torch.Tensor, torch.Tensor, float] | None = None,
+    ) -> torch.Tensor:
+        """``H g`` from dense matrices (module docstring), after absorbing ``pair = (s, y, s^T y)``.
+
+        ``state["dense"] (k, n, n)`` holds ``[A, B]`` (``form="dense"``, ``H = gamma A + B``)
+        or ``[H]`` (``"bfgs"``, started at ``gamma I`` from the first pair). A pair updates
+        each matrix ``X`` to ``V^T X V (+ rho s s^T for B and H)``, ``V = I - rho y s^T``,
+        ``rho = 1 / s^T y``: with ``x = X y`` that is the symmetric rank-two update
+        ``X + s w^T + w s^T``, ``w = (c / 2) s - rho x``, ``c = rho^2 y^T x (+ rho)``. One
+        pass over the matrices gives ``X y`` and ``X g`` (the new product follows from
+        them), one more updates them in place.
+        """
+        if pair is None:
+            X = state["dense"]
+            k, n, _ = X.shape
+            products = (X.view(k * n, n) @ g).view(k, n)
+        else:
+            s, y, sy = pair
+            n = s.numel()
+            if state.get("dense") is None:
+                if form == "dense":  # A_0 = I, B_0 = 0
+                    X = s.new_zeros(2, n, n)
+                    X[0].diagonal().fill_(1.0)
+                else:  # Nocedal & Wright (6.20): H_0 = (s^T y / y^T y) I
+                    X = s.new_zeros(1, n, n)
+                    X[0].diagonal().fill_(gamma)
+                state["dense"] = X
+            X = state["dense"]
+            k = X.shape[0]
+            rho = 1.0 / sy
+            # Two matrix-vector products, not one product with (y, g) as columns: torch's
+            # (MKL's) (k n, n) x (n, 2) product took twice as long as two (0.93 ms against
+            # 0.49 at n = 515, k = 2).
+            flat = X.view(k * n, n)
+            Xy, Xg = (flat @ y).view(k, n), (flat @ g).view(k, n)
+            yXy, yXg = Xy @ y, Xy @ g  # (k,) each; y^T X g = (X y)^T g: X is symmetric
+            c = yXy.mul_(rho * rho)
+            c[-1] += rho  # the rho s s^T term: B's, or H's
+            sg = s.dot(g)
+            # V^T X V g = X g - rho (s^T g) X y + (c s^T g - rho y^T X g) s
+            products = Xg.addcmul_(Xy, sg.mul(-rho)).addcmul_(
+                (c * sg).sub_(yXg, alpha=rho).unsqueeze(1), s)
+            w = torch.addcmul(Xy.mul(-rho), c.mul_(0.5).unsqueeze(1), s)  # (k, n)
+            s_k = s.expand(k, n)
+            X.baddbmm_(torch.stack((s_k, w), dim=2), torch.stack((w, s_k), dim=1))
+            state["num_pairs"] = state.get("num_pairs", 0) + 1
+        if k == 1:
+            return products[0]
+        return products[1].add_(products[0], alpha=gamma)
 
     @staticmethod
     def _live_copies(state: dict, first: int, m: int) -> dict[str, torch.Tensor]:
@@ -190,6 +309,17 @@ class CompactLBFGS(torch.optim.LBFGS):
                 # A new dict: the optimizer's own state is left alone.
                 state_dict["state"][key] = {**param_state, **live, "first": 0}
         return state_dict
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        """torch's ``load_state_dict``, keeping the saved form's name a string.
+
+        torch casts a state's values by type and rebuilds any iterable, a string included,
+        as a generator; the form (``"compact"``, ``"dense"``, ``"bfgs"``) is put back.
+        """
+        super().load_state_dict(state_dict)
+        for key, saved in state_dict["state"].items():
+            if "inverse_hessian" in saved:
+                self.state[self._params[key]]["inverse_hessian"] = saved["inverse_hessian"]
 
     def _versions(self) -> tuple[tuple[int, int], ...]:
         """Identity and in-place version of every parameter: equal means untouched."""
@@ -272,7 +402,8 @@ class CompactLBFGS(torch.optim.LBFGS):
             g_scaled = flat_grad if scale is None else flat_grad * scale
             if state["n_iter"] == 1:
                 d_scaled = g_scaled.neg()
-                state.update(first=0, num_pairs=0)
+                state.update(first=0, num_pairs=0, dense=None,
+                             inverse_hessian=self._form(g_scaled.numel(), history))
                 gamma = 1.0
             else:
                 y = flat_grad.sub(prev_flat_grad)
@@ -284,7 +415,12 @@ class CompactLBFGS(torch.optim.LBFGS):
                 if ys > 1e-10:  # torch's curvature condition for storing a pair
                     pair = (s, y)
                     gamma = ys / yy
-                if pair is not None or state.get("num_pairs", 0):
+                form = state.get("inverse_hessian", "compact")  # older states: compact
+                if form != "compact" and (pair is not None or state.get("num_pairs", 0)):
+                    d_scaled = self._dense_inverse_hessian_times(
+                        state, g_scaled, gamma, form, None if pair is None else (s, y, ys)
+                    ).neg_()
+                elif pair is not None or state.get("num_pairs", 0):
                     d_scaled = self._inverse_hessian_times(
                         state, g_scaled, gamma, history, pair
                     ).neg_()

@@ -32,7 +32,10 @@ For each data set and N (PCA init, float64, one thread):
   ``--coarse-stride 50,10`` by several levels, coarsest first; the coarse fits' evaluations
   counted apart (per level too), their time in the trace's; ``--cpu-budget`` makes
   ``--fit-budget`` the process's CPU seconds (on a shared machine its wall seconds buy
-  less and less as the load grows);
+  less and less as the load grows); each level's CPU inside its evaluations and inside
+  the L-BFGS directions is recorded; ``--inverse-hessian`` sets ``CompactLBFGS``'s
+  direction form (``auto``: dense on the levels of at most
+  ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per pair);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
@@ -82,7 +85,8 @@ from motionlatent.data import read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.threads import set_num_threads
-from motionlatent.training import default_optimizer, fit_gplvm
+from motionlatent.training import CompactLBFGS, default_optimizer, fit_gplvm
+from motionlatent.training import lbfgs
 
 HERE = Path(__file__).resolve().parent
 PUMA_PLACEMENT = {"centre": (0.62, 0.0, -0.05), "plane_axes": ((0, 1, 0), (0, 0, 1))}
@@ -156,7 +160,8 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
                history: int | None = None, coarse_stride: int | list[int] | None = None,
-               coarse_min_rel_delta: float | None = None, cpu_budget: bool = False) -> dict:
+               coarse_min_rel_delta: float | None = None, cpu_budget: bool = False,
+               inverse_hessian: str = "compact") -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
@@ -165,35 +170,64 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
     of points in ``coarse["levels"]``) and their time is in every later trace entry.
     ``cpu_trace`` holds the process's CPU seconds at the same evaluations as ``trace``.
     ``cpu_budget``: ``budget_s`` is in the process's CPU seconds (else wall seconds).
+    ``inverse_hessian``: ``CompactLBFGS``'s direction form.
+    Each level (and the full fit, ``evaluation_cpu_s`` / ``direction_cpu_s`` at the top)
+    also gets the CPU seconds inside its evaluations and inside ``CompactLBFGS``'s
+    inverse-Hessian products (by form: ``compact``, ``dense``), the products counted to
+    the model evaluated last.
     """
     trace: list[tuple[float, float]] = []
     cpu_trace: list[float] = []
     coarse: dict = {"evaluations": 0, "levels": {}}
     cls = type(model)
     evaluate = cls.nll_and_gradient
-    optimizer = (default_optimizer if history is None
-                 else functools.partial(default_optimizer, history_size=history))
+    optimizer = functools.partial(default_optimizer, inverse_hessian=inverse_hessian,
+                                  **({} if history is None else {"history_size": history}))
+    full = {"evaluation_cpu_s": 0.0, "direction_cpu_s": {}}
+    current = [full]  # the figures of the model evaluated last
+    products = {name: getattr(CompactLBFGS, name)
+                for name in ("_inverse_hessian_times", "_dense_inverse_hessian_times")}
+
+    def timed_product(name: str, form: str):
+        def product(*args, **kwargs):
+            began = time.process_time()
+            try:
+                return products[name](*args, **kwargs)
+            finally:
+                spent = current[0].setdefault("direction_cpu_s", {})
+                spent[form] = spent.get(form, 0.0) + time.process_time() - began
+        return staticmethod(product)
+
     load_start = os.getloadavg()
     cpu_start = time.process_time()
     start = time.perf_counter()
 
     def recorded(self):
+        began = time.process_time()
         value, gradients = evaluate(self)
+        spent = time.process_time() - began
         now = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
         if self is model:
             trace.append((now, float(value)))
             cpu_trace.append(cpu)
+            current[0] = full
         else:  # a coarse copy
             figures = dict(final_nll=float(value), wall_s=now, cpu_s=cpu)
             coarse.update(evaluations=coarse["evaluations"] + 1, **figures)
-            level = coarse["levels"].setdefault(str(self.num_data), {"evaluations": 0})
+            level = coarse["levels"].setdefault(
+                str(self.num_data), {"evaluations": 0, "evaluation_cpu_s": 0.0})
             level.update(evaluations=level["evaluations"] + 1, **figures)
+            current[0] = level
+        current[0]["evaluation_cpu_s"] += spent
         if (cpu if cpu_budget else now) > budget_s:  # out of time: a zero gradient ends the step
             gradients = {p: torch.zeros_like(g) for p, g in gradients.items()}
         return value, gradients
 
     cls.nll_and_gradient = recorded
+    CompactLBFGS._inverse_hessian_times = timed_product("_inverse_hessian_times", "compact")
+    CompactLBFGS._dense_inverse_hessian_times = timed_product("_dense_inverse_hessian_times",
+                                                              "dense")
     try:
         # One thread as everywhere in this benchmark: fit_gplvm's "auto" would give a model of
         # N >= 4096 points every core, and with two threads on the shared 2-core machine an
@@ -203,6 +237,8 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
                   coarse_min_rel_delta=coarse_min_rel_delta)
     finally:
         cls.nll_and_gradient = evaluate
+        for name, product in products.items():
+            setattr(CompactLBFGS, name, staticmethod(product))
     wall = time.perf_counter() - start
     cpu = time.process_time() - cpu_start
     with torch.no_grad():
@@ -217,6 +253,9 @@ def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
         "coarse_stride": coarse_stride,
         "coarse": coarse if coarse_stride else None,
         "coarse_min_rel_delta": coarse_min_rel_delta,
+        "inverse_hessian": inverse_hessian,
+        "dense_max_parameters_per_pair": lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR,
+        **full,
         "evaluations": len(trace),
         "s_per_evaluation": wall / len(trace),
         "first_nll": trace[0][1],
@@ -314,6 +353,11 @@ def main() -> None:
     parser.add_argument("--coarse-stride", default=None,
                         help="fit_gplvm(coarse_stride=...) for the sparse fits: a stride, or "
                              "comma-separated levels, coarsest first (100,10)")
+    parser.add_argument("--inverse-hessian", default="compact",
+                        choices=("compact", "auto", "dense", "bfgs"),
+                        help="CompactLBFGS(inverse_hessian=...) for the L-BFGS fits ('auto': "
+                             "dense on the levels small enough, lbfgs.DENSE_MAX_PARAMETERS_"
+                             "PER_PAIR)")
     parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
                         help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
@@ -401,7 +445,8 @@ def main() -> None:
                                           scale_data=scale_data)
                 figures["fit"] = traced_fit(model, args.fit_budget, args.min_rel_delta,
                                             args.history, coarse_stride,
-                                            args.coarse_min_rel_delta, args.cpu_budget)
+                                            args.coarse_min_rel_delta, args.cpu_budget,
+                                            args.inverse_hessian)
                 progress(data=name, N=N, fit={k: v for k, v in figures["fit"].items()
                                               if k not in ("trace", "cpu_trace")})
                 if args.peers and N in peer_sizes:
