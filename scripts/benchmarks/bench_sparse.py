@@ -47,7 +47,9 @@ at N = 10^5 under one wall or CPU budget.
 GPy and GPyTorch; never project dependencies) on the same normalised data, initial latents and
 inducing inputs and adds its figures beside ours, plus, for GPy's ``SparseGPLVM`` (the same
 collapsed bound), the wall and CPU time each needs to first reach the worse of the two final
-bounds. ``--peer-only`` picks the peers, ``--gpytorch-*`` set GPyTorch's run (see
+bounds. ``--peer-only`` picks the peers (``gpy``, ``gpy_bayesian``: GPy's ``BayesianGPLVM``,
+``gpytorch``), ``--cpu-budget`` makes ``--peer-budget`` CPU seconds for the GPy peers too,
+``--gpytorch-*`` set GPyTorch's run (see
 ``bench_sparse_peers.py``), and with ``--cache`` the problem the peers start from is kept
 there (``{data}_{N}_problem.pt``) to rerun one alone:
 ``.venv-peers/bin/python scripts/benchmarks/bench_sparse_peers.py FILE --only gpytorch``.
@@ -333,7 +335,8 @@ def main() -> None:
     parser.add_argument("--gpytorch-checkpoints", default="",
                         help="wall times (s) of intermediate GPyTorch nMSEs, comma-separated")
     parser.add_argument("--peer-only", default="gpy,gpytorch",
-                        help="which peers to run (comma-separated: gpy, gpytorch)")
+                        help="which peers to run (comma-separated: gpy, gpy_bayesian, "
+                             "gpytorch)")
     parser.add_argument("--cache", default=None,
                         help="folder to keep the generated data (and the peers' problem) in")
     parser.add_argument("--exact-max", type=int, default=2000,
@@ -409,7 +412,8 @@ def main() -> None:
                                  "--gpytorch-batch", str(args.gpytorch_batch),
                                  "--gpytorch-latent", args.gpytorch_latent,
                                  "--checkpoints", args.gpytorch_checkpoints,
-                                 "--only", args.peer_only]
+                                 "--only", args.peer_only,
+                                 *(["--cpu-budget"] if args.cpu_budget else [])]
                     keep = (Path(args.cache) / f"{name}_{N}_problem.pt" if args.cache
                             else None)
                     peers = run_peers(args.peers, Y, start_model, args.peer_budget, peer_args,

@@ -1,4 +1,4 @@
-"""The peers of ``bench_sparse.py``: GPy's ``SparseGPLVM`` and GPyTorch's ``BayesianGPLVM``.
+"""The peers of ``bench_sparse.py``: GPy's SparseGPLVM and BayesianGPLVM, GPyTorch's BayesianGPLVM.
 
 Run by ``bench_sparse.py --peers PYTHON`` with the interpreter of a separate venv (GPy and
 gpytorch are never motionlatent dependencies), e.g.::
@@ -17,6 +17,15 @@ object:
   default L-BFGS-B until it converges or ``--budget`` seconds: wall and CPU time, evaluations, the
   final bound (``-log_likelihood``, nats, comparable with ``SparseGPLVM.nll``), a (seconds,
   value) trace and the CPU seconds at the same evaluations, reconstruction nMSE in data units;
+- ``gpy_bayesian_gplvm``: ``GPy.models.BayesianGPLVM`` (Titsias and Lawrence's variational
+  bound: a Gaussian ``q(X)`` per point under a ``N(0, I)`` prior, the RBF kernel's psi
+  statistics) from the same latents as ``q(X)``'s mean, a constant ``--gpy-x-variance`` as its
+  variance, the same inducing inputs, an ARD RBF kernel started at the same variance and
+  length-scale in every latent dimension, the same noise start and floor; GPy's default
+  L-BFGS-B, the same figures as ``gpy_sparse_gplvm``. Its ``final_nll`` is the negative
+  ELBO, a different objective from the collapsed bound (it adds ``KL(q(X) || p(X))`` and
+  the latent variance's expected-kernel terms), so only the nMSE compares: the data decoded
+  by the predictive mean at ``q(X)``'s mean, as for GPyTorch's variational latents;
 - ``gpytorch_bayesian_gplvm``: ``gpytorch.models.gplvm.BayesianGPLVM`` as in GPyTorch's GPLVM
   tutorial (one variational ``q(u)`` per output dimension, ``VariationalStrategy`` with
   learnt inducing inputs, a shared scaled RBF kernel with one length-scale per latent
@@ -29,6 +38,9 @@ object:
   whichever comes first: wall and CPU time, steps, reconstruction nMSE at the end and at
   the wall times of ``--checkpoints`` (the clock stopped while it is computed).
 
+``--cpu-budget`` makes ``--budget`` the process's CPU seconds for the two GPy peers (wall
+seconds otherwise; GPyTorch's budget stays in wall seconds of its steps).
+
 The nMSE is motionlatent's: per-dimension squared error over the data variance, averaged.
 """
 
@@ -36,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -54,7 +67,74 @@ def nmse(prediction: np.ndarray, target: np.ndarray) -> float:
     return float((((prediction - target) ** 2).mean(axis=0) / variance).mean())
 
 
-def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
+class _OutOfTime(Exception):
+    """Raised from inside GPy's objective when the budget is spent (ends L-BFGS-B)."""
+
+
+def _gpy_optimize(model, budget: float, cpu_budget: bool) -> dict:
+    """GPy's default optimiser (L-BFGS-B) on ``model`` until it converges or the budget ends.
+
+    Every objective + gradient evaluation is recorded as (wall seconds, value) with the
+    process's CPU seconds beside it; ``budget`` is in CPU seconds if ``cpu_budget`` else
+    wall seconds. Returns the timing and trace figures common to the GPy peers.
+    """
+    trace: list[tuple[float, float]] = []
+    cpu_trace: list[float] = []
+    objective = model._objective_grads
+    cpu_start = time.process_time()
+    start = time.perf_counter()
+
+    def recorded(x):
+        value, gradient = objective(x)
+        trace.append((time.perf_counter() - start, float(np.asarray(value).reshape(-1)[0])))
+        cpu_trace.append(time.process_time() - cpu_start)
+        if (cpu_trace[-1] if cpu_budget else trace[-1][0]) > budget:
+            raise _OutOfTime
+        return value, gradient
+
+    model._objective_grads = recorded
+    converged = True
+    try:
+        model.optimize("lbfgsb", max_iters=100_000, messages=False)
+    except _OutOfTime:
+        converged = False
+    wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
+    step = max(1, len(trace) // 200)
+    return {
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "budget": {"seconds": budget, "clock": "cpu" if cpu_budget else "wall"},
+        "load_average_end": os.getloadavg(),
+        "evaluations": len(trace),
+        "s_per_evaluation": wall / max(1, len(trace)),
+        "cpu_s_per_evaluation": cpu / max(1, len(trace)),
+        "final_nll": -float(np.asarray(model.log_likelihood()).reshape(-1)[0]),
+        "converged": converged,
+        "trace": trace[::step] + trace[-1:],
+        "cpu_trace": cpu_trace[::step] + cpu_trace[-1:],
+    }
+
+
+def _gpy_noise(model, problem: dict) -> None:
+    """motionlatent's noise start and floor (1e-5 of the data variance) on a GPy model.
+
+    Without the floor noise-free data drive the noise, and so the bound, without limit,
+    and bounds would not compare.
+    """
+    floor = float(problem["min_noise_variance"])
+    model.likelihood.variance.constrain_bounded(floor, 1e6, warning=False)
+    model.likelihood.variance[:] = float(problem["noise_variance"])
+
+
+def _gpy_nmse(model, X: np.ndarray, problem: dict) -> float:
+    """nMSE in data units of the model's predictive mean at the ``(N, q)`` latents ``X``."""
+    mean, _ = model.predict(X)
+    scale, offset = problem["data_scale"], problem["data_mean"]
+    return nmse(mean * scale + offset, problem["Y"] * scale + offset)
+
+
+def gpy_sparse_gplvm(problem: dict, budget: float, cpu_budget: bool = False) -> dict:
     import GPy
 
     Y, Z = problem["Y"], problem["Z"]
@@ -63,50 +143,38 @@ def gpy_sparse_gplvm(problem: dict, budget: float) -> dict:
     model = GPy.models.SparseGPLVM(Y, Z.shape[1], X=Z.copy(), kernel=kernel,
                                    num_inducing=problem["inducing"].shape[0])
     model.Z[:] = problem["inducing"]
-    # motionlatent's noise floor (1e-5 of the data variance): without it noise-free data
-    # drive the noise, and so the bound, without limit, and bounds would not compare.
-    floor = float(problem["min_noise_variance"])
-    model.likelihood.variance.constrain_bounded(floor, 1e6, warning=False)
-    model.likelihood.variance[:] = float(problem["noise_variance"])
-    trace: list[tuple[float, float]] = []
-    cpu_trace: list[float] = []
-    objective = model._objective_grads
-    cpu_start = time.process_time()
-    start = time.perf_counter()
+    _gpy_noise(model, problem)
+    load_start = os.getloadavg()
+    result = _gpy_optimize(model, budget, cpu_budget)
+    return {"version": GPy.__version__, "load_average_start": load_start, **result,
+            "recon_nmse": _gpy_nmse(model, np.asarray(model.X), problem)}
 
-    class OutOfTime(Exception):
-        pass
 
-    def recorded(x):
-        value, gradient = objective(x)
-        trace.append((time.perf_counter() - start, float(np.asarray(value).reshape(-1)[0])))
-        cpu_trace.append(time.process_time() - cpu_start)
-        if trace[-1][0] > budget:
-            raise OutOfTime
-        return value, gradient
+def gpy_bayesian_gplvm(problem: dict, budget: float, cpu_budget: bool = False,
+                       x_variance: float = 0.01) -> dict:
+    """``GPy.models.BayesianGPLVM`` from the shared start; ``x_variance``: ``q(X)``'s at it.
 
-    model._objective_grads = recorded
-    converged = True
-    try:
-        model.optimize("lbfgsb", max_iters=100_000, messages=False)
-    except OutOfTime:
-        converged = False
-    wall = time.perf_counter() - start
-    cpu = time.process_time() - cpu_start
-    mean, _ = model.predict(np.asarray(model.X))
-    scale, offset = problem["data_scale"], problem["data_mean"]
-    return {
-        "version": GPy.__version__,
-        "wall_s": wall,
-        "cpu_s": cpu,
-        "evaluations": len(trace),
-        "s_per_evaluation": wall / max(1, len(trace)),
-        "final_nll": -float(np.asarray(model.log_likelihood()).reshape(-1)[0]),
-        "converged": converged,
-        "recon_nmse": nmse(mean * scale + offset, Y * scale + offset),
-        "trace": trace[:: max(1, len(trace) // 200)] + trace[-1:],
-        "cpu_trace": cpu_trace[:: max(1, len(trace) // 200)] + cpu_trace[-1:],
-    }
+    ``q(X)`` starts at the shared latents with the same variance for every point and
+    dimension (GPy's own default draws it from U(0, 0.1)); the kernel is ARD with the
+    shared length-scale in each dimension. nMSE: the predictive mean at ``q(X)``'s mean.
+    """
+    import GPy
+
+    Y, Z = problem["Y"], problem["Z"]
+    q = Z.shape[1]
+    kernel = GPy.kern.RBF(q, variance=float(problem["signal_variance"]),
+                          lengthscale=np.full(q, float(problem["lengthscale"])), ARD=True)
+    model = GPy.models.BayesianGPLVM(Y, q, X=Z.copy(), X_variance=np.full(Z.shape, x_variance),
+                                     Z=problem["inducing"].copy(), kernel=kernel,
+                                     num_inducing=problem["inducing"].shape[0])
+    _gpy_noise(model, problem)
+    load_start = os.getloadavg()
+    result = _gpy_optimize(model, budget, cpu_budget)
+    return {"version": GPy.__version__, "load_average_start": load_start,
+            "objective": "negative ELBO (not the collapsed bound)",
+            "x_variance_start": x_variance, **result,
+            "x_variance_final_median": float(np.median(np.asarray(model.X.variance))),
+            "recon_nmse": _gpy_nmse(model, np.asarray(model.X.mean), problem)}
 
 
 def gpytorch_bayesian_gplvm(problem: dict, steps: int, budget: float, batch_size: int = 100,
@@ -219,15 +287,22 @@ def main() -> None:
                         default="variational")
     parser.add_argument("--checkpoints", default="",
                         help="comma-separated wall times (s) of intermediate GPyTorch nMSEs")
+    parser.add_argument("--cpu-budget", action="store_true",
+                        help="--budget in CPU seconds for the GPy peers (else wall seconds)")
+    parser.add_argument("--gpy-x-variance", type=float, default=0.01,
+                        help="GPy BayesianGPLVM's q(X) variance at the start")
     parser.add_argument("--only", default="gpy,gpytorch",
-                        help="comma-separated peers to run: gpy, gpytorch")
+                        help="comma-separated peers to run: gpy, gpy_bayesian, gpytorch")
     args = parser.parse_args()
     import torch
 
     problem = {k: v.numpy() for k, v in torch.load(args.problem, weights_only=True).items()}
     checkpoints = tuple(float(t) for t in args.checkpoints.split(",") if t)
     runs = {
-        "gpy": ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget)),
+        "gpy": ("gpy_sparse_gplvm", lambda: gpy_sparse_gplvm(problem, args.budget,
+                                                             args.cpu_budget)),
+        "gpy_bayesian": ("gpy_bayesian_gplvm", lambda: gpy_bayesian_gplvm(
+            problem, args.budget, args.cpu_budget, args.gpy_x_variance)),
         "gpytorch": ("gpytorch_bayesian_gplvm", lambda: gpytorch_bayesian_gplvm(
             problem, args.gpytorch_steps, args.budget, args.gpytorch_batch,
             args.gpytorch_latent, checkpoints)),
@@ -235,7 +310,7 @@ def main() -> None:
     result = {}
     for key in args.only.split(","):
         if key not in runs:
-            raise SystemExit(f"--only: unknown peer {key!r} (gpy, gpytorch)")
+            raise SystemExit(f"--only: unknown peer {key!r} (gpy, gpy_bayesian, gpytorch)")
         name, run = runs[key]
         try:
             result[name] = run()
