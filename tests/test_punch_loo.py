@@ -16,7 +16,7 @@ from motionlatent.experiments.punch_loo import (
     plausibility,
     run_punch_loo,
 )
-from motionlatent.experiments.punch_policy import HEIGHT_SCALES
+from motionlatent.experiments.punch_policy import HEIGHT_SCALES, full_extension_time
 
 # The fits here are cut short on purpose (machinery, not accuracy).
 pytestmark = pytest.mark.filterwarnings("ignore:GPLVM fit stopped at max_steps")
@@ -37,6 +37,23 @@ def test_captured_punches_pass_their_own_checks(punches):
         assert checks["peak_height_error"]["value"] == pytest.approx(0.0, abs=1e-12)
     frozen = torch.cat([take.Y[0][:1], take.Y[0]])  # the first frame twice
     assert plausibility(take, frozen, float(take.heights[0]))["repeated_frames"]["value"] == 1
+
+
+def test_registration_landmark_is_the_sub_frame_full_extension(punches):
+    take = _Take.from_punches(punches)
+    arm = punches.arm
+    for Y, landmark in zip(take.Y, take.peak_frames):
+        # Reach by hand: wrist-to-shoulder distance over the arm's length, from FK.
+        positions = punches.joint_positions(Y)
+        reach = ((positions[:, arm.hand] - positions[:, arm.shoulder]).norm(dim=-1)
+                 / (arm.length * punches.skeleton.units_to_metres))
+        torch.testing.assert_close(take.reach(Y), reach, rtol=1e-12, atol=0)
+        peak, _, top = take.hand_path_at_peak(Y)
+        assert top == pytest.approx(float(reach.max()), rel=1e-12) and peak == reach.argmax()
+        assert landmark == pytest.approx(full_extension_time(reach), abs=1e-12)
+        # Within 0.5 % of the largest reach, at or before its frame, inside the punch.
+        i = int(np.floor(landmark))
+        assert 0 < landmark <= peak and reach[i] < 0.995 * top <= reach[i + 1]
 
 
 def test_leave_one_out_blend_scores_are_the_blend_of_the_bracketing_punches(punches):

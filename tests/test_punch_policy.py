@@ -10,6 +10,7 @@ from motionlatent.data import shipped_mocap
 from motionlatent.experiments.punch_policy import (
     PhaseHeightSpace,
     cross_validated_scale,
+    full_extension_time,
     registered_phase,
 )
 
@@ -24,6 +25,46 @@ def test_registered_phase_puts_the_peak_at_the_common_phase():
         registered_phase(11, 10)
     with pytest.raises(ValueError, match="peak_phase"):
         registered_phase(11, 5, peak_phase=1.0)
+
+
+def test_full_extension_time_is_the_interpolated_crossing_on_the_rise():
+    # A reach rising linearly, 0.2 + 0.2 t, into a locked arm (1.0 from frame 4 on): the
+    # crossing of 0.995 is at (0.995 - 0.2) / 0.2 = 3.975 frames, of 0.5 at 1.5, exact for
+    # this piecewise-linear reach; the largest reach is any frame of the plateau.
+    reach = np.minimum(1.0, 0.2 + 0.2 * np.arange(10.0))
+    reach[6:] = [0.999, 1.0, 0.98, 0.9]  # a later frame of the plateau ties the largest
+    assert full_extension_time(reach) == pytest.approx(3.975, abs=1e-12)
+    assert full_extension_time(torch.as_tensor(reach), level=0.5) == pytest.approx(1.5)
+    # A smooth strict maximum between frames, r = 1 - a (t - t0)^2 at t0 = 7.3: the
+    # crossing of level times the largest sample r_max (frame 7, 1 - 0.09 a) is analytic,
+    # t0 - d with d = sqrt((1 - level r_max) / a). The chord between two frames lies
+    # under the parabola by at most a / 4, so where the chord crosses the level the
+    # parabola is at most a / 4 above it: late by at most d - sqrt(d^2 - 1/4) frames.
+    a, t0 = 0.004, 7.3
+    t = np.arange(15.0)
+    smooth = 1 - a * (t - t0) ** 2
+    for level in (0.995, 0.98, 0.9):
+        d = np.sqrt((1 - level * smooth.max()) / a)
+        late = full_extension_time(smooth, level) - (t0 - d)
+        assert 0 <= late <= d - np.sqrt(d ** 2 - 0.25), (level, late)
+    assert full_extension_time(smooth, level=1.0) == 7.0  # no frame below: the largest
+    with pytest.raises(ValueError, match="level"):
+        full_extension_time(smooth, level=0.0)
+    with pytest.raises(ValueError, match="1-D"):
+        full_extension_time(smooth[:1])
+
+
+def test_registered_phase_at_a_sub_frame_peak():
+    peak = full_extension_time(np.minimum(1.0, 0.2 + 0.2 * np.arange(10.0)))  # 3.975
+    phase = registered_phase(10, peak).numpy()
+    # Phase 0.5 at the landmark's time, between frames 3 and 4: every frame has the phase
+    # of the continuous-time piecewise-linear map through (0, 0), (3.975, 0.5), (9, 1).
+    t = np.arange(10.0)
+    expected = np.where(t <= 3.975, 0.5 * t / 3.975, 0.5 + 0.5 * (t - 3.975) / 5.025)
+    np.testing.assert_allclose(phase, expected, rtol=0, atol=1e-12)
+    assert (0.5 - phase[3]) / (3.975 - 3) == pytest.approx(0.5 / 3.975)
+    assert (phase[4] - 0.5) / (4 - 3.975) == pytest.approx(0.5 / 5.025)
+    assert not np.isclose(phase, 0.5).any()  # no frame sits at the landmark
 
 
 def _poses(h, s):

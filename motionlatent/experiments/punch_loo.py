@@ -49,7 +49,11 @@ from motionlatent.dmp import DiscreteDMP
 from motionlatent.evaluation.baselines import blend
 from motionlatent.evaluation.errors import NMSE_UNITS, nmse, nmse_normaliser
 from motionlatent.experiments.punch import align_turns
-from motionlatent.experiments.punch_policy import PhaseHeightSpace, cross_validated_scale
+from motionlatent.experiments.punch_policy import (
+    PhaseHeightSpace,
+    cross_validated_scale,
+    full_extension_time,
+)
 from motionlatent.gplvm import GPLVM
 from motionlatent.pipeline import decode
 from motionlatent.training import fit_latent_space
@@ -134,18 +138,30 @@ class _Take:
         return float(self.hand_path_at_peak(Y)[1])
 
     @property
-    def peak_frames(self) -> list[int]:
-        """Per punch the frame of full extension (largest reach)."""
-        return [self.hand_path_at_peak(Y_m)[0] for Y_m in self.Y]
+    def peak_frames(self) -> list[float]:
+        """Per punch the time (frames, fractional) of full extension, the ``phase_height``
+        registration's landmark: :func:`~motionlatent.experiments.punch_policy.
+        full_extension_time` of its reach (the heights and checks use the frame of the
+        largest reach, :meth:`hand_path_at_peak`)."""
+        return [full_extension_time(self.reach(Y_m)) for Y_m in self.Y]
 
-    def hand_path_at_peak(self, Y: torch.Tensor) -> tuple[int, float, float]:
-        """``(peak frame, hand height, reach)`` of ``Y``; reach over the arm's length."""
-        positions = self.punches.joint_positions(Y)
+    def reach(self, Y: torch.Tensor) -> torch.Tensor:
+        """``(T,)`` hand-to-shoulder distance over the arm's length of a movement ``Y``."""
+        return self._reach(self.punches.joint_positions(Y))
+
+    def _reach(self, positions: torch.Tensor) -> torch.Tensor:
         arm = self.punches.arm
         length = arm.length * self.punches.skeleton.units_to_metres
-        reach = (positions[:, arm.hand] - positions[:, arm.shoulder]).norm(dim=-1) / length
+        return (positions[:, arm.hand] - positions[:, arm.shoulder]).norm(dim=-1) / length
+
+    def hand_path_at_peak(self, Y: torch.Tensor) -> tuple[int, float, float]:
+        """``(peak frame, hand height, reach)`` of ``Y`` at its largest reach (over the
+        arm's length)."""
+        positions = self.punches.joint_positions(Y)
+        reach = self._reach(positions)
         peak = int(reach.argmax())
-        return peak, float(positions[peak, arm.hand] @ self.up), float(reach[peak])
+        return (peak, float(positions[peak, self.punches.arm.hand] @ self.up),
+                float(reach[peak]))
 
 
 def _bracket(heights: np.ndarray, height: float, candidates: Sequence[int]

@@ -9,7 +9,12 @@ length-scales apart), so any latent path between punches decodes to jumps: hand 
 
 with ``phase`` the frame's registered phase (:func:`registered_phase`: 0 at the first frame,
 ``peak_phase`` at full extension, 1 at the last, piecewise linear between) and ``h_m`` the
-punch's peak hand height. The GPLVM's decoder (RBF kernel, one length-scale, its
+punch's peak hand height. Full extension is a time between frames
+(:func:`full_extension_time`: when the reach rises to within 0.5 % of its largest,
+interpolated), so the registration is in continuous time: at 30 frames per second a strike
+is 3-4 frames, and strikes registered at the largest reach (a whole frame, any frame of a
+locked arm's plateau) are averaged out of step. The GPLVM's decoder (RBF kernel, one
+length-scale, its
 hyperparameters by maximum marginal likelihood with the latents held fixed) then regresses
 the poses of *all* punches on (phase, height). ``c``, the ratio of the length-scales along
 the two axes, is chosen by leave-one-punch-out error among the training punches
@@ -43,16 +48,52 @@ import torch
 
 from motionlatent.gplvm import GPLVM, rbf_kernel
 
-__all__ = ["HEIGHT_SCALES", "PhaseHeightSpace", "cross_validated_scale", "registered_phase"]
+__all__ = ["FULL_EXTENSION_LEVEL", "HEIGHT_SCALES", "PhaseHeightSpace", "cross_validated_scale",
+           "full_extension_time", "registered_phase"]
 
 #: Default grid of the height axis' scale ``c`` (phase runs over [0, 1]).
 HEIGHT_SCALES = (0.01, 0.03, 0.1, 0.3, 1.0)
 
 
+#: Full extension: the reach rises to within this fraction of its largest (Bandai's straight
+#: arm holds 0.997-1.000 of its length for up to five frames, its largest an arbitrary one).
+FULL_EXTENSION_LEVEL = 0.995
+
+
+def full_extension_time(reach: np.ndarray | torch.Tensor,
+                        level: float = FULL_EXTENSION_LEVEL) -> float:
+    """The time (frames, fractional) at which a punch's ``reach (T,)`` rises to within
+    ``level`` of its largest value: the crossing of ``level * max``, linearly interpolated
+    between the last frame below it before the (first) largest and the next frame; the
+    largest frame itself when no earlier frame lies below. Reach (hand to shoulder over
+    the arm's length) rises steeply into full extension and then plateaus on a locked arm,
+    so the crossing on the rise is a landmark of the strike at sub-frame precision, where
+    the largest reach is any frame of the plateau.
+
+    Raises:
+        ValueError: ``reach`` not 1-D with >= 2 values, or ``level`` not in (0, 1].
+    """
+    r = np.asarray(reach, dtype=np.float64)
+    if r.ndim != 1 or len(r) < 2:
+        raise ValueError(f"reach must be 1-D with >= 2 values, got shape {r.shape}")
+    if not 0 < level <= 1:
+        raise ValueError(f"level must lie in (0, 1], got {level}")
+    top = int(r.argmax())
+    threshold = level * r[top]
+    below = np.flatnonzero(r[:top] < threshold)
+    if len(below) == 0:
+        return float(top)
+    i = int(below[-1])
+    return i + float((threshold - r[i]) / (r[i + 1] - r[i]))
+
+
 def registered_phase(num_frames: int, peak_frame: float, peak_phase: float = 0.5
                      ) -> torch.Tensor:
-    """``(num_frames,)`` phase in [0, 1]: 0 at frame 0, ``peak_phase`` at ``peak_frame``,
-    1 at the last frame, linear in the frame index on either side (float64).
+    """``(num_frames,)`` phase in [0, 1]: 0 at frame 0, ``peak_phase`` at ``peak_frame``
+    (a time in frames, fractional or whole), 1 at the last frame, linear in time on either
+    side (float64): each frame gets the phase of that continuous-time map, so at a
+    fractional ``peak_frame`` no frame has phase ``peak_phase``, the time between frames
+    does.
 
     Raises:
         ValueError: ``num_frames < 3``, ``peak_frame`` not strictly inside the punch, or
@@ -77,7 +118,8 @@ class PhaseHeightSpace:
     Args:
         Y: per punch ``(T_m, D)`` the joint data (any common representation).
         heights: per punch its peak hand height (m).
-        peak_frames: per punch the frame of full extension (strictly inside the punch).
+        peak_frames: per punch the time of full extension in frames, fractional or whole
+            (strictly inside the punch; :func:`full_extension_time`).
         height_scale: ``c``, the length of the height axis per standard deviation of the
             heights, in the units of the phase (which runs over [0, 1]); small ``c`` makes
             the poses depend smoothly (near linearly) on height across all punches, large
@@ -95,7 +137,7 @@ class PhaseHeightSpace:
     """
 
     def __init__(self, Y: Sequence[torch.Tensor], heights: Sequence[float],
-                 peak_frames: Sequence[int], *, height_scale: float = 0.1,
+                 peak_frames: Sequence[float], *, height_scale: float = 0.1,
                  peak_phase: float = 0.5, max_iter: int = 200,
                  representation: Any = None) -> None:
         if len(Y) < 2 or not len(Y) == len(heights) == len(peak_frames):
@@ -244,7 +286,7 @@ class PhaseHeightSpace:
 
 
 def cross_validated_scale(
-    Y: Sequence[torch.Tensor], heights: Sequence[float], peak_frames: Sequence[int],
+    Y: Sequence[torch.Tensor], heights: Sequence[float], peak_frames: Sequence[float],
     error: Callable[[torch.Tensor, int], float],
     peak_height: Callable[[torch.Tensor], float] | None = None,
     height_scales: Sequence[float] = HEIGHT_SCALES,
