@@ -230,7 +230,7 @@ class PhaseHeightSpace:
         return torch.as_tensor(np.interp(frames, t.numpy(), grid.numpy()))
 
     def peak_at(self, num_frames: int, height: float) -> float:
-        """The frame of full extension of a new punch of ``num_frames`` frames at
+        """The time (frames) of full extension of a new punch of ``num_frames`` frames at
         ``height``: the integral of :meth:`phase_speed` up to the peak phase, kept strictly
         inside the punch (the strike takes about as long whatever the punch's length)."""
         return self._frame_times(num_frames, height)[2]
