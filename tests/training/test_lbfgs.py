@@ -26,14 +26,19 @@ def two_loop(S: list[torch.Tensor], Y: list[torch.Tensor], g: torch.Tensor) -> t
     return r
 
 
+def _random_hessian(seed: int, n: int = 9) -> tuple[torch.Generator, torch.Tensor]:
+    """A seeded generator and, drawn from it, a random SPD ``(n, n)`` Hessian ``A A^T + I``."""
+    g = torch.Generator().manual_seed(seed)
+    A = torch.randn(n, n, generator=g, dtype=F64)
+    return g, A @ A.T + torch.eye(n, dtype=F64)
+
+
 @pytest.mark.parametrize("history", [4, 7])
 def test_compact_product_equals_two_loop_recursion(history: int) -> None:
     """Pairs pushed past the history (and past the buffer's room) keep the newest ones;
     a step that stores no pair multiplies with the pairs already there."""
-    g = torch.Generator().manual_seed(0)
-    n = 9
-    A = torch.randn(n, n, generator=g, dtype=F64)
-    hessian = A @ A.T + torch.eye(n, dtype=F64)
+    g, hessian = _random_hessian(seed=0)
+    n = hessian.shape[0]
     state: dict = {}
     S, Y = [], []
     for step in range(3 * history + 2):
@@ -112,20 +117,15 @@ def test_a_step_re_evaluates_when_the_parameters_were_changed() -> None:
     assert float(optimizer.step(closure).detach()) == moved_loss != end_loss
 
 
-def test_resume_from_state_dict_continues_the_same_iterates() -> None:
-    """A resumed optimizer holds exactly the saved state and continues the same iterates.
-
-    The saved tensors are copies, so they round-trip bit for bit. The continued path is
-    compared at a tolerance: the resumed buffers start compacted (no spare rows, pairs from
-    row 0), so the compact product runs its matrix-vector products on other slices and
-    alignments, and BLAS kernels (MKL's in particular) may sum in another order there:
-    rounding differences of ~1e-16 that 12 more iterations grow to ~1e-13 (measured on an
-    AMD EPYC). 1e-9, as against torch's L-BFGS above, is far below any real divergence
-    (restarting the history at the split moves the final iterate by 2e-4 here).
-    """
+def _resumed_and_straight(form: str, check_loaded) -> tuple[torch.Tensor, torch.Tensor]:
+    """Five 4-iteration steps of ``CompactLBFGS(inverse_hessian=form)`` on ``_problem(2)``,
+    straight through and with a save / ``torch.load(weights_only=True)`` / fresh-optimizer
+    (default form) resume before step 2; ``check_loaded(saved_state, optimizer, x)`` runs
+    on the resumed optimizer. Returns the final iterates ``(resumed, straight)``."""
     def run(split: bool) -> torch.Tensor:
         x, f = _problem(seed=2)
-        optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe")
+        optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe",
+                                 inverse_hessian=form)
 
         def closure() -> torch.Tensor:
             optimizer.zero_grad()
@@ -139,27 +139,45 @@ def test_resume_from_state_dict_continues_the_same_iterates() -> None:
                 torch.save({"x": x.detach(), "opt": optimizer.state_dict()}, buffer)
                 buffer.seek(0)
                 saved = torch.load(buffer, weights_only=True)
-                # Only the live pairs are saved (a full history of 5, no spare rows).
-                saved_state = saved["opt"]["state"][0]
-                assert saved_state["pairs"].shape == (2 * 5, 12)
-                assert saved_state["R_inv"].shape == saved_state["YY"].shape == (5, 5)
-                assert saved_state["first"] == 0
                 x, f = _problem(seed=2)
                 with torch.no_grad():
                     x.copy_(saved["x"])
                 optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
                                          line_search_fn="strong_wolfe")
                 optimizer.load_state_dict(saved["opt"])
-                loaded = optimizer.state_dict()["state"][0]
-                for key in ("pairs", "R_inv", "YY", "D", "d", "prev_flat_grad"):
-                    assert torch.equal(loaded[key], saved_state[key]), key
-                assert loaded["n_iter"] == saved_state["n_iter"] == 8
+                check_loaded(saved["opt"]["state"][0], optimizer, x)
             optimizer.step(closure)
+        assert optimizer.state[x]["inverse_hessian"] == form
         return x.detach()
 
     resumed, straight = run(True), run(False)
-    torch.testing.assert_close(resumed, straight, rtol=1e-9, atol=1e-11)
     assert not torch.equal(straight, torch.zeros(12, dtype=F64))
+    return resumed, straight
+
+
+def test_resume_from_state_dict_continues_the_same_iterates() -> None:
+    """A resumed optimizer holds exactly the saved state and continues the same iterates.
+
+    The saved tensors are copies, so they round-trip bit for bit. The continued path is
+    compared at a tolerance: the resumed buffers start compacted (no spare rows, pairs from
+    row 0), so the compact product runs its matrix-vector products on other slices and
+    alignments, and BLAS kernels (MKL's in particular) may sum in another order there:
+    rounding differences of ~1e-16 that 12 more iterations grow to ~1e-13 (measured on an
+    AMD EPYC). 1e-9, as against torch's L-BFGS above, is far below any real divergence
+    (restarting the history at the split moves the final iterate by 2e-4 here).
+    """
+    def check_loaded(saved_state: dict, optimizer: CompactLBFGS, x: torch.Tensor) -> None:
+        # Only the live pairs are saved (a full history of 5, no spare rows).
+        assert saved_state["pairs"].shape == (2 * 5, 12)
+        assert saved_state["R_inv"].shape == saved_state["YY"].shape == (5, 5)
+        assert saved_state["first"] == 0
+        loaded = optimizer.state_dict()["state"][0]
+        for key in ("pairs", "R_inv", "YY", "D", "d", "prev_flat_grad"):
+            assert torch.equal(loaded[key], saved_state[key]), key
+        assert loaded["n_iter"] == saved_state["n_iter"] == 8
+
+    resumed, straight = _resumed_and_straight("compact", check_loaded)
+    torch.testing.assert_close(resumed, straight, rtol=1e-9, atol=1e-11)
 
 
 def test_bad_line_search_is_rejected() -> None:
@@ -231,10 +249,8 @@ def _bfgs(S: list[torch.Tensor], Y: list[torch.Tensor], g: torch.Tensor) -> torc
 def test_dense_products_equal_the_textbook_ones(form: str) -> None:
     """``"dense"`` gives the two-loop recursion over every pair (gamma of the newest pair),
     ``"bfgs"`` explicit BFGS; a step that stores no pair multiplies with those already in."""
-    g = torch.Generator().manual_seed(4)
-    n = 9
-    A = torch.randn(n, n, generator=g, dtype=F64)
-    hessian = A @ A.T + torch.eye(n, dtype=F64)
+    g, hessian = _random_hessian(seed=4)
+    n = hessian.shape[0]
     state: dict = {}
     S, Y = [], []
     for step in range(14):
@@ -314,37 +330,11 @@ def test_auto_form_is_dense_up_to_the_documented_size() -> None:
 def test_dense_resume_from_state_dict_continues_the_same_iterates(form: str) -> None:
     """A state saved on a dense form resumes in that form with the same matrices, even where
     the new optimizer's own choice would differ, and continues the same iterates."""
-    def run(split: bool) -> torch.Tensor:
-        x, f = _problem(seed=2)
-        optimizer = CompactLBFGS([x], max_iter=4, history_size=5, line_search_fn="strong_wolfe",
-                                 inverse_hessian=form)
+    def check_loaded(saved_state: dict, optimizer: CompactLBFGS, x: torch.Tensor) -> None:
+        # The new optimizer's own form is the default, compact: the state decides.
+        loaded = optimizer.state[x]
+        assert loaded["inverse_hessian"] == form
+        assert torch.equal(loaded["dense"], saved_state["dense"])
 
-        def closure() -> torch.Tensor:
-            optimizer.zero_grad()
-            loss = f()
-            loss.backward()
-            return loss
-
-        for step in range(5):
-            if split and step == 2:
-                buffer = io.BytesIO()
-                torch.save({"x": x.detach(), "opt": optimizer.state_dict()}, buffer)
-                buffer.seek(0)
-                saved = torch.load(buffer, weights_only=True)
-                x, f = _problem(seed=2)
-                with torch.no_grad():
-                    x.copy_(saved["x"])
-                # The new optimizer's own form is the default, compact: the state decides.
-                optimizer = CompactLBFGS([x], max_iter=4, history_size=5,
-                                         line_search_fn="strong_wolfe")
-                optimizer.load_state_dict(saved["opt"])
-                loaded = optimizer.state[x]
-                assert loaded["inverse_hessian"] == form
-                assert torch.equal(loaded["dense"], saved["opt"]["state"][0]["dense"])
-            optimizer.step(closure)
-        assert optimizer.state[x]["inverse_hessian"] == form
-        return x.detach()
-
-    resumed, straight = run(True), run(False)
+    resumed, straight = _resumed_and_straight(form, check_loaded)
     torch.testing.assert_close(resumed, straight, rtol=1e-9, atol=1e-11)
-    assert not torch.equal(straight, torch.zeros(12, dtype=F64))
