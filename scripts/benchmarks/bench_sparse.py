@@ -7,8 +7,9 @@ movements each, stacked until they reach the largest N (the first N frames are u
   random placements and rotations in the PUMA 560's workspace, through ``Robot.ik``
   (trajectory mode, the default orientation); movements with an unconverged point are
   dropped. ``D = 6`` joint angles [rad].
-- ``skeleton``: the moving channels of a BVH capture (``--bvh``, or ``$MOTIONLATENT_MOCAP_DIR/
-  cmu_14_03_excerpt.bvh``; skipped with the reason when absent) driven through generated
+- ``skeleton``: the moving channels of a BVH capture (``--bvh``, else ``cmu_14_03_excerpt.bvh``
+  found by ``motionlatent.data.mocap_file``: ``$MOTIONLATENT_MOCAP_DIR``, else the copy the
+  package ships; a ``--bvh`` that is absent is skipped with the reason) driven through generated
   movements: each is a random segment of the capture replayed at a random speed (0.5-2x,
   100 frames, linear interpolation) plus a smooth random offset per channel (a half sine
   of 0.1 channel standard deviations). ``D = 74`` for the CMU excerpt; each channel is scaled
@@ -83,7 +84,7 @@ from _timing import median_seconds
 
 import motionlatent as ml
 from motionlatent._io import save_torch, write_json
-from motionlatent.data import read_bvh
+from motionlatent.data import mocap_file, read_bvh
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import GPLVM, SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.threads import set_num_threads
@@ -399,8 +400,7 @@ def main() -> None:
     if coarse_stride is not None and len(coarse_stride) == 1:
         coarse_stride = coarse_stride[0]
     peer_sizes = {int(n) for n in args.peer_sizes.split(",")}
-    bvh = Path(args.bvh) if args.bvh else Path(
-        os.environ.get("MOTIONLATENT_MOCAP_DIR", "")) / "cmu_14_03_excerpt.bvh"
+    bvh = Path(args.bvh) if args.bvh else mocap_file("cmu_14_03_excerpt.bvh")
     result: dict = {
         "benchmark": "bench_sparse",
         "torch": torch.__version__,
@@ -412,8 +412,7 @@ def main() -> None:
     }
     for name in args.datasets.split(","):
         if name == "skeleton" and not bvh.is_file():
-            result["datasets"][name] = {"skipped": f"no BVH capture at {bvh} (--bvh or "
-                                                   "$MOTIONLATENT_MOCAP_DIR)"}
+            result["datasets"][name] = {"skipped": f"no BVH capture at {bvh} (--bvh)"}
             continue
         cache = Path(args.cache) / f"{name}_{max(sizes)}.pt" if args.cache else None
         if cache is not None and cache.is_file():

@@ -58,6 +58,7 @@ import torch
 from bench_sparse import skeleton_movements
 
 from motionlatent._io import save_torch, write_json
+from motionlatent.data import mocap_file
 from motionlatent.evaluation import nmse
 from motionlatent.gplvm import SparseGPLVM, StochasticSparseGPLVM
 from motionlatent.threads import set_num_threads
@@ -279,8 +280,7 @@ def main() -> None:
     args = parser.parse_args()
     set_num_threads(1)
     torch.optim.LBFGS([torch.zeros(1, requires_grad=True)])  # torch._dynamo import, once
-    bvh = Path(args.bvh) if args.bvh else Path(
-        os.environ.get("MOTIONLATENT_MOCAP_DIR", "")) / "cmu_14_03_excerpt.bvh"
+    bvh = Path(args.bvh) if args.bvh else mocap_file("cmu_14_03_excerpt.bvh")
     cache = Path(args.cache) / f"skeleton_{args.num_data}.pt" if args.cache else None
     if cache is not None and cache.is_file():
         Y = torch.load(cache)
