@@ -110,8 +110,8 @@ def test_plausibility_reports_each_check_against_the_captures(punches):
 
     captured = [speed(y) for y in take.Y]
     assert checks["peak_hand_speed"]["value"] == pytest.approx(speed(Y), rel=1e-12)
-    assert checks["peak_hand_speed"]["limit"] == (f"[{min(captured):.2f}, "
-                                                  f"{max(captured):.2f}] m/s")
+    assert checks["peak_hand_speed"]["limit"] == (f"[{min(captured):.3f}, "
+                                                  f"{max(captured):.3f}] m/s")
     assert checks["peak_height_error"]["value"] == pytest.approx(0.05, abs=1e-12)
     assert not checks["peak_height_error"]["passed"]
 

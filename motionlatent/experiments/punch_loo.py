@@ -297,7 +297,8 @@ def plausibility(take: _Take, Y: torch.Tensor, asked_height: float) -> dict[str,
                               "passed": abs(height - asked_height) <= 0.02},
         "bone_length_error": {"value": bone_error, "limit": "<= 1e-6 m",
                               "passed": bone_error <= 1e-6},
-        "peak_hand_speed": {"value": speed, "limit": f"[{min(speeds):.2f}, {max(speeds):.2f}]"
+        # Three decimals: a speed a few mm/s outside the range must not print as its end.
+        "peak_hand_speed": {"value": speed, "limit": f"[{min(speeds):.3f}, {max(speeds):.3f}]"
                             " m/s", "passed": min(speeds) <= speed <= max(speeds)},
         "repeated_frames": {"value": repeated, "limit": "0", "passed": repeated == 0},
     }
@@ -387,7 +388,7 @@ class PunchLOOResult:
                 lines.append(
                     f"| {LOO_LABELS[k]} | {h:.3f} | {cell('extension', '.3f')} | "
                     f"{cell('peak_height_error', '.3f')} | {cell('bone_length_error', '.1e')} | "
-                    f"{cell('peak_hand_speed', '.2f')} ({c['peak_hand_speed']['limit']}) | "
+                    f"{cell('peak_hand_speed', '.3f')} ({c['peak_hand_speed']['limit']}) | "
                     f"{cell('repeated_frames', 'd')} |")
         lines.append("")
         for k, rows in self.checks.items():
