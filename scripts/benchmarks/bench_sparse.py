@@ -35,8 +35,9 @@ For each data set and N (PCA init, float64, one thread):
   ``--fit-budget`` the process's CPU seconds (on a shared machine its wall seconds buy
   less and less as the load grows); each level's CPU inside its evaluations and inside
   the L-BFGS directions is recorded; ``--inverse-hessian`` sets ``CompactLBFGS``'s
-  direction form (``auto``: dense on the levels of at most
-  ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per pair);
+  direction form (default ``auto``, what ``fit_gplvm`` itself uses: dense on the levels of
+  at most ``lbfgs.DENSE_MAX_PARAMETERS_PER_PAIR`` parameters per pair, compact on every
+  larger one, which includes every full fit here);
 - ``stochastic`` (N = 10^5): ``StochasticSparseGPLVM`` with Adam (lr 0.01, batch
   ``--batch-size``) for ``--stochastic-steps`` steps, ``q(u)`` reset to its optimum every
   ``--q-update-every`` steps if set: wall time, final full bound, the
@@ -164,7 +165,7 @@ def evaluation_seconds(model: GPLVM, repeats: int) -> float:
 def traced_fit(model: GPLVM, budget_s: float, min_rel_delta: float,
                history: int | None = None, coarse_stride: int | list[int] | None = None,
                coarse_min_rel_delta: float | None = None, cpu_budget: bool = False,
-               inverse_hessian: str = "compact") -> dict:
+               inverse_hessian: str = "auto") -> dict:
     """Fit with L-BFGS; record (seconds, nll) at every evaluation; stop at the budget.
 
     ``history``: L-BFGS pairs (``None``: :data:`motionlatent.training.default_optimizer`'s).
@@ -356,11 +357,12 @@ def main() -> None:
     parser.add_argument("--coarse-stride", default=None,
                         help="fit_gplvm(coarse_stride=...) for the sparse fits: a stride, or "
                              "comma-separated levels, coarsest first (100,10)")
-    parser.add_argument("--inverse-hessian", default="compact",
+    parser.add_argument("--inverse-hessian", default="auto",
                         choices=("compact", "auto", "dense", "bfgs"),
-                        help="CompactLBFGS(inverse_hessian=...) for the L-BFGS fits ('auto': "
-                             "dense on the levels small enough, lbfgs.DENSE_MAX_PARAMETERS_"
-                             "PER_PAIR)")
+                        help="CompactLBFGS(inverse_hessian=...) for the L-BFGS fits ('auto', "
+                             "the default: dense on the levels small enough, lbfgs.DENSE_MAX_"
+                             "PARAMETERS_PER_PAIR, as fit_gplvm's own coarse levels; every "
+                             "full fit here has more parameters, so compact as the library's)")
     parser.add_argument("--coarse-min-rel-delta", type=float, default=None,
                         help="the coarse fit's plateau test (default: --min-rel-delta)")
     parser.add_argument("--batch-size", type=int, default=1000)
