@@ -416,16 +416,16 @@ class CompactLBFGS(torch.optim.LBFGS):
                     pair = (s, y)
                     gamma = ys / yy
                 form = state.get("inverse_hessian", "compact")  # older states: compact
-                if form != "compact" and (pair is not None or state.get("num_pairs", 0)):
-                    d_scaled = self._dense_inverse_hessian_times(
-                        state, g_scaled, gamma, form, None if pair is None else (s, y, ys)
-                    ).neg_()
-                elif pair is not None or state.get("num_pairs", 0):
+                if pair is None and not state.get("num_pairs", 0):
+                    d_scaled = g_scaled.mul(-gamma)
+                elif form == "compact":
                     d_scaled = self._inverse_hessian_times(
                         state, g_scaled, gamma, history, pair
                     ).neg_()
                 else:
-                    d_scaled = g_scaled.mul(-gamma)
+                    d_scaled = self._dense_inverse_hessian_times(
+                        state, g_scaled, gamma, form, None if pair is None else (s, y, ys)
+                    ).neg_()
             d = d_scaled if scale is None else d_scaled * scale
             if prev_flat_grad is None:
                 prev_flat_grad = flat_grad.clone(memory_format=torch.contiguous_format)
